@@ -1,0 +1,225 @@
+"""Drive JupyterLab 4 in headless Chromium (Playwright, sync API) the way a person would.
+
+Typical use in a test under ``tests/browser/`` (fixtures from ``tests/browser/conftest.py``)::
+
+    from .lab import notebook_canvas_screenshots, changed_pixels
+
+    def test_my_notebook(jupyter_server, lab_page, tmp_path):
+        first, second = notebook_canvas_screenshots(
+            lab_page, jupyter_server, "repo/notebooks/01_database.ipynb", save_dir=tmp_path)
+        assert changed_pixels(first, second) > 500
+
+Paths given to ``open_notebook`` are relative to the server's root; the repository is linked
+into the root as ``repo/``.
+"""
+from __future__ import annotations
+
+import io
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from PIL import Image, ImageChops
+
+if TYPE_CHECKING:  # playwright is optional at import time; the fixtures skip without it
+    from playwright.sync_api import Locator, Page
+
+CANVAS = ".jp-OutputArea-output canvas"
+SLIDER = ".widget-slider"
+KERNEL_IDLE = ".jp-Notebook-ExecutionIndicator[data-status='idle']"
+RUN_MENU = "li.lm-MenuBar-item:has-text('Run')"
+RUN_ALL = "li.lm-Menu-item[data-command='runmenu:run-all']"
+ERROR_OUTPUT = ".jp-OutputArea-output[data-mime-type='application/vnd.jupyter.stderr']"
+
+
+class NotebookError(AssertionError):
+    """A notebook cell raised, or the page did not reach the expected state in time."""
+
+
+def open_notebook(page: Page, server: Any, relpath: str, timeout_s: float = 90.0) -> None:
+    """Open ``relpath`` (relative to the server root) in JupyterLab and wait for an idle kernel.
+
+    ``server`` is the ``jupyter_server`` fixture value (``url``, ``token``); ``&reset`` drops
+    any saved workspace so only this notebook is open.
+    """
+    page.goto(f"{server.url}/lab/tree/{relpath}?token={server.token}&reset", timeout=timeout_s * 1000)
+    page.wait_for_selector(".jp-Notebook .jp-Cell", timeout=timeout_s * 1000)
+    page.wait_for_selector(KERNEL_IDLE, timeout=timeout_s * 1000)
+
+
+def _code_cell_prompts(page: Page) -> list[str]:
+    return page.eval_on_selector_all(
+        ".jp-Notebook .jp-CodeCell .jp-InputArea-prompt", "els => els.map(e => e.textContent.trim())"
+    )
+
+
+def run_all(page: Page, timeout_s: float = 180.0) -> None:
+    """Run every cell (Run menu -> Run All Cells) and wait until all code cells have run.
+
+    A click made before the kernel is idle does nothing, so wait for idle and retry until
+    the first code cell shows ``[*]`` or an execution count. Raises ``NotebookError`` with the
+    error text if a cell wrote a traceback.
+    """
+    deadline = time.monotonic() + timeout_s
+    started = False
+    while not started:
+        if time.monotonic() > deadline:
+            raise NotebookError("Run All never started (kernel not idle?)")
+        page.wait_for_selector(KERNEL_IDLE, timeout=max(1.0, deadline - time.monotonic()) * 1000)
+        page.click(RUN_MENU)
+        page.click(RUN_ALL, timeout=10_000)
+        for _ in range(20):
+            prompts = _code_cell_prompts(page)
+            if prompts and prompts[0] not in ("[ ]:", ""):
+                started = True
+                break
+            page.wait_for_timeout(250)
+    # Done when every code cell shows an execution count (not "[ ]" or "[*]") and the kernel is idle.
+    while True:
+        prompts = _code_cell_prompts(page)
+        if prompts and all(p not in ("[ ]:", "[*]:", "") for p in prompts):
+            if page.query_selector(KERNEL_IDLE):
+                break
+        if time.monotonic() > deadline:
+            raise NotebookError(f"Run All did not finish in {timeout_s:.0f} s; prompts {prompts}")
+        page.wait_for_timeout(250)
+    errors = [
+        text for text in page.eval_on_selector_all(ERROR_OUTPUT, "els => els.map(e => e.innerText)")
+        if "Traceback" in text or "Error" in text
+    ]
+    if errors:
+        raise NotebookError("a cell raised:\n" + "\n---\n".join(errors))
+
+
+def canvas(page: Page, index: int = 0) -> Locator:
+    """The ``index``-th output canvas (pythreejs renderer) on the page."""
+    return page.locator(CANVAS).nth(index)
+
+
+def screenshot_canvas(page: Page, index: int = 0) -> Image.Image:
+    """RGB screenshot of the ``index``-th output canvas."""
+    png = canvas(page, index).screenshot(animations="disabled")
+    return Image.open(io.BytesIO(png)).convert("RGB")
+
+
+def distinct_colors(image: Image.Image) -> int:
+    """Number of distinct RGB colours (1 for a blank canvas)."""
+    return len(np.unique(np.asarray(image.convert("RGB")).reshape(-1, 3), axis=0))
+
+
+def changed_pixels(a: Image.Image, b: Image.Image, threshold: int = 40) -> int:
+    """Pixels whose largest channel difference between ``a`` and ``b`` exceeds ``threshold``."""
+    diff = np.asarray(ImageChops.difference(a.convert("RGB"), b.convert("RGB")))
+    return int((diff.max(axis=-1) > threshold).sum())
+
+
+def wait_for_canvas(page: Page, index: int = 0, timeout_s: float = 60.0, min_colors: int = 20) -> Locator:
+    """Wait until the ``index``-th canvas is visible and drawn (at least ``min_colors`` colours)."""
+    deadline = time.monotonic() + timeout_s
+    loc = canvas(page, index)
+    loc.wait_for(state="visible", timeout=timeout_s * 1000)
+    loc.scroll_into_view_if_needed()
+    while distinct_colors(screenshot_canvas(page, index)) < min_colors:
+        if time.monotonic() > deadline:
+            raise NotebookError(f"canvas {index} still blank after {timeout_s:.0f} s")
+        page.wait_for_timeout(250)
+    return loc
+
+
+def wait_for_canvas_change(
+    page: Page, before: Image.Image, index: int = 0, min_changed: int = 200, timeout_s: float = 20.0
+) -> Image.Image:
+    """Screenshot the canvas until it differs from ``before`` in ``min_changed`` pixels, then
+    once more after a short settle (several kernel messages make one frame)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        page.wait_for_timeout(200)
+        after = screenshot_canvas(page, index)
+        if changed_pixels(before, after) >= min_changed:
+            break
+        if time.monotonic() > deadline:
+            raise NotebookError(f"canvas {index} did not change within {timeout_s:.0f} s")
+    page.wait_for_timeout(500)
+    return screenshot_canvas(page, index)
+
+
+def slider(page: Page, index: int = 0) -> Locator:
+    """The ``index``-th ipywidgets slider on the page."""
+    return page.locator(SLIDER).nth(index)
+
+
+def slider_value(page: Page, index: int = 0) -> int:
+    """Current value of the ``index``-th slider, read from its handle's ``aria-valuenow``."""
+    return int(float(slider(page, index).locator(".noUi-handle").get_attribute("aria-valuenow")))
+
+
+def slider_max(page: Page, index: int = 0) -> int:
+    """Maximum of the ``index``-th slider (``aria-valuemax`` of its handle)."""
+    return int(float(slider(page, index).locator(".noUi-handle").get_attribute("aria-valuemax")))
+
+
+def move_slider(page: Page, value: int, index: int = 0) -> None:
+    """Set the ``index``-th slider to ``value`` by typing into its editable readout + Enter."""
+    readout = slider(page, index).locator(".widget-readout")
+    readout.click()
+    page.keyboard.press("Control+A")
+    page.keyboard.type(str(value))
+    page.keyboard.press("Enter")
+    _wait_for_slider(page, value, index)
+
+
+def press_slider_key(page: Page, key: str, times: int = 1, index: int = 0) -> int:
+    """Focus the ``index``-th slider's handle and press ``key`` (ArrowRight, PageUp, End, ...)
+    ``times`` times; returns the new slider value."""
+    handle = slider(page, index).locator(".noUi-handle")
+    handle.focus()
+    for _ in range(times):
+        handle.press(key)
+    page.wait_for_timeout(100)
+    return slider_value(page, index)
+
+
+def _wait_for_slider(page: Page, value: int, index: int, timeout_s: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while slider_value(page, index) != value:
+        if time.monotonic() > deadline:
+            raise NotebookError(f"slider {index} is at {slider_value(page, index)}, not {value}")
+        page.wait_for_timeout(100)
+
+
+def notebook_canvas_screenshots(
+    page: Page,
+    server: Any,
+    relpath: str,
+    frames: tuple[int, int | None] = (0, None),
+    canvas_index: int = 0,
+    slider_index: int = 0,
+    save_dir: Path | None = None,
+) -> tuple[Image.Image, Image.Image]:
+    """Open a notebook, run all, and screenshot one 3D canvas at two slider positions.
+
+    frames: slider values of the two shots; ``None`` for the second means half the slider's
+    range. The second shot waits until the canvas has changed (``NotebookError`` if it never
+    does). With ``save_dir`` the shots are written there as ``<stem>_frame<N>.png``.
+    Returns ``(first, second)`` RGB images.
+    """
+    open_notebook(page, server, relpath)
+    run_all(page)
+    wait_for_canvas(page, canvas_index)
+    first_frame, second_frame = frames
+    if second_frame is None:
+        second_frame = slider_max(page, slider_index) // 2
+    if slider_value(page, slider_index) != first_frame:
+        before = screenshot_canvas(page, canvas_index)
+        move_slider(page, first_frame, slider_index)
+        wait_for_canvas_change(page, before, canvas_index)
+    page.wait_for_timeout(300)
+    first = screenshot_canvas(page, canvas_index)
+    move_slider(page, second_frame, slider_index)
+    second = wait_for_canvas_change(page, first, canvas_index)
+    if save_dir is not None:
+        stem = Path(relpath).stem
+        first.save(Path(save_dir) / f"{stem}_frame{first_frame}.png")
+        second.save(Path(save_dir) / f"{stem}_frame{second_frame}.png")
+    return first, second

@@ -1,0 +1,346 @@
+"""Quantities every relational feature shares: layout, facing direction, body units, velocities.
+
+A :class:`PoseContext` wraps one canonical position array ``pos`` (frames, len(ROLES), 3),
+Y-up, metres, at one frame rate, and computes each shared quantity at most once, on first
+use: :func:`compute_features` builds one context per call and hands it to every feature, so
+nine features that need the facing direction compute it once. A context never changes its
+input and holds no state beyond this memo; feature functions stay pure.
+
+Layout: the positions are copied once into ``coords`` of shape (len(ROLES), 3, frames), so
+that every coordinate of every role is one contiguous (frames,) row -- numpy arithmetic on
+contiguous rows is an order of magnitude faster than on the strided ``pos[:, j, k]`` views.
+
+Body units (Müller, Röder and Clausen 2005, "Efficient content-based retrieval of motion
+capture data", SIGGRAPH 2005, section 3: thresholds are given relative to the actor's size,
+e.g. in humerus lengths) are medians over frames of one bone length or joint distance, so a
+few bad frames do not move them.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..body import ANALYSIS_FPS, ROLE_INDEX, ROLES
+
+__all__ = [
+    "PoseContext",
+    "as_context",
+    "check_positions",
+    "femur_length",
+    "hip_width",
+    "humerus_length",
+    "shoulder_width",
+]
+
+_N_ROLES = len(ROLES)
+_TRANSPOSE_BLOCK = 512  # frames per block: a block's rows stay in L1/L2 while transposed
+
+
+def check_positions(pos: np.ndarray, fps: float = ANALYSIS_FPS) -> np.ndarray:
+    """Validate a canonical position array and return it as a float32/float64 ndarray.
+
+    Parameters
+    ----------
+    pos : (F, len(ROLES), 3) positions, Y-up, metres, roles in ``workbench.body.ROLES`` order.
+    fps : frame rate of ``pos`` in frames per second, > 0.
+
+    Returns
+    -------
+    The same data as a float32 (if given float32) or float64 array.
+    """
+    arr = np.asarray(pos)
+    if arr.ndim != 3 or arr.shape[1] != _N_ROLES or arr.shape[2] != 3:
+        raise ValueError(
+            f"pos: expected canonical positions of shape (frames, {_N_ROLES}, 3) "
+            f"(roles in workbench.body.ROLES order), got shape {arr.shape}")
+    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise ValueError(f"pos: expected a float array, got dtype {arr.dtype}")
+    if arr.dtype != np.float32:
+        arr = arr.astype(np.float64, copy=False)
+    if not (np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps: expected a positive frame rate, got {fps!r}")
+    return arr
+
+
+def _transpose_roles(pos: np.ndarray) -> np.ndarray:
+    """(F, R, 3) -> contiguous (R, 3, F), copied block by block (a single strided copy is ~5x slower)."""
+    n = pos.shape[0]
+    flat = pos.reshape(n, _N_ROLES * 3)
+    out = np.empty((_N_ROLES * 3, n), dtype=pos.dtype)
+    for start in range(0, n, _TRANSPOSE_BLOCK):
+        stop = start + _TRANSPOSE_BLOCK
+        out[:, start:stop] = flat[start:stop].T
+    return out.reshape(_N_ROLES, 3, n)
+
+
+def _distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per-frame Euclidean distance of two (3, F) point rows -> (F,)."""
+    dx = a[0] - b[0]
+    dy = a[1] - b[1]
+    dz = a[2] - b[2]
+    return np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+def _median(values: np.ndarray) -> float:
+    """Median over frames ignoring NaN; NaN for an empty clip (no warning)."""
+    if values.size == 0:
+        return float("nan")
+    return float(np.nanmedian(values)) if np.isnan(values).any() else float(np.median(values))
+
+
+def _role_rows(pos: np.ndarray, role: str) -> np.ndarray:
+    """(3, F) view of one role of a (F, R, 3) array."""
+    return pos[:, ROLE_INDEX[role], :].T
+
+
+def _humerus_length(rows) -> float:
+    left = _distance(rows("l_shoulder"), rows("l_elbow"))
+    right = _distance(rows("r_shoulder"), rows("r_elbow"))
+    return _median(0.5 * (left + right))
+
+
+def _femur_length(rows) -> float:
+    left = _distance(rows("l_hip"), rows("l_knee"))
+    right = _distance(rows("r_hip"), rows("r_knee"))
+    return _median(0.5 * (left + right))
+
+
+def _shoulder_width(rows) -> float:
+    return _median(_distance(rows("l_shoulder"), rows("r_shoulder")))
+
+
+def _hip_width(rows) -> float:
+    return _median(_distance(rows("l_hip"), rows("r_hip")))
+
+
+def humerus_length(pos: np.ndarray) -> float:
+    """Humerus length (shoulder joint to elbow), metres: median over frames of the mean of
+    the left and right upper-arm lengths. ``pos``: (F, len(ROLES), 3), metres.
+
+    The unit "hl" of Müller, Röder and Clausen (2005) for distances and speeds."""
+    pos = check_positions(pos)
+    return _humerus_length(lambda r: _role_rows(pos, r))
+
+
+def femur_length(pos: np.ndarray) -> float:
+    """Femur length (hip joint to knee), metres: median over frames of the mean of the left
+    and right thigh lengths. ``pos``: (F, len(ROLES), 3), metres."""
+    pos = check_positions(pos)
+    return _femur_length(lambda r: _role_rows(pos, r))
+
+
+def shoulder_width(pos: np.ndarray) -> float:
+    """Shoulder width (left to right shoulder joint), metres, median over frames.
+    ``pos``: (F, len(ROLES), 3), metres. The unit "sw" of Müller et al. (2005)."""
+    pos = check_positions(pos)
+    return _shoulder_width(lambda r: _role_rows(pos, r))
+
+
+def hip_width(pos: np.ndarray) -> float:
+    """Hip width (left to right hip joint), metres, median over frames.
+    ``pos``: (F, len(ROLES), 3), metres. The unit "hw" of Müller et al. (2005)."""
+    pos = check_positions(pos)
+    return _hip_width(lambda r: _role_rows(pos, r))
+
+
+def _unit_horizontal(x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Normalise the horizontal vectors (x, 0, z); zero vectors stay zero."""
+    norm = np.sqrt(x * x + z * z)
+    tiny = np.finfo(norm.dtype).tiny
+    inv = 1.0 / np.maximum(norm, tiny)
+    inv[norm <= tiny] = 0.0
+    return x * inv, z * inv
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    """Normalise (3, F) vectors; zero vectors stay zero."""
+    norm = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    tiny = np.finfo(norm.dtype).tiny
+    inv = 1.0 / np.maximum(norm, tiny)
+    inv[norm <= tiny] = 0.0
+    return v * inv
+
+
+def centred_velocity(x: np.ndarray, fps: float, window: int = 5) -> np.ndarray:
+    """Average velocity over a centred window, along the last axis (frames).
+
+    ``v[t] = (x[t + h] - x[t - h]) * fps / (2 h)`` with ``h = window // 2``; near the ends
+    the window is clipped to the clip (one-sided), a one-frame clip has velocity 0.
+
+    Parameters
+    ----------
+    x : (..., F) float array, e.g. (3, F) coordinates in metres.
+    fps : frame rate, frames per second.
+    window : odd number of frames >= 3 (5 frames = 1/6 s at 30 fps).
+
+    Returns
+    -------
+    (..., F) array of the same dtype, units of ``x`` per second.
+    """
+    if window < 3 or window % 2 == 0:
+        raise ValueError(f"window: expected an odd number of frames >= 3, got {window!r}")
+    n = x.shape[-1]
+    h = window // 2
+    v = np.empty_like(x)
+    if n < 2:
+        v[...] = 0.0
+        return v
+    if n > 2 * h:
+        np.subtract(x[..., 2 * h:], x[..., :-2 * h], out=v[..., h:n - h])
+        v[..., h:n - h] *= fps / (2 * h)
+        edge = np.r_[0:h, n - h:n]
+    else:
+        edge = np.arange(n)
+    lo = np.maximum(edge - h, 0)
+    hi = np.minimum(edge + h, n - 1)
+    scale = (fps / (hi - lo)).astype(x.dtype)
+    v[..., edge] = (x[..., hi] - x[..., lo]) * scale
+    return v
+
+
+class PoseContext:
+    """Memo of the quantities shared by relational features for one position array.
+
+    Parameters
+    ----------
+    pos : (F, len(ROLES), 3) float32 or float64, Y-up, metres, roles in ``ROLES`` order.
+    fps : frame rate of ``pos`` (frames per second).
+
+    All rows returned are contiguous (F,) or (3, F) arrays in the dtype of ``pos``
+    (float32 stays float32; anything else becomes float64). Do not modify them.
+    """
+
+    def __init__(self, pos: np.ndarray, fps: float = ANALYSIS_FPS):
+        self.pos = check_positions(pos, fps)
+        self.fps = float(fps)
+        self.n_frames = int(self.pos.shape[0])
+        self.dtype = self.pos.dtype
+        self.coords = _transpose_roles(self.pos)
+        self._memo: dict = {}
+
+    def _cached(self, key, compute):
+        if key not in self._memo:
+            self._memo[key] = compute()
+        return self._memo[key]
+
+    # --- positions -----------------------------------------------------------------
+    def p(self, role: str) -> np.ndarray:
+        """(3, F) contiguous position rows (x, y, z) of one role, metres."""
+        try:
+            return self.coords[ROLE_INDEX[role]]
+        except KeyError:
+            raise ValueError(f"unknown role {role!r}; roles are {ROLES}") from None
+
+    def rel(self, role: str, origin: str) -> np.ndarray:
+        """(3, F) vector from ``origin`` to ``role``, metres (memoised)."""
+        return self._cached(("rel", role, origin), lambda: self.p(role) - self.p(origin))
+
+    @property
+    def lowest_y(self) -> np.ndarray:
+        """(F,) lowest height over all roles in each frame (the body's floor level), metres."""
+        return self._cached("lowest_y", lambda: self.coords[:, 1, :].min(axis=0))
+
+    # --- body frame ----------------------------------------------------------------
+    @property
+    def left(self) -> np.ndarray:
+        """(3, F) body left vector: (l_hip - r_hip) + (l_shoulder - r_shoulder), metres.
+
+        Hips and shoulders together so that the pelvis/shoulder counter-rotation of a
+        walk averages out."""
+        return self._cached("left", lambda: self.rel("l_hip", "r_hip") + self.rel("l_shoulder", "r_shoulder"))
+
+    @property
+    def forward(self) -> tuple[np.ndarray, np.ndarray]:
+        """Facing direction as horizontal unit vectors (fx, fz), each (F,) (fy = 0).
+
+        ``forward = left x up`` projected on the floor, i.e. ``(-left_z, 0, left_x)``
+        normalised (Y-up, right-handed: a body whose left points to +X faces +Z). Frames
+        where hips and shoulders are vertical (no horizontal left vector) give (0, 0)."""
+        def compute():
+            left = self.left
+            return _unit_horizontal(-left[2], left[0])
+        return self._cached("forward", compute)
+
+    @property
+    def hip_axis(self) -> np.ndarray:
+        """(3, F) unit vector from the right to the left hip joint."""
+        return self._cached("hip_axis", lambda: _unit(self.rel("l_hip", "r_hip")))
+
+    @property
+    def shoulder_axis(self) -> np.ndarray:
+        """(3, F) unit vector from the right to the left shoulder joint."""
+        return self._cached("shoulder_axis", lambda: _unit(self.rel("l_shoulder", "r_shoulder")))
+
+    @property
+    def spine_up(self) -> np.ndarray:
+        """(3, F) unit vector from the chest to the neck (the body's own "up")."""
+        return self._cached("spine_up", lambda: _unit(self.rel("neck", "chest")))
+
+    # --- body units ----------------------------------------------------------------
+    def _rows(self, role: str) -> np.ndarray:
+        return self.p(role)
+
+    @property
+    def humerus_length(self) -> float:
+        """Humerus length, metres (see :func:`humerus_length`)."""
+        return self._cached("humerus_length", lambda: _humerus_length(self._rows))
+
+    @property
+    def femur_length(self) -> float:
+        """Femur length, metres (see :func:`femur_length`)."""
+        return self._cached("femur_length", lambda: _femur_length(self._rows))
+
+    @property
+    def shoulder_width(self) -> float:
+        """Shoulder width, metres (see :func:`shoulder_width`)."""
+        return self._cached("shoulder_width", lambda: _shoulder_width(self._rows))
+
+    @property
+    def hip_width(self) -> float:
+        """Hip width, metres (see :func:`hip_width`)."""
+        return self._cached("hip_width", lambda: _hip_width(self._rows))
+
+    # --- motion --------------------------------------------------------------------
+    def velocity(self, role: str, window: int = 5) -> np.ndarray:
+        """(3, F) velocity of a role, m/s, averaged over a centred window of frames."""
+        return self._cached(("velocity", role, window),
+                            lambda: centred_velocity(self.p(role), self.fps, window))
+
+    def speed(self, role: str, window: int = 5) -> np.ndarray:
+        """(F,) speed of a role, m/s, over a centred window of frames."""
+        def compute():
+            v = self.velocity(role, window)
+            return np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        return self._cached(("speed", role, window), compute)
+
+    def forward_velocity(self, role: str, window: int = 5) -> np.ndarray:
+        """(F,) velocity of a role relative to the root, projected on the facing direction, m/s.
+
+        Positive = moving forward relative to the body; rotating or translating the whole
+        body leaves it unchanged."""
+        def compute():
+            v = self.velocity(role, window) - self.velocity("root", window)
+            fx, fz = self.forward
+            return v[0] * fx + v[2] * fz
+        return self._cached(("forward_velocity", role, window), compute)
+
+
+def as_context(pos: np.ndarray, fps: float, ctx: PoseContext | None) -> PoseContext:
+    """The context a feature works on: ``ctx`` if given (it must describe ``pos``), else a new one."""
+    if ctx is None:
+        return PoseContext(pos, fps)
+    n = np.shape(pos)[0] if pos is not None else ctx.n_frames
+    if n != ctx.n_frames or float(fps) != ctx.fps:
+        raise ValueError(
+            f"ctx describes {ctx.n_frames} frames at {ctx.fps} fps, but pos has {n} frames at {fps} fps")
+    return ctx
+
+
+def roles_exist(roles: Sequence[str], what: str) -> tuple[str, ...]:
+    """Validate role names; returns them as a tuple."""
+    roles = tuple(roles)
+    unknown = [r for r in roles if r not in ROLE_INDEX]
+    if unknown:
+        raise ValueError(f"{what}: unknown role(s) {unknown}; roles are {ROLES}")
+    return roles

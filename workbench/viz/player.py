@@ -1,0 +1,564 @@
+"""3D skeleton player for Jupyter: pythreejs scene + ipywidgets play/pause and frame slider.
+
+``play(m)`` shows one clip; ``play(walk, punch)`` shows several side by side (offset along X)
+under one shared slider. Inputs are duck-typed Motion objects (anything with
+``global_positions()``, ``parents``, ``fps`` and optionally ``joint_names``/``source``) or raw
+arrays ``positions=(F, J, 3)``, ``parents=(J,)``, ``fps=``.
+
+How it draws: every joint is a small sphere ``Mesh`` and every bone (joint -> parent) is a unit
+cylinder ``Mesh`` placed at the bone's midpoint, rotated from +Y onto the bone direction and
+scaled along Y to the bone length. pythreejs' old three.js (r97) cannot animate vertices of a
+geometry in the browser, so the kernel moves the objects: all per-frame transforms are
+precomputed once, vectorised over frames and bones, as float32 arrays; a slider change only
+indexes them and assigns the traits (one comm message per object, batched with
+``hold_sync``).
+
+Time: the shared slider counts frames of a *timeline* running at the highest clip rate; clip
+``c`` shows frame ``round(i * fps_c / timeline_fps)`` (held on its last frame once it ends), so
+clips of different rates stay in sync. ``Play`` ticks at most ``MAX_TICK_HZ`` times a second:
+``interval = round(1000 * step / timeline_fps)`` ms with ``step = max(1, round(timeline_fps /
+MAX_TICK_HZ))`` frames per tick, e.g. 30 fps -> 1 frame every 33 ms, 120 fps -> 4 frames every
+33 ms, so a high-rate clip still plays in real time without flooding the kernel.
+
+Display coordinates are Y-up (three.js convention); ``up="z"`` inputs are rotated by -90 deg
+about X, ``(x, y, z) -> (x, z, -y)``, and everything is multiplied by ``unit_scale``.
+"""
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import ipywidgets as widgets
+import numpy as np
+import pythreejs as three
+from scipy.spatial.transform import Rotation
+
+MAX_TICK_HZ: float = 30.0
+"""Upper bound on Play ticks per second (kernel round trips per second while playing)."""
+
+JOINT_RADIUS: float = 0.022
+"""Joint sphere radius as a fraction of the figure height."""
+BONE_RADIUS: float = 0.011
+"""Bone cylinder radius as a fraction of the figure height."""
+
+LEFT_COLOR = "#2f6fd6"
+RIGHT_COLOR = "#d94a3d"
+CENTER_COLOR = "#505050"
+BACKGROUND_COLOR = "#f4f4f4"
+
+# Side of a joint from its name: "LeftArm", "Shoulder_L", "LHipJoint", "l_hip", "lhumerus"
+# (CMU ASF names put a bare l/r before the bone name).
+_ASF_BONES = "clavicle|humerus|radius|wrist|hand|fingers|thumb|femur|tibia|foot|toes|hipjoint"
+_SIDE_PATTERNS = {
+    side: re.compile(
+        rf"^{word}|^(?i:{c})(?=[_\-.\s])|^{c}(?=[A-Z])|[_\-.\s](?i:{c})$|^{c.lower()}(?:{_ASF_BONES})",
+    )
+    for side, word, c in (("left", "(?i:left)", "L"), ("right", "(?i:right)", "R"))
+}
+
+
+def joint_side(name: str) -> str:
+    """``"left"``, ``"right"`` or ``"center"`` for a joint name (colouring only)."""
+    for side, pattern in _SIDE_PATTERNS.items():
+        if pattern.search(name):
+            return side
+    return "center"
+
+
+def to_y_up(positions: np.ndarray, up: str) -> np.ndarray:
+    """Express ``(..., 3)`` points of a ``up``-axis frame ("y" or "z") in Y-up coordinates.
+
+    Z-up is rotated by -90 deg about X: ``(x, y, z) -> (x, z, -y)`` (right-handed, the old
+    +Z becomes +Y and the old +Y points away from the default camera, along -Z).
+    """
+    up = up.lower()
+    if up == "y":
+        return positions
+    if up == "z":
+        return np.stack([positions[..., 0], positions[..., 2], -positions[..., 1]], axis=-1)
+    raise ValueError(f"up: expected 'y' or 'z', got {up!r}")
+
+
+def bone_transforms(
+    positions: np.ndarray, parents: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per-frame placement of a unit +Y cylinder on every bone (parent joint -> child joint).
+
+    positions: ``(F, J, 3)`` joint positions; parents: ``(J,)`` int, -1 for roots.
+    Returns ``(children (B,), midpoints (F, B, 3), quaternions (F, B, 4), lengths (F, B))``:
+    bone ``b`` joins ``children[b]`` to its parent; quaternions are scalar-last ``(x, y, z, w)``
+    (scipy and three.js order) rotating +Y onto the bone direction. Zero-length bones get the
+    identity rotation. All outputs are float32 except ``children`` (int64).
+    """
+    children = np.flatnonzero(parents >= 0)
+    heads = positions[:, parents[children]].astype(np.float64)
+    tails = positions[:, children].astype(np.float64)
+    vectors = tails - heads
+    lengths = np.linalg.norm(vectors, axis=-1)
+    safe = np.where(lengths > 0, lengths, 1.0)
+    directions = vectors / safe[..., None]
+    # Rotation of +Y onto d: axis = y x d = (d_z, 0, -d_x), angle = arccos(d_y).
+    axes = np.stack([directions[..., 2], np.zeros_like(lengths), -directions[..., 0]], axis=-1)
+    axis_norm = np.linalg.norm(axes, axis=-1)
+    angles = np.arccos(np.clip(directions[..., 1], -1.0, 1.0))
+    # Bone along -Y: any horizontal axis works; use +X.
+    antiparallel = (axis_norm < 1e-9) & (directions[..., 1] < 0)
+    axes = np.where(antiparallel[..., None], [1.0, 0.0, 0.0], axes)
+    axis_norm = np.where(antiparallel, 1.0, axis_norm)
+    rotvecs = np.where(
+        (axis_norm > 1e-9)[..., None], axes / np.maximum(axis_norm, 1e-12)[..., None] * angles[..., None], 0.0
+    )
+    quats = Rotation.from_rotvec(rotvecs.reshape(-1, 3)).as_quat().reshape(*lengths.shape, 4)
+    midpoints = 0.5 * (heads + tails)
+    return (
+        children.astype(np.int64),
+        midpoints.astype(np.float32),
+        quats.astype(np.float32),
+        lengths.astype(np.float32),
+    )
+
+
+def timeline(n_frames: Sequence[int], fps: Sequence[float]) -> tuple[float, np.ndarray]:
+    """Shared timeline of several clips.
+
+    Returns ``(timeline_fps, frame_map)``: the timeline runs at the highest clip rate and
+    ``frame_map[i, c]`` (int64, shape ``(T, C)``) is the frame of clip ``c`` shown at timeline
+    frame ``i``: ``min(round(i * fps_c / timeline_fps), n_c - 1)``. ``T`` covers the longest
+    clip; a single clip maps onto itself (``T = n_frames``).
+    """
+    n = np.asarray(n_frames, dtype=np.int64)
+    rates = np.asarray(fps, dtype=np.float64)
+    timeline_fps = float(rates.max())
+    length = int(np.max(np.round((n - 1) * timeline_fps / rates))) + 1
+    ticks = np.arange(length, dtype=np.float64)[:, None]
+    frame_map = np.minimum(np.round(ticks * rates / timeline_fps).astype(np.int64), n - 1)
+    return timeline_fps, frame_map
+
+
+def playback_timing(fps: float, max_tick_hz: float = MAX_TICK_HZ) -> tuple[int, int]:
+    """``(step, interval_ms)`` for ``ipywidgets.Play`` so that ``fps`` frames play in real time.
+
+    ``step = max(1, round(fps / max_tick_hz))`` frames per tick, ``interval_ms =
+    round(1000 * step / fps)``; e.g. 30 -> (1, 33), 25 -> (1, 40), 120 -> (4, 33).
+    """
+    if not fps > 0:
+        raise ValueError(f"fps must be > 0, got {fps!r}")
+    step = max(1, int(round(fps / max_tick_hz)))
+    return step, max(1, int(round(1000.0 * step / fps)))
+
+
+def side_by_side_offsets(clips: Sequence[np.ndarray], gap: float) -> np.ndarray:
+    """X offsets ``(C, 3)`` float64 that put clips' whole-clip bounding boxes next to each other.
+
+    clips: ``(F_c, J_c, 3)`` Y-up positions. Boxes are laid out left to right in argument
+    order with ``gap`` between them and the row is centred on X = 0; Y and Z are not moved.
+    A single clip is not moved (offset zero).
+    """
+    offsets = np.zeros((len(clips), 3))
+    if len(clips) < 2:
+        return offsets
+    x_min = np.array([float(c[..., 0].min()) for c in clips])
+    x_max = np.array([float(c[..., 0].max()) for c in clips])
+    widths = x_max - x_min
+    starts = np.concatenate([[0.0], np.cumsum(widths[:-1] + gap)])
+    total = starts[-1] + widths[-1]
+    offsets[:, 0] = starts - x_min - 0.5 * total
+    return offsets
+
+
+def look_at_quaternion(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Camera orientation ``(x, y, z, w)`` looking from ``eye`` at ``target`` (three.js cameras
+    look down their local -Z with local +Y towards ``up``)."""
+    z_axis = np.asarray(eye, float) - np.asarray(target, float)
+    z_axis /= np.linalg.norm(z_axis)
+    x_axis = np.cross(up, z_axis)
+    x_axis /= np.linalg.norm(x_axis)
+    y_axis = np.cross(z_axis, x_axis)
+    return Rotation.from_matrix(np.column_stack([x_axis, y_axis, z_axis])).as_quat()
+
+
+def fit_distance(
+    points: np.ndarray,
+    target: np.ndarray,
+    direction: np.ndarray,
+    fov_deg: float,
+    aspect: float,
+    margin: float = 1.08,
+) -> float:
+    """Distance from ``target`` along ``direction`` at which a camera looking at ``target``
+    (vertical field of view ``fov_deg``, width/height ``aspect``) sees all ``points (N, 3)``
+    with ``margin`` to spare. A point at ``rel = p - target`` is at depth ``d - rel.z`` and
+    must satisfy ``|rel.x| <= depth tan(hfov/2) / margin`` (same for y with the vertical fov).
+    """
+    rotation = Rotation.from_quat(look_at_quaternion(direction, np.zeros(3), np.array([0.0, 1.0, 0.0])))
+    rel = rotation.inv().apply(np.asarray(points, float) - np.asarray(target, float))  # camera axes
+    tan_v = np.tan(np.radians(fov_deg) / 2)
+    tan_h = tan_v * aspect
+    needed = rel[:, 2] + margin * np.maximum(np.abs(rel[:, 0]) / tan_h, np.abs(rel[:, 1]) / tan_v)
+    return float(max(needed.max(), 1.05 * np.linalg.norm(rel, axis=1).max() * 0 + 1e-6, 1e-6))
+
+
+def _nice_step(x: float) -> float:
+    """Smallest of 1, 2, 5 x 10^k that is >= x."""
+    power = 10.0 ** np.floor(np.log10(x))
+    for factor in (1.0, 2.0, 5.0, 10.0):
+        if factor * power >= x * (1 - 1e-9):
+            return float(factor * power)
+    return float(10 * power)
+
+
+@dataclass
+class _Clip:
+    positions: np.ndarray  # (F, J, 3) float64, file frame, file units
+    parents: np.ndarray  # (J,) int64
+    fps: float
+    joint_names: list[str] | None
+    label: str
+
+
+def _check_clip(positions: Any, parents: Any, fps: Any, what: str) -> tuple[np.ndarray, np.ndarray, float]:
+    pos = np.asarray(positions, dtype=np.float64)
+    if pos.ndim != 3 or pos.shape[2] != 3 or pos.shape[0] < 1 or pos.shape[1] < 1:
+        raise ValueError(f"{what}: positions must have shape (frames, joints, 3), got {pos.shape}")
+    if not np.all(np.isfinite(pos)):
+        frame = int(np.flatnonzero(~np.isfinite(pos).all(axis=(1, 2)))[0])
+        raise ValueError(f"{what}: positions contain NaN/inf (first at frame {frame})")
+    par = np.asarray(parents)
+    if par.shape != (pos.shape[1],) or not np.issubdtype(par.dtype, np.integer):
+        raise ValueError(
+            f"{what}: parents must be an integer array of shape ({pos.shape[1]},), got "
+            f"{par.dtype} {par.shape}"
+        )
+    par = par.astype(np.int64)
+    bad = np.flatnonzero((par < -1) | (par >= len(par)) | (par == np.arange(len(par))))
+    if bad.size:
+        raise ValueError(f"{what}: parents[{bad[0]}] = {par[bad[0]]} is not -1 or another joint index")
+    try:
+        rate = float(fps)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what}: fps must be a number, got {fps!r}") from None
+    if not (np.isfinite(rate) and rate > 0):
+        raise ValueError(f"{what}: fps must be > 0, got {fps!r}")
+    return pos, par, rate
+
+
+def _gather_clips(
+    motions: Sequence[Any],
+    positions: Any,
+    parents: Any,
+    fps: Any,
+    labels: Sequence[str] | None,
+) -> list[_Clip]:
+    clips: list[_Clip] = []
+    for k, m in enumerate(motions):
+        if not callable(getattr(m, "global_positions", None)):
+            raise TypeError(
+                f"play(): argument {k} is a {type(m).__name__}, expected a Motion "
+                "(with global_positions(), parents, fps); pass raw arrays as positions=, parents=, fps="
+            )
+        pos, par, rate = _check_clip(m.global_positions(), m.parents, m.fps, f"motion {k}")
+        names = list(getattr(m, "joint_names", None) or []) or None
+        source = getattr(m, "source", None)
+        clips.append(_Clip(pos, par, rate, names, Path(source).stem if source else f"clip {k}"))
+    if positions is not None:
+        if isinstance(positions, np.ndarray) and positions.ndim == 3:
+            positions = [positions]
+        n = len(positions)
+        if parents is None or fps is None:
+            raise ValueError("play(): positions= needs parents= and fps=")
+        par_list = [parents] * n if np.ndim(parents[0] if len(parents) else 0) == 0 else list(parents)
+        fps_list = [fps] * n if np.ndim(fps) == 0 else list(fps)
+        if len(par_list) != n or len(fps_list) != n:
+            raise ValueError(
+                f"play(): {n} positions arrays but {len(par_list)} parents and {len(fps_list)} fps"
+            )
+        for k, (p, q, r) in enumerate(zip(positions, par_list, fps_list)):
+            pos, par, rate = _check_clip(p, q, r, f"positions[{k}]")
+            clips.append(_Clip(pos, par, rate, None, f"clip {len(clips)}"))
+    elif parents is not None or fps is not None:
+        raise ValueError(
+            "play(): parents=/fps= only apply to positions= arrays; Motion objects carry their own "
+            "(use m.resample(fps) to change a Motion's rate)"
+        )
+    if not clips:
+        raise ValueError("play(): nothing to show; pass Motion objects or positions=, parents=, fps=")
+    if labels is not None:
+        labels = list(labels)
+        if len(labels) != len(clips):
+            raise ValueError(f"play(): {len(labels)} labels for {len(clips)} clips")
+        for clip, label in zip(clips, labels):
+            clip.label = str(label)
+    return clips
+
+
+class Player(widgets.VBox):
+    """A pythreejs skeleton player (an ``ipywidgets.VBox``: renderer above, controls below).
+
+    Attributes:
+        renderer, scene, camera, controls: the pythreejs objects.
+        play: ``ipywidgets.Play`` (jslinked to ``slider``); slider: ``IntSlider`` over timeline
+            frames ``0 .. len(frame_map) - 1``; time_label: ``Label`` with time and frames.
+        timeline_fps: float; frame_map: ``(T, C)`` int64 clip frame at each timeline frame.
+        positions: list of ``(F_c, J_c, 3)`` float32 display positions (Y-up, scaled, offset).
+        offsets: ``(C, 3)`` float64 offset added to each clip (side-by-side layout).
+        joint_meshes[c][j]: sphere of joint j of clip c; bone_meshes[c][b]: cylinder of bone b,
+            joining bone_children[c][b] to its parent.
+    """
+
+    def __init__(
+        self,
+        clips: Sequence[_Clip],
+        *,
+        up: str = "y",
+        unit_scale: float = 1.0,
+        show_labels: bool | None = None,
+        width: int = 640,
+        height: int = 400,
+    ) -> None:
+        if not unit_scale > 0:
+            raise ValueError(f"unit_scale must be > 0, got {unit_scale!r}")
+        clips = list(clips)
+        display = [to_y_up(c.positions, up) * unit_scale for c in clips]
+        # Figure height: median per-frame vertical extent, so one raised arm does not count.
+        figure_height = max(
+            float(np.median(p[..., 1].max(axis=1) - p[..., 1].min(axis=1))) for p in display
+        )
+        if figure_height <= 0:
+            spans = [float(np.ptp(p.reshape(-1, 3), axis=0).max()) for p in display]
+            figure_height = max(max(spans), 1e-3 * unit_scale) if max(spans) > 0 else 1.0
+        self.figure_height = figure_height
+        self.offsets = side_by_side_offsets(display, gap=0.5 * figure_height)
+        self.positions = [(p + o).astype(np.float32) for p, o in zip(display, self.offsets)]
+        self.timeline_fps, self.frame_map = timeline(
+            [len(p) for p in self.positions], [c.fps for c in clips]
+        )
+        self.labels = [c.label for c in clips]
+
+        # All per-frame bone placements at once, vectorised over frames and bones.
+        self.bone_children: list[np.ndarray] = []
+        self._bone_mid: list[np.ndarray] = []
+        self._bone_quat: list[np.ndarray] = []
+        self._bone_scale: list[np.ndarray] = []
+        min_length = np.float32(1e-4 * figure_height)  # keeps zero-length bones invertible
+        for p, c in zip(self.positions, clips):
+            children, mid, quat, length = bone_transforms(p, c.parents)
+            scale = np.ones((*length.shape, 3), dtype=np.float32)
+            scale[..., 1] = np.maximum(length, min_length)
+            self.bone_children.append(children)
+            self._bone_mid.append(mid)
+            self._bone_quat.append(quat)
+            self._bone_scale.append(scale)
+
+        materials = {
+            side: three.MeshLambertMaterial(color=color)
+            for side, color in (("left", LEFT_COLOR), ("right", RIGHT_COLOR), ("center", CENTER_COLOR))
+        }
+        sphere = three.SphereGeometry(radius=JOINT_RADIUS * figure_height, widthSegments=12, heightSegments=8)
+        cylinder = three.CylinderGeometry(
+            radiusTop=BONE_RADIUS * figure_height,
+            radiusBottom=BONE_RADIUS * figure_height,
+            height=1.0,
+            radialSegments=8,
+        )
+        self.joint_meshes: list[list[three.Mesh]] = []
+        self.bone_meshes: list[list[three.Mesh]] = []
+        first = self.frame_map[0]
+        for c, clip in enumerate(clips):
+            n_joints = self.positions[c].shape[1]
+            sides = [joint_side(n) for n in clip.joint_names] if clip.joint_names else ["center"] * n_joints
+            f = int(first[c])
+            self.joint_meshes.append([
+                three.Mesh(geometry=sphere, material=materials[sides[j]], position=tuple(xyz))
+                for j, xyz in enumerate(self.positions[c][f].tolist())
+            ])
+            self.bone_meshes.append([
+                three.Mesh(
+                    geometry=cylinder,
+                    material=materials[sides[child]],
+                    position=tuple(mid),
+                    quaternion=tuple(quat),
+                    scale=tuple(scale),
+                )
+                for child, mid, quat, scale in zip(
+                    self.bone_children[c].tolist(),
+                    self._bone_mid[c][f].tolist(),
+                    self._bone_quat[c][f].tolist(),
+                    self._bone_scale[c][f].tolist(),
+                )
+            ])
+        self._shown = first.copy()
+
+        # Ground grid under the whole-clip bounding box of every clip.
+        all_points = np.concatenate([p.reshape(-1, 3) for p in self.positions])
+        lo, hi = all_points.min(axis=0).astype(float), all_points.max(axis=0).astype(float)
+        cell = _nice_step(figure_height / 4)
+        extent = max(hi[0] - lo[0], hi[2] - lo[2]) + 2 * figure_height
+        divisions = int(np.ceil(extent / cell / 2)) * 2
+        centre_xz = np.round(0.5 * (lo + hi) / cell) * cell
+        grid = three.GridHelper(
+            size=divisions * cell,
+            divisions=divisions,
+            colorCenterLine="#999999",
+            colorGrid="#c8c8c8",
+            position=(float(centre_xz[0]), float(lo[1]), float(centre_xz[2])),
+        )
+        self.floor_height = float(lo[1])
+
+        children: list[three.Object3D] = [grid, three.AmbientLight(color="#ffffff", intensity=0.55)]
+        for meshes in self.bone_meshes + self.joint_meshes:
+            children.extend(meshes)
+        has_labels = show_labels if show_labels is not None else len(clips) > 1
+        if has_labels:
+            children.extend(self._label_sprites(lo, hi))
+
+        # Camera: in front (+Z), a little to the side and above, just far enough for the
+        # bounding box of every frame (and the labels) to fit the view.
+        self.target = 0.5 * (lo + hi)
+        top = hi[1] + (0.35 * figure_height if has_labels else 0.0)
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], top) for z in (lo[2], hi[2])])
+        fov = 45.0
+        aspect = width / height
+        direction = np.array([0.45, 0.35, 1.0])
+        distance = fit_distance(corners, self.target, direction, fov, aspect)
+        eye = self.target + distance * direction / np.linalg.norm(direction)
+        self.camera = three.PerspectiveCamera(
+            fov=fov,
+            aspect=aspect,
+            near=distance / 100,
+            far=distance * 100,
+            position=tuple(eye.tolist()),
+            quaternion=tuple(look_at_quaternion(eye, self.target, np.array([0.0, 1.0, 0.0])).tolist()),
+            up=(0.0, 1.0, 0.0),
+            # Head light: moves with the camera so the figure stays lit from any orbit angle.
+            children=[three.DirectionalLight(color="#ffffff", position=(0.3, 1.0, 0.5), intensity=0.55)],
+        )
+        children.append(self.camera)
+        self.scene = three.Scene(children=children, background=BACKGROUND_COLOR)
+        self.controls = three.OrbitControls(controlling=self.camera, target=tuple(self.target.tolist()))
+        self.renderer = three.Renderer(
+            camera=self.camera,
+            scene=self.scene,
+            controls=[self.controls],
+            width=width,
+            height=height,
+            antialias=True,
+        )
+        # OrbitControls ignores its target for the first view unless the camera is pointed
+        # again once the view exists; _view_count tracks views being created.
+        self.renderer._view_count = 0
+        self.renderer.observe(self._on_view_count, names="_view_count")
+
+        step, interval = playback_timing(self.timeline_fps)
+        last = len(self.frame_map) - 1
+        self.play = widgets.Play(value=0, min=0, max=last, step=step, interval=interval, repeat=True,
+                                 description="play")
+        self.slider = widgets.IntSlider(value=0, min=0, max=last, step=1, description="frame",
+                                        continuous_update=True,
+                                        layout=widgets.Layout(width=f"{max(width - 320, 200)}px"))
+        widgets.jslink((self.play, "value"), (self.slider, "value"))
+        self.time_label = widgets.Label(value=self._time_text(0))
+        self.slider.observe(self._on_slider, names="value")
+        super().__init__(
+            children=[self.renderer, widgets.HBox([self.play, self.slider, self.time_label])]
+        )
+
+    # -- per-frame update ------------------------------------------------------------------
+    def set_frame(self, i: int) -> None:
+        """Show timeline frame ``i`` (0 .. ``slider.max``); moves the slider too."""
+        i = int(i)
+        if not 0 <= i < len(self.frame_map):
+            raise IndexError(f"frame {i} out of range 0..{len(self.frame_map) - 1}")
+        if self.slider.value != i:
+            self.slider.value = i  # the observer draws it
+        else:
+            self._draw(i)
+
+    def _on_slider(self, change: dict) -> None:
+        self._draw(int(change["new"]))
+
+    def _draw(self, i: int) -> None:
+        for c, f in enumerate(self.frame_map[i].tolist()):
+            if f == self._shown[c]:
+                continue
+            for mesh, xyz in zip(self.joint_meshes[c], self.positions[c][f].tolist()):
+                mesh.position = tuple(xyz)
+            for mesh, mid, quat, scale in zip(
+                self.bone_meshes[c],
+                self._bone_mid[c][f].tolist(),
+                self._bone_quat[c][f].tolist(),
+                self._bone_scale[c][f].tolist(),
+            ):
+                with mesh.hold_sync():
+                    mesh.position = tuple(mid)
+                    mesh.quaternion = tuple(quat)
+                    mesh.scale = tuple(scale)
+            self._shown[c] = f
+        self.time_label.value = self._time_text(i)
+
+    def _time_text(self, i: int) -> str:
+        frames = " ".join(f"{f}" for f in self.frame_map[i].tolist())
+        return f"{i / self.timeline_fps:6.2f} s   frame {frames}"
+
+    # -- scene helpers -----------------------------------------------------------------------
+    def point_camera(self) -> None:
+        """Point the camera at the figures' centre (``camera.lookAt`` in the browser)."""
+        self.camera.lookAt(tuple(self.target.tolist()))
+
+    def _on_view_count(self, change: dict) -> None:
+        if change["new"]:
+            self.point_camera()
+
+    def _label_sprites(self, lo: np.ndarray, hi: np.ndarray) -> list[three.Sprite]:
+        sprites = []
+        text_height = 0.12 * self.figure_height
+        for p, label in zip(self.positions, self.labels):
+            x_centre = 0.5 * float(p[..., 0].min() + p[..., 0].max())
+            z_centre = 0.5 * float(p[..., 2].min() + p[..., 2].max())
+            texture = three.TextTexture(string=label, size=64, color="#303030", squareTexture=False)
+            # TextTexture's canvas is about 0.6 em wide per character plus padding.
+            aspect = max(1.0, 0.6 * len(label) + 0.4)
+            sprites.append(three.Sprite(
+                material=three.SpriteMaterial(map=texture, transparent=True),
+                position=(x_centre, float(hi[1]) + 0.2 * self.figure_height, z_centre),
+                scale=(text_height * aspect, text_height, 1.0),
+            ))
+        return sprites
+
+
+def play(
+    *motions: Any,
+    positions: np.ndarray | Sequence[np.ndarray] | None = None,
+    parents: np.ndarray | Sequence[np.ndarray] | None = None,
+    fps: float | Sequence[float] | None = None,
+    up: str = "y",
+    unit_scale: float = 1.0,
+    labels: Sequence[str] | None = None,
+    width: int = 640,
+    height: int = 400,
+) -> Player:
+    """A 3D player widget for one or several clips (display it, or let it be the cell's value).
+
+    motions: Motion-like objects (``global_positions() -> (F, J, 3)``, ``parents (J,)``,
+        ``fps``; ``joint_names`` colours left/right joints blue/red, ``source`` names the clip).
+    positions: raw ``(F, J, 3)`` joint positions (or a list of them), with ``parents`` ``(J,)``
+        int (-1 for roots; one array for all, or one per clip) and ``fps`` (one or per clip).
+    up: the inputs' up axis, "y" or "z" (Z-up is shown Y-up). unit_scale: multiplies all
+        positions (e.g. 0.01 for cm -> m); sizes of spheres, bones and grid follow the figure.
+    labels: one name per clip, drawn above each clip when there are several (or when given).
+    width, height: renderer size in pixels.
+
+    Several clips are laid out left to right along X, their timelines mapped onto one slider
+    (see the module docstring). Returns a ``Player`` (an ``ipywidgets.VBox``).
+    """
+    clips = _gather_clips(motions, positions, parents, fps, labels)
+    return Player(
+        clips,
+        up=up,
+        unit_scale=unit_scale,
+        show_labels=True if labels is not None else None,
+        width=width,
+        height=height,
+    )
