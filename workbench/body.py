@@ -2,9 +2,19 @@
 
 Features need the same body points on every source. ``ROLES`` fixes their order in every
 canonical position array ``(frames, len(ROLES), 3)``, which is always Y-up, in metres, at the
-analysis frame rate (30 fps by default).
+analysis frame rate (30 fps by default). A :class:`BodyMap` says, for one source, which joint
+plays each role, which axis is up, and the length unit; ``data_manifest.yaml`` holds one per
+source.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .motion import Motion, resample_times
 
 ROLES: tuple[str, ...] = (
     "root", "spine", "chest", "neck", "head",
@@ -15,3 +25,133 @@ ROLES: tuple[str, ...] = (
 )
 ROLE_INDEX: dict[str, int] = {name: i for i, name in enumerate(ROLES)}
 ANALYSIS_FPS: float = 30.0
+
+# Where a role falls back to when a skeleton lacks it: the nearest role up the chain.
+ROLE_FALLBACK: dict[str, str] = {
+    "spine": "root", "chest": "spine", "neck": "chest", "head": "neck",
+    "l_toes": "l_ankle", "r_toes": "r_ankle",
+}
+REQUIRED_ROLES: tuple[str, ...] = tuple(r for r in ROLES if r not in ROLE_FALLBACK)
+
+# Rotations taking a source's up axis to +Y (right-handed, so the figure is not mirrored).
+_UP_TO_Y = {
+    "y": None,
+    "z": Rotation.from_euler("X", -90, degrees=True),   # (x, y, z) -> (x, z, -y)
+    "x": Rotation.from_euler("Z", 90, degrees=True),    # (x, y, z) -> (-y, x, z)
+}
+
+
+@dataclass(frozen=True)
+class BodyMap:
+    """How one source's skeleton maps onto the canonical body.
+
+    Attributes:
+        roles: canonical role -> joint name (exact name; ``None`` where the skeleton lacks
+            the role, which then falls back along :data:`ROLE_FALLBACK`).
+        up: the file's up axis after forward kinematics, ``"y"``, ``"z"`` or ``"x"``.
+        unit_to_metres: length of one file unit in metres (cm: 0.01, inch: 0.0254).
+        rest_fix_euler_deg: optional extra global rotation ``(order, (a, b, c))`` applied to
+            positions before the up-axis change, for sources whose whole figure lies wrongly.
+    """
+
+    roles: Mapping[str, str | None]
+    up: str = "y"
+    unit_to_metres: float = 0.01
+    rest_fix_euler_deg: tuple[str, tuple[float, float, float]] | None = None
+    name: str = ""
+    extra: Mapping[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        unknown = set(self.roles) - set(ROLES)
+        if unknown:
+            raise ValueError(f"body map {self.name!r}: unknown roles {sorted(unknown)}; roles are {list(ROLES)}")
+        missing = [r for r in REQUIRED_ROLES if not self.roles.get(r)]
+        if missing:
+            raise ValueError(f"body map {self.name!r}: required roles not mapped: {missing}")
+        if self.up not in _UP_TO_Y:
+            raise ValueError(f"body map {self.name!r}: up must be 'x', 'y' or 'z', got {self.up!r}")
+        if not self.unit_to_metres > 0:
+            raise ValueError(f"body map {self.name!r}: unit_to_metres must be positive")
+
+    def joint_indices(self, joint_names: list[str] | tuple[str, ...]) -> np.ndarray:
+        """Index into ``joint_names`` of each role in :data:`ROLES` order ``(len(ROLES),)``.
+
+        Raises KeyError naming the role and joint when a mapped joint is absent.
+        """
+        names = list(joint_names)
+        out = np.empty(len(ROLES), dtype=np.int64)
+        for i, role in enumerate(ROLES):
+            r = role
+            while not self.roles.get(r):
+                r = ROLE_FALLBACK[r]
+            joint = self.roles[r]
+            try:
+                out[i] = names.index(joint)
+            except ValueError:
+                raise KeyError(f"body map {self.name!r}: role {r!r} is mapped to joint {joint!r}, "
+                               f"which the skeleton does not have") from None
+        return out
+
+    def to_y_up_metres(self, positions: np.ndarray) -> np.ndarray:
+        """File-unit positions ``(..., 3)`` to Y-up metres ``(..., 3)`` (float64)."""
+        p = np.asarray(positions, dtype=np.float64) * self.unit_to_metres
+        rot = None
+        if self.rest_fix_euler_deg is not None:
+            order, angles = self.rest_fix_euler_deg
+            rot = Rotation.from_euler(order, angles, degrees=True)
+        up = _UP_TO_Y[self.up]
+        if up is not None:
+            rot = up if rot is None else up * rot
+        if rot is not None:
+            p = p @ rot.as_matrix().T
+        return p
+
+
+def canonical_positions(motion: Motion, body_map: BodyMap, fps: float | None = ANALYSIS_FPS) -> np.ndarray:
+    """Canonical joint positions of ``motion``: float32 ``(F', len(ROLES), 3)``, Y-up, metres.
+
+    Positions are resampled (linear interpolation of global positions) to ``fps`` frames per
+    second; ``fps=None`` keeps the native rate. Frame ``i`` is at time ``i / fps`` s.
+    """
+    idx = body_map.joint_indices(motion.joint_names)
+    pos = motion.global_positions()[:, idx]
+    pos = body_map.to_y_up_metres(pos)
+    if fps is not None and abs(fps - motion.fps) > 1e-9:
+        pos = resample_positions(pos, motion.fps, fps)
+    return pos.astype(np.float32)
+
+
+def resample_positions(positions: np.ndarray, fps_in: float, fps_out: float) -> np.ndarray:
+    """Linear resampling of ``(F, ...)`` samples from ``fps_in`` to ``fps_out`` (first frame kept)."""
+    n = positions.shape[0]
+    times = resample_times(n, fps_in, fps_out)
+    if n <= 1:
+        return positions[: len(times)].copy()
+    pos = times * fps_in
+    i0 = np.minimum(np.floor(pos).astype(np.int64), n - 2)
+    alpha = (pos - i0).reshape((-1,) + (1,) * (positions.ndim - 1))
+    return positions[i0] * (1 - alpha) + positions[i0 + 1] * alpha
+
+
+def analysis_to_native(frames: np.ndarray, analysis_fps: float, native_fps: float, n_native: int) -> np.ndarray:
+    """Map analysis-rate frame indices to the nearest native frame index (clipped)."""
+    native = np.rint(np.asarray(frames, dtype=np.float64) * (native_fps / analysis_fps)).astype(np.int64)
+    return np.clip(native, 0, max(n_native - 1, 0))
+
+
+def body_units(canonical: np.ndarray) -> dict[str, float]:
+    """Median body lengths in metres of a canonical sequence ``(F, R, 3)``: humerus, shoulder
+    width, hip width, femur, and standing height proxy (head above the lower ankle)."""
+    p = np.asarray(canonical, dtype=np.float64)
+
+    def dist(a: str, b: str) -> float:
+        return float(np.median(np.linalg.norm(p[:, ROLE_INDEX[a]] - p[:, ROLE_INDEX[b]], axis=-1)))
+
+    ankle_y = np.minimum(p[:, ROLE_INDEX["l_ankle"], 1], p[:, ROLE_INDEX["r_ankle"], 1])
+    return {
+        "humerus": 0.5 * (dist("l_shoulder", "l_elbow") + dist("r_shoulder", "r_elbow")),
+        "shoulder_width": dist("l_shoulder", "r_shoulder"),
+        "hip_width": dist("l_hip", "r_hip"),
+        "femur": 0.5 * (dist("l_hip", "l_knee") + dist("r_hip", "r_knee")),
+        "height": float(np.median(p[:, ROLE_INDEX["head"], 1] - ankle_y)),
+    }

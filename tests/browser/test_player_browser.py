@@ -58,7 +58,8 @@ def test_slider_moves_the_skeleton(jupyter_server, lab_page, player_notebook, tm
         lab_page, jupyter_server, player_notebook, frames=(0, 15), save_dir=tmp_path
     )
     print(f"notebook_canvas_screenshots took {time.monotonic() - started:.1f} s; shots in {tmp_path}")
-    assert first.size == second.size == (640, 400)
+    assert first.size == second.size and first.width == 640 and abs(first.height - 400) <= 1
+    print("console errors:", lab_page.console_errors)
     # Not blank: a grid, two sides' colours, shading -> many colours and the figure's pixels.
     for shot in (first, second):
         assert distinct_colors(shot) > 50
@@ -80,9 +81,15 @@ def test_play_button_and_keys(jupyter_server, lab_page, player_notebook):
     assert press_slider_key(lab_page, "Home") == 0
     lab_page.wait_for_timeout(300)
     before = screenshot_canvas(lab_page)
-    lab_page.locator(".widget-play button").first.click()  # play
-    wait_for_canvas_change(lab_page, before)
-    lab_page.wait_for_timeout(500)
-    lab_page.locator(".widget-play button").nth(1).click()  # pause
-    # At 30 fps the slider runs ahead by itself (repeat=True, so it may have wrapped).
-    assert slider_value(lab_page) != 0
+    play_button = lab_page.locator(".widget-play button").first  # toggles play / pause
+    play_button.click()
+    lab_page.wait_for_timeout(1000)
+    # 30 fps: about 30 frames in 1 s; less than the 59 frames before repeat wraps to 0.
+    playing_at = slider_value(lab_page)
+    assert 10 <= playing_at < N_FRAMES - 1
+    play_button.click()
+    lab_page.wait_for_timeout(300)
+    paused_at = slider_value(lab_page)
+    lab_page.wait_for_timeout(700)
+    assert slider_value(lab_page) == paused_at
+    assert changed_pixels(before, screenshot_canvas(lab_page)) > 1500

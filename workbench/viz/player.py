@@ -198,7 +198,7 @@ def fit_distance(
     tan_v = np.tan(np.radians(fov_deg) / 2)
     tan_h = tan_v * aspect
     needed = rel[:, 2] + margin * np.maximum(np.abs(rel[:, 0]) / tan_h, np.abs(rel[:, 1]) / tan_v)
-    return float(max(needed.max(), 1.05 * np.linalg.norm(rel, axis=1).max() * 0 + 1e-6, 1e-6))
+    return float(max(needed.max(), 1e-6))
 
 
 def _nice_step(x: float) -> float:
