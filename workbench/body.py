@@ -50,8 +50,11 @@ class BodyMap:
             the role, which then falls back along :data:`ROLE_FALLBACK`).
         up: the file's up axis after forward kinematics, ``"y"``, ``"z"`` or ``"x"``.
         unit_to_metres: length of one file unit in metres (cm: 0.01, inch: 0.0254).
-        rest_fix_euler_deg: optional extra global rotation ``(order, (a, b, c))`` applied to
-            positions before the up-axis change, for sources whose whole figure lies wrongly.
+        rest_fix_euler_deg: optional change of rest frame ``(order, (a, b, c))`` for sources
+            whose rest skeleton lies in other axes than its animation (the karate files: Z-up
+            rest, Y-up animation). It matters only where native rotations are compared or
+            transferred (assembly, angle plots); global positions do not change under it, so
+            canonical positions ignore it.
     """
 
     roles: Mapping[str, str | None]
@@ -95,15 +98,9 @@ class BodyMap:
     def to_y_up_metres(self, positions: np.ndarray) -> np.ndarray:
         """File-unit positions ``(..., 3)`` to Y-up metres ``(..., 3)`` (float64)."""
         p = np.asarray(positions, dtype=np.float64) * self.unit_to_metres
-        rot = None
-        if self.rest_fix_euler_deg is not None:
-            order, angles = self.rest_fix_euler_deg
-            rot = Rotation.from_euler(order, angles, degrees=True)
         up = _UP_TO_Y[self.up]
         if up is not None:
-            rot = up if rot is None else up * rot
-        if rot is not None:
-            p = p @ rot.as_matrix().T
+            p = p @ up.as_matrix().T
         return p
 
 

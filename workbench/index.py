@@ -203,7 +203,7 @@ class InvertedIndex:
         bad = np.flatnonzero(seg_no[order] != expected)
         if bad.size:
             c = ids[clip_sorted[bad[0]]]
-            raise ValueError(f"seg_no of clip {c!r}: segment numbers must be 0..M-1 without gaps or repeats "
+            raise ValueError(f"seg_no of clip {str(c)!r}: segment numbers must be 0..M-1 without gaps or repeats "
                              f"(found {int(seg_no[order][bad[0]])} where {int(expected[bad[0]])} was expected)")
         seg_code = codes[order]
         list_codes, seg_rank, list_counts = np.unique(seg_code, return_inverse=True, return_counts=True)
@@ -270,7 +270,7 @@ class InvertedIndex:
             clip_index = pd.Index(ids).get_indexer(seg["clip_id"].astype(str))
             if np.any(clip_index < 0):
                 unknown = seg["clip_id"].to_numpy()[clip_index < 0][0]
-                raise ValueError(f"segments: clip_id {unknown!r} not in clip_ids")
+                raise ValueError(f"segments: clip_id {str(unknown)!r} not in clip_ids")
         return cls.from_arrays(codes, clip_index, seg["seg_no"].to_numpy(), ids, card,
                                feature_set=feature_set or "", feature_names=names)
 
@@ -586,7 +586,7 @@ class Query:
             raise IndexError(f"position {position} outside 0..{index.n_segments - 1}")
         if index.seg_left[position] < length - 1:
             clip = index.clip_ids[index.seg_clip[position]]
-            raise IndexError(f"excerpt of {length} segments from position {position} runs past the end of clip {clip!r}")
+            raise IndexError(f"excerpt of {length} segments from position {position} runs past the end of clip {str(clip)!r}")
         vecs = index.vectors_at(np.arange(position, position + length))
         return cls.from_segments(vecs, index.cardinalities, mask, index.feature_names, index.feature_set)
 
@@ -747,7 +747,7 @@ def _clip_columns(clip_id: np.ndarray, clips: pd.DataFrame) -> pd.DataFrame:
     table = clips.drop_duplicates("clip_id")
     pos = pd.Index(table["clip_id"].astype(str)).get_indexer(pd.Index(np.asarray(clip_id, dtype=str)))
     if np.any(pos < 0):
-        missing = sorted(set(np.asarray(clip_id, dtype=str)[pos < 0]))
+        missing = sorted({str(c) for c in np.asarray(clip_id, dtype=str)[pos < 0]})
         raise ValueError(f"clips: no row for clip_id {missing[:5]}{' ...' if len(missing) > 5 else ''}")
     return table.iloc[pos][["action_class", "style", "source", "fps"]].reset_index(drop=True)
 
@@ -809,7 +809,7 @@ def hits_table(
     last = key.get_indexer(pd.MultiIndex.from_arrays([clip_id, end_seg]))
     if np.any(first < 0) or np.any(last < 0):
         i = int(np.flatnonzero((first < 0) | (last < 0))[0])
-        raise ValueError(f"segments: no rows for clip {clip_id[i]!r} segments {int(start_seg[i])}..{int(end_seg[i])}"
+        raise ValueError(f"segments: no rows for clip {str(clip_id[i])!r} segments {int(start_seg[i])}..{int(end_seg[i])}"
                          " -- was the index built from this table?")
     start_frame = seg["start_frame_native"].to_numpy(np.int64)[first]
     end_frame = seg["end_frame_native"].to_numpy(np.int64)[last]

@@ -30,6 +30,8 @@ SLIDER = ".widget-slider"
 KERNEL_IDLE = ".jp-Notebook-ExecutionIndicator[data-status='idle']"
 RUN_MENU = "li.lm-MenuBar-item:has-text('Run')"
 RUN_ALL = "li.lm-Menu-item[data-command='runmenu:run-all']"
+DIALOG = ".jp-Dialog"
+DIALOG_ACCEPT = ".jp-Dialog-button.jp-mod-accept"
 ERROR_OUTPUT = ".jp-OutputArea-output[data-mime-type='application/vnd.jupyter.stderr']"
 
 
@@ -43,9 +45,19 @@ def open_notebook(page: Page, server: Any, relpath: str, timeout_s: float = 90.0
     ``server`` is the ``jupyter_server`` fixture value (``url``, ``token``); ``&reset`` drops
     any saved workspace so only this notebook is open.
     """
+    deadline = time.monotonic() + timeout_s
     page.goto(f"{server.url}/lab/tree/{relpath}?token={server.token}&reset", timeout=timeout_s * 1000)
     page.wait_for_selector(".jp-Notebook .jp-Cell", timeout=timeout_s * 1000)
-    page.wait_for_selector(KERNEL_IDLE, timeout=timeout_s * 1000)
+    while not page.query_selector(KERNEL_IDLE):
+        # A notebook without kernelspec metadata asks for a kernel: take the default (python3).
+        dialog = page.query_selector(DIALOG)
+        if dialog is not None:
+            if "kernel" not in dialog.inner_text().lower():
+                raise NotebookError(f"unexpected dialog: {dialog.inner_text()!r}")
+            page.click(f"{DIALOG} {DIALOG_ACCEPT}")
+        if time.monotonic() > deadline:
+            raise NotebookError(f"kernel of {relpath} not idle after {timeout_s:.0f} s")
+        page.wait_for_timeout(250)
 
 
 def _code_cell_prompts(page: Page) -> list[str]:

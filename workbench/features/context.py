@@ -26,10 +26,12 @@ from ..body import ANALYSIS_FPS, ROLE_INDEX, ROLES
 __all__ = [
     "PoseContext",
     "as_context",
+    "centred_velocity",
     "check_positions",
     "femur_length",
     "hip_width",
     "humerus_length",
+    "roles_exist",
     "shoulder_width",
 ]
 

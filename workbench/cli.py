@@ -1,0 +1,154 @@
+"""The ``workbench`` command: fetch data, build the database, look at it, export clips.
+
+Every command has ``--help``; an error prints one line ``workbench: error: ...`` and exits 1
+(2 for a usage error).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Sequence
+
+
+def _cmd_fetch(args: argparse.Namespace) -> int:
+    from .fetch import fetch
+    from .io.manifest import default_manifest_path, load_manifest
+
+    manifest = load_manifest(args.manifest or default_manifest_path())
+    report = fetch(manifest, args.dest, from_dir=args.from_dir, source=args.source,
+                   progress=not args.quiet)
+    print(report.summary())
+    if not report.ok:
+        for line in report.problems():
+            print(f"  {line}", file=sys.stderr)
+        raise SystemExit(f"workbench: error: {len(report.problems())} file(s) could not be fetched")
+    return 0
+
+
+def _cmd_build(args: argparse.Namespace) -> int:
+    from .database import build_database
+
+    report = build_database(args.data, args.db, manifest=args.manifest, progress=not args.quiet)
+    print(f"built {report.summary()}")
+    for s in report.skipped[:20]:
+        print(f"  skipped {s['file']}: {s['reason']}")
+    if len(report.skipped) > 20:
+        print(f"  ... and {len(report.skipped) - 20} more (see the report)")
+    if args.report:
+        out = Path(args.report)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(report.to_json(), indent=1))
+        print(f"report: {out}")
+    return 0
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from .database import open_database
+
+    db = open_database(args.db)
+    print(db)
+    c = db.clips
+    print(f"{len(c)} clips, {c['frames'].sum()} frames, {c['duration_s'].sum() / 60:.1f} min, "
+          f"{c['source'].nunique()} sources")
+    with pd.option_context("display.width", 120, "display.max_rows", 100):
+        print("\nclips per source:")
+        print(c.groupby("source").agg(clips=("clip_id", "size"), minutes=("duration_s", lambda s: round(s.sum() / 60, 1)),
+                                      fps=("fps", lambda s: "/".join(f"{v:g}" for v in sorted(s.unique())))).to_string())
+        print("\nclasses: this database beside the thesis's Table 2 (motions per class)")
+        print(db.class_table().to_string())
+    return 0
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from .database import open_database
+
+    db = open_database(args.db)
+    row = db.clip(args.clip)
+    m = db.motion(args.clip)
+    sk = m.skeleton
+    for key in ("clip_id", "source", "path", "action_class", "content", "style", "side", "subject", "licence"):
+        print(f"{key:13s} {row[key]}")
+    print(f"{'frames':13s} {m.n_frames} at {m.fps:g} fps ({m.duration_s:.2f} s)")
+    print(f"{'joints':13s} {m.n_joints}, {sk.n_channels} channels")
+    for j, name in enumerate(sk.joint_names):
+        parent = sk.joint_names[sk.parents[j]] if sk.parents[j] >= 0 else "-"
+        print(f"  {j:3d} {name:22s} parent {parent:22s} {' '.join(sk.channels[j])}")
+    return 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from .database import open_database
+    from .io import save_bvh
+
+    db = open_database(args.db)
+    m = db.motion(args.clip)
+    save_bvh(m, args.out)
+    print(f"wrote {args.out}: {m.n_frames} frames, {m.n_joints} joints at {m.fps:g} fps")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="workbench", description="Motion Workbench: partial-figure motion retrieval and assembly.")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    data = sub.add_parser("data", help="fetch the motion data named in data_manifest.yaml")
+    data_sub = data.add_subparsers(dest="data_command", required=True, metavar="SUBCOMMAND")
+    f = data_sub.add_parser("fetch", help="copy from a local mirror (--from) or download, verifying sha256",
+                            description="Fetch every file of data_manifest.yaml into --dest, verifying sha256. "
+                                        "With --from DIR, copy from a local mirror laid out like shared/mocap.")
+    f.add_argument("--from", dest="from_dir", metavar="DIR", help="local mirror to copy from (else download)")
+    f.add_argument("--dest", default="data", metavar="DIR", help="where the data goes (default: data)")
+    f.add_argument("--source", metavar="NAME", help="only this source (e.g. bandai_ds1)")
+    f.add_argument("--manifest", metavar="FILE", help="manifest (default: the project's data_manifest.yaml)")
+    f.add_argument("--quiet", action="store_true", help="no progress bar")
+    f.set_defaults(func=_cmd_fetch)
+
+    b = sub.add_parser("build", help="build or update the motion database from a data folder",
+                       description="Read every motion file in --data into the database folder --db. "
+                                   "Unchanged files are not re-read; unreadable ones are skipped and reported.")
+    b.add_argument("--data", required=True, metavar="DIR", help="data folder (from `workbench data fetch`)")
+    b.add_argument("--db", required=True, metavar="DIR", help="database folder")
+    b.add_argument("--report", metavar="FILE.json", help="also write the build report here")
+    b.add_argument("--manifest", metavar="FILE", help="manifest (default: DATA/data_manifest.yaml or the project's)")
+    b.add_argument("--quiet", action="store_true", help="no progress bar")
+    b.set_defaults(func=_cmd_build)
+
+    i = sub.add_parser("info", help="summary and class table beside the thesis's Table 2")
+    i.add_argument("--db", required=True, metavar="DIR")
+    i.set_defaults(func=_cmd_info)
+
+    s = sub.add_parser("show", help="header facts of one clip")
+    s.add_argument("--db", required=True, metavar="DIR")
+    s.add_argument("clip", metavar="CLIP_ID")
+    s.set_defaults(func=_cmd_show)
+
+    e = sub.add_parser("export", help="write one clip as BVH")
+    e.add_argument("--db", required=True, metavar="DIR")
+    e.add_argument("clip", metavar="CLIP_ID")
+    e.add_argument("out", metavar="OUT.bvh")
+    e.set_defaults(func=_cmd_export)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except SystemExit:
+        raise
+    except KeyboardInterrupt:
+        print("workbench: interrupted (the previous database is intact)", file=sys.stderr)
+        return 130
+    except Exception as exc:   # one clear line, not a traceback
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f"workbench: error: {msg}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

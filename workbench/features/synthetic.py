@@ -1,0 +1,102 @@
+"""Synthetic canonical poses for tests, benchmarks and examples (no mocap file needed).
+
+:func:`synthetic_walk` builds a plausible, fully vectorised walk cycle in canonical
+positions (frames, len(ROLES), 3), Y-up, metres, facing +Z at heading 0: legs swing in the
+sagittal plane with knee flexion, arms counter-swing with a bent elbow, the pelvis bobs.
+It is a kinematic sketch, not biomechanics; its purpose is realistic *relations* (feet
+alternate in front, hands swing opposite the feet) at realistic speeds.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..body import ANALYSIS_FPS, ROLE_INDEX, ROLES
+
+__all__ = ["synthetic_walk"]
+
+# Segment lengths, metres (an adult of about 1.75 m).
+_FEMUR, _TIBIA, _HUMERUS, _FOREARM = 0.45, 0.42, 0.30, 0.26
+_HIP_HALF, _SHOULDER_HALF = 0.09, 0.19
+
+
+def synthetic_walk(
+    n_frames: int,
+    fps: float = ANALYSIS_FPS,
+    *,
+    speed: float = 1.3,
+    stride_hz: float = 0.9,
+    heading_deg: float = 0.0,
+    turn_deg_per_s: float = 0.0,
+    noise_m: float = 0.0,
+    seed: int | None = 0,
+    dtype: np.dtype | type = np.float32,
+) -> np.ndarray:
+    """A walk of ``n_frames`` frames in canonical positions.
+
+    Parameters
+    ----------
+    n_frames : number of frames.
+    fps : frame rate, frames per second.
+    speed : forward speed of the root, m/s.
+    stride_hz : full gait cycles (two steps) per second.
+    heading_deg : initial facing, degrees about +Y (0 = facing +Z, 90 = facing +X).
+    turn_deg_per_s : heading change rate, degrees per second (a curved path).
+    noise_m : standard deviation of independent Gaussian noise added to every coordinate, m.
+    seed : seed of the noise generator.
+    dtype : float32 (default) or float64.
+
+    Returns
+    -------
+    (n_frames, len(ROLES), 3) array, Y-up, metres.
+    """
+    t = np.arange(n_frames, dtype=np.float64) / fps
+    phase = 2.0 * np.pi * stride_hz * t
+    local = np.zeros((n_frames, len(ROLES), 3))
+
+    def put(role: str, x, y, z) -> None:
+        local[:, ROLE_INDEX[role], 0] = x
+        local[:, ROLE_INDEX[role], 1] = y
+        local[:, ROLE_INDEX[role], 2] = z
+
+    pelvis_y = 0.95 + 0.02 * np.cos(2.0 * phase)
+    put("root", 0.0, pelvis_y, 0.0)
+    put("spine", 0.0, pelvis_y + 0.12, 0.0)
+    put("chest", 0.0, pelvis_y + 0.32, 0.01)
+    put("neck", 0.0, pelvis_y + 0.52, 0.02)
+    put("head", 0.0, pelvis_y + 0.66, 0.03)
+    shoulder_y = pelvis_y + 0.47
+
+    for side, sign, offset in (("l", 1.0, 0.0), ("r", -1.0, np.pi)):
+        leg_phase = phase + offset
+        # Thigh swing (forward positive) and knee flexion peaking in the swing phase.
+        thigh = np.radians(25.0) * np.sin(leg_phase)
+        knee_flex = np.radians(5.0 + 55.0 * np.clip(np.cos(leg_phase - 0.3), 0.0, None) ** 2)
+        hip = np.stack([np.full(n_frames, sign * _HIP_HALF), pelvis_y - 0.05, np.zeros(n_frames)], axis=1)
+        knee = hip + _FEMUR * np.stack([np.zeros(n_frames), -np.cos(thigh), np.sin(thigh)], axis=1)
+        shank = thigh - knee_flex
+        ankle = knee + _TIBIA * np.stack([np.zeros(n_frames), -np.cos(shank), np.sin(shank)], axis=1)
+        toes = ankle + np.array([0.0, -0.06, 0.14])
+        for role, p in (("hip", hip), ("knee", knee), ("ankle", ankle), ("toes", toes)):
+            put(f"{side}_{role}", p[:, 0], p[:, 1], p[:, 2])
+        # Arms swing opposite to the leg of the same side.
+        arm = -np.radians(20.0) * np.sin(leg_phase)
+        elbow_flex = np.radians(25.0 + 15.0 * np.sin(leg_phase + np.pi) ** 2)
+        shoulder = np.stack([np.full(n_frames, sign * _SHOULDER_HALF), shoulder_y, np.zeros(n_frames)], axis=1)
+        elbow = shoulder + _HUMERUS * np.stack([np.zeros(n_frames), -np.cos(arm), np.sin(arm)], axis=1)
+        fore = arm + elbow_flex
+        wrist = elbow + _FOREARM * np.stack([np.zeros(n_frames), -np.cos(fore), np.sin(fore)], axis=1)
+        for role, p in (("shoulder", shoulder), ("elbow", elbow), ("wrist", wrist)):
+            put(f"{side}_{role}", p[:, 0], p[:, 1], p[:, 2])
+
+    # Heading about +Y, and the root path integrated along the heading.
+    heading = np.radians(heading_deg + turn_deg_per_s * t)
+    rot = Rotation.from_euler("y", heading[:, None])
+    world = np.einsum("fij,frj->fri", rot.as_matrix(), local)
+    dt = 1.0 / fps
+    step = speed * dt * np.stack([np.sin(heading), np.zeros(n_frames), np.cos(heading)], axis=1)
+    path = np.cumsum(step, axis=0) - step[0]
+    world += path[:, None, :]
+    if noise_m > 0:
+        world += np.random.default_rng(seed).normal(0.0, noise_m, size=world.shape)
+    return world.astype(dtype)
