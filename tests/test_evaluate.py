@@ -180,8 +180,8 @@ def test_dtw_search_hits_table() -> None:
                                        "end_segment", "start_frame", "end_frame", "duration_s"]
     # a clip shorter than half the query has no alignment at all
     everything = dtw_search(query, trajs, ["a", "b", "tiny"], clips)
-    assert sorted(everything["clip_id"]) == ["a", "b", "tiny"] or "tiny" not in set(everything["clip_id"])
-    assert "tiny" in set(everything["clip_id"])  # 20 frames >= 30 / 2: an alignment exists
+    # 30 query frames need at least 16 database frames (15 steps of (2,1) + one diagonal): tiny has 20
+    assert sorted(everything["clip_id"]) == ["a", "b", "tiny"]
     top = dtw_search(query, trajs, ["a", "b", "tiny"], clips, top_k=1, max_per_clip=3)
     assert len(top) == 1 and top["cost"].iloc[0] < 1e-6
     several = dtw_search(query, trajs, ["a", "b", "tiny"], clips, max_per_clip=3)
@@ -196,8 +196,9 @@ def test_dtw_too_short_clip_has_no_match() -> None:
     rng = np.random.default_rng(14)
     trajs = random_walks(rng, [100, 10])
     cost, _ = subsequence_dtw(trajs[0][:40], np.concatenate(trajs), np.array([0, 100]))
-    assert np.all(np.isinf(cost[100:]))       # 10 frames < 40 / 2: slope limited to x2
-    assert np.isfinite(cost[:100]).sum() == 100 - 19
+    # 40 query frames need at least 21 database frames (19 steps of (2,1) + one diagonal)
+    assert np.all(np.isinf(cost[100:]))
+    assert np.flatnonzero(np.isfinite(cost)).tolist() == list(range(20, 100))
     clips = clips_table(["a", "b"], ["x", "y"], [30.0, 30.0], [100, 10])
     table = dtw_search(trajs[0][:40], trajs, ["a", "b"], clips)
     assert table["clip_id"].tolist() == ["a"]

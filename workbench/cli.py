@@ -145,7 +145,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("workbench: interrupted (the previous database is intact)", file=sys.stderr)
         return 130
     except Exception as exc:   # one clear line, not a traceback
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        text = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+        msg = str(text).strip().splitlines()[0] if str(text).strip() else type(exc).__name__
         print(f"workbench: error: {msg}", file=sys.stderr)
         return 1
 
