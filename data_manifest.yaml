@@ -142,6 +142,8 @@ sources:
     # 8 files in CMU ASF units (inch x 0.45) (x 0.0564444444 m): thigh (|OFFSET| of LeftLeg)
     # median 7.16 [7.16-7.16] -> 0.404 m, shin median 7.49 -> 0.423 m
     # (adult thigh ~0.40-0.45 m; the same thigh read as m 7.16 m, cm 0.0716 m, inch 0.182 m)
+    # files matching style_*.bvh are in CMU ASF units (inch x 0.45): their entries carry unit:
+    # 0.05644444444444444, which overrides this source unit
     unit: 0.01  # cm
     # Frame Time 0.016667 in every file = 60 fps; the content walk's cadence at 60 fps (1.4-1.5
     # steps/s at ~0.95 m/s) is plausible.

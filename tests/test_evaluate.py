@@ -86,7 +86,7 @@ def test_facing_trajectory_removes_position_and_heading() -> None:
     np.testing.assert_allclose(facing_trajectory(base), expected, atol=1e-6)
     # turn each frame about +Y by a different angle and move it: trajectory unchanged
     yaw = np.array([0.3, -1.2, 2.9, 1.5707963, -3.0])
-    turned = np.einsum("fij,fkj->fki", Rotation.from_euler("y", yaw).as_matrix(), base)
+    turned = np.einsum("fij,fkj->fki", Rotation.from_euler("y", yaw[:, None]).as_matrix(), base)
     moved = turned + np.array([1.0, 0.2, -4.0])
     np.testing.assert_allclose(facing_trajectory(moved), expected, atol=1e-5)
     # joint selection keeps the listed roles in order

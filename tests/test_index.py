@@ -303,3 +303,14 @@ def test_empty_and_absent_codes() -> None:
     index = InvertedIndex.from_segments(segs, CARD2)
     assert len(search(index, Query.from_vectors([(1, 1), (0, 0)], CARD2))) == 0
     assert encode_vectors(np.array([[1, 1]]), CARD2)[0] not in index.list_codes
+
+
+def test_excerpt_positions_and_errors(thesis_db: tuple[pd.DataFrame, InvertedIndex]) -> None:
+    _, index = thesis_db
+    assert index.position("walk", 4) == 4
+    q = Query.from_index(index, index.position("walk", 4), 3)
+    assert [s.tolist() for s in q.sets] == [[2], [0], [1]] and q.feature_set == "legs"
+    with pytest.raises(IndexError, match="runs past the end of clip 'walk'"):
+        Query.from_index(index, 6, 3)
+    with pytest.raises(KeyError, match="'run' is not in the index"):
+        index.position("run", 0)

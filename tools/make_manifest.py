@@ -484,6 +484,9 @@ def _unit_evidence(decision: SourceDecision, lengths: list[tuple[float, float, s
         others = ", ".join(f"{name} {median * scale:.3g} m" for name, scale in UNIT_CANDIDATES
                            if scale != unit)
         lines.append(f"(adult thigh ~0.40-0.45 m; the same thigh read as {others})")
+    for pattern, unit, name in decision.unit_overrides:
+        lines.append(f"files matching {pattern} are in {name}: their entries carry "
+                     f"unit: {unit!r}, which overrides this source unit")
     return lines
 
 

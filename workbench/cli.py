@@ -12,21 +12,6 @@ from pathlib import Path
 from typing import Sequence
 
 
-def _cmd_fetch(args: argparse.Namespace) -> int:
-    from .fetch import fetch
-    from .io.manifest import default_manifest_path, load_manifest
-
-    manifest = load_manifest(args.manifest or default_manifest_path())
-    report = fetch(manifest, args.dest, from_dir=args.from_dir, source=args.source,
-                   progress=not args.quiet)
-    print(report.summary())
-    if not report.ok:
-        for line in report.problems():
-            print(f"  {line}", file=sys.stderr)
-        raise SystemExit(f"workbench: error: {len(report.problems())} file(s) could not be fetched")
-    return 0
-
-
 def _cmd_build(args: argparse.Namespace) -> int:
     from .database import build_database
 
@@ -97,15 +82,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     data = sub.add_parser("data", help="fetch the motion data named in data_manifest.yaml")
     data_sub = data.add_subparsers(dest="data_command", required=True, metavar="SUBCOMMAND")
+    from .fetch import add_fetch_arguments, main_fetch
+
     f = data_sub.add_parser("fetch", help="copy from a local mirror (--from) or download, verifying sha256",
                             description="Fetch every file of data_manifest.yaml into --dest, verifying sha256. "
-                                        "With --from DIR, copy from a local mirror laid out like shared/mocap.")
-    f.add_argument("--from", dest="from_dir", metavar="DIR", help="local mirror to copy from (else download)")
-    f.add_argument("--dest", default="data", metavar="DIR", help="where the data goes (default: data)")
-    f.add_argument("--source", metavar="NAME", help="only this source (e.g. bandai_ds1)")
-    f.add_argument("--manifest", metavar="FILE", help="manifest (default: the project's data_manifest.yaml)")
-    f.add_argument("--quiet", action="store_true", help="no progress bar")
-    f.set_defaults(func=_cmd_fetch)
+                                        "With --from DIR, copy from a local mirror laid out like shared/mocap; "
+                                        "a second run does nothing.")
+    add_fetch_arguments(f)
+    f.set_defaults(func=main_fetch)
 
     b = sub.add_parser("build", help="build or update the motion database from a data folder",
                        description="Read every motion file in --data into the database folder --db. "

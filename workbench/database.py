@@ -252,7 +252,7 @@ def build_database(
     if progress:
         from tqdm.auto import tqdm
 
-        iterator = tqdm(present, desc="build", unit="file")
+        iterator = tqdm(present, desc="build", unit="file", disable=None)  # quiet when not a terminal
     for rel in iterator:
         try:
             row, cache_path, was_cached = _build_one(data_dir, rel, man, cache_dir, analysis_fps)

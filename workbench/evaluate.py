@@ -27,7 +27,7 @@ import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from workbench.body import ROLE_INDEX
-from workbench.index import _clip_columns, _finish_hits
+from workbench.index import clip_labels, filter_sort_hits
 from workbench.segments import analysis_to_native
 
 __all__ = [
@@ -157,7 +157,7 @@ def facing_trajectory(
     across = pos[:, right_hip] - pos[:, left_hip]
     # up x across with up = +Y is (across_z, 0, -across_x)
     yaw = np.arctan2(across[:, 2], -across[:, 0])
-    to_facing = Rotation.from_euler("y", -yaw).as_matrix()  # (F, 3, 3)
+    to_facing = Rotation.from_euler("y", -yaw[:, None]).as_matrix()  # (F, 3, 3)
     rel = pos[:, sel] - pos[:, root:root + 1]
     out = np.einsum("fij,fkj->fki", to_facing, rel)
     return out.reshape(pos.shape[0], -1).astype(np.float32)
@@ -367,7 +367,7 @@ def dtw_search(
     clip, first, last, c = dtw_matches(cost, start, clip_starts, max_per_clip)
     keep = np.ones(clip.size, dtype=bool) if threshold is None else c <= threshold
     clip, first, last, c = clip[keep], first[keep], last[keep], c[keep]
-    info = _clip_columns(ids[clip].astype(str), clips)
+    info = clip_labels(ids[clip].astype(str), clips)
     native_frames = None
     if "frames" in clips.columns:
         table = clips.drop_duplicates("clip_id")
@@ -389,5 +389,5 @@ def dtw_search(
         "duration_s": (e_nat - s_nat + 1) / info["fps"].to_numpy(np.float64),
         "cost": c,
     })
-    df = _finish_hits(df, None, None, None, ("cost", "clip_id", "start_frame"))
+    df = filter_sort_hits(df, None, None, None, ("cost", "clip_id", "start_frame"))
     return df if top_k is None else df.head(int(top_k))

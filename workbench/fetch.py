@@ -3,7 +3,7 @@
 Two ways to get the files, both verified against the manifest:
 
 * from a local mirror laid out like ``../shared/mocap`` (``from_dir``): each file is
-  hard-linked when mirror and destination share a filesystem and copied otherwise;
+  copied (never hard-linked, so the mirror stays untouched);
 * from the source URLs (public repositories at pinned commits) with :mod:`pooch`.
 
 Nothing half-written is ever left under a file's final name: data goes to a staging folder
@@ -56,11 +56,12 @@ class Status(str, enum.Enum):
     MISMATCH = "checksum mismatch"
     MISSING = "missing"
     ERROR = "download error"
+    COPY_ERROR = "copy error"  # the mirror file could not be read or the copy not written
     SKIPPED = "skipped"  # a licence file with no public URL, when downloading
 
     @property
     def is_failure(self) -> bool:
-        return self in (Status.MISMATCH, Status.MISSING, Status.ERROR)
+        return self in (Status.MISMATCH, Status.MISSING, Status.ERROR, Status.COPY_ERROR)
 
 
 @dataclass(frozen=True)
@@ -105,7 +106,7 @@ class FetchReport:
         head = (f"fetch into {self.dest} from {self.origin}: " + ", ".join(parts)
                 if parts else f"fetch into {self.dest}: nothing to do (no files selected)")
         problems = []
-        for status in (Status.MISMATCH, Status.MISSING, Status.ERROR):
+        for status in (Status.MISMATCH, Status.MISSING, Status.ERROR, Status.COPY_ERROR):
             bad = self.of_status(status)
             if bad:
                 shown = ", ".join(r.path for r in bad[:3]) + (f" +{len(bad) - 3} more" if len(bad) > 3 else "")
@@ -263,24 +264,25 @@ def _from_mirror(job: _Job, mirror: Path) -> tuple[FileResult, os.stat_result | 
     job.staging.mkdir(parents=True, exist_ok=True)
     tmp = job.staging / f"{src.name}.{uuid.uuid4().hex}.part"
     try:
-        try:
-            os.link(src, tmp)  # same filesystem: no copy; verified below like a copy
-            sha = sha256_file(tmp)
-        except OSError:
-            digest = hashlib.sha256()
-            with open(src, "rb") as fin, open(tmp, "wb") as fout:
-                for block in iter(lambda: fin.read(_BLOCK), b""):
-                    digest.update(block)
-                    fout.write(block)
-                fout.flush()
-                os.fsync(fout.fileno())
-            sha = digest.hexdigest()
+        # Always a real copy, never a hard link: editing the data folder must not
+        # change the mirror (which may be shared, or read-only).
+        digest = hashlib.sha256()
+        with open(src, "rb") as fin, open(tmp, "wb") as fout:
+            for block in iter(lambda: fin.read(_BLOCK), b""):
+                digest.update(block)
+                fout.write(block)
+            fout.flush()
+            os.fsync(fout.fileno())
+        sha = digest.hexdigest()
         if sha != entry.sha256:
             return FileResult(entry.path, entry.source, Status.MISMATCH,
                               f"{src} has sha256 {_short(sha)}, the manifest says "
                               f"{_short(entry.sha256)}"), None
         st = _install(tmp, job)
         return FileResult(entry.path, entry.source, Status.FETCHED), st
+    except OSError as exc:  # unreadable mirror file, full disk: this file only
+        return FileResult(entry.path, entry.source, Status.COPY_ERROR,
+                          f"{src}: {exc.strerror or exc}"), None
     finally:
         _unlink_quietly(tmp)
 
@@ -315,6 +317,9 @@ def _download(job: _Job) -> tuple[FileResult, os.stat_result | None]:
     except OSError as exc:
         return FileResult(entry.path, entry.source, Status.ERROR,
                           f"{entry.url}: {exc.strerror or exc}"), None
+    except Exception as exc:  # noqa: BLE001 -- one bad download must not stop the others
+        return FileResult(entry.path, entry.source, Status.ERROR,
+                          f"{entry.url}: {type(exc).__name__}: {exc}"), None
     finally:
         _unlink_quietly(tmp)
 

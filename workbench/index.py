@@ -46,18 +46,21 @@ import pandas as pd
 
 from workbench.segments import (
     SEGMENT_COLUMNS,
-    _check_cardinalities,
-    _radix_weights,
+    validate_cardinalities,
+    radix_weights,
     decode_codes,
     encode_vectors,
     run_lengths,
 )
 
 __all__ = [
+    "HITS_COLUMNS",
     "Hits",
     "InvertedIndex",
     "Query",
+    "clip_labels",
     "counts_by_class",
+    "filter_sort_hits",
     "hits_table",
     "search",
     "search_reference",
@@ -108,7 +111,7 @@ class InvertedIndex:
         source: str = "arrays",
     ) -> None:
         self.feature_set = str(feature_set)
-        self.cardinalities = _check_cardinalities(cardinalities)
+        self.cardinalities = validate_cardinalities(cardinalities)
         self.feature_names = tuple(str(x) for x in feature_names)
         self.clip_ids = np.asarray(clip_ids, dtype=str).reshape(-1)
         self.clip_offsets = np.asarray(clip_offsets, dtype=np.int64).reshape(-1)
@@ -185,7 +188,7 @@ class InvertedIndex:
         clip_ids : (C,) clip ids; clips keep this order in the index.
         cardinalities : (n,) values per feature.
         """
-        card = _check_cardinalities(cardinalities)
+        card = validate_cardinalities(cardinalities)
         names = tuple(feature_names) if feature_names is not None else tuple(f"f{j}" for j in range(card.size))
         codes = np.asarray(codes, dtype=np.int64).reshape(-1)
         clip_index = np.asarray(clip_index, dtype=np.int64).reshape(-1)
@@ -246,7 +249,7 @@ class InvertedIndex:
                 raise ValueError(f"segments: holds feature sets {list(sets)}; pass feature_set=")
             elif len(sets) == 1:
                 feature_set = str(sets[0])
-        card = _check_cardinalities(cardinalities)
+        card = validate_cardinalities(cardinalities)
         if feature_names is None:
             feature_names = [c for c in segments.columns if c not in SEGMENT_COLUMNS]
         names = [str(x) for x in feature_names]
@@ -447,7 +450,7 @@ class Query:
         feature_set: str | None = None,
         overlap: Literal["error", "merge"] = "error",
     ) -> None:
-        self.cardinalities = _check_cardinalities(cardinalities)
+        self.cardinalities = validate_cardinalities(cardinalities)
         self.feature_names = None if feature_names is None else tuple(str(x) for x in feature_names)
         if self.feature_names is not None and len(self.feature_names) != self.cardinalities.size:
             raise ValueError(f"feature_names: {len(self.feature_names)} names for {self.cardinalities.size} features")
@@ -500,8 +503,8 @@ class Query:
         for a masked feature (any value), or a list of such vectors (their union is V_l).
         Example (thesis 3.1.2): ``Query.from_vectors([(1, 0), (0, 0), (0, 1)], [2, 2])``.
         """
-        card = _check_cardinalities(cardinalities)
-        weights = _radix_weights(card)
+        card = validate_cardinalities(cardinalities)
+        weights = radix_weights(card)
         sets = []
         for l, item in enumerate(vectors):
             group = list(item) if not isinstance(item, np.ndarray) else item.tolist()
@@ -541,7 +544,7 @@ class Query:
         overlap : consecutive sets that coincide after masking (source segments differing
             only in masked features) are merged by the default ``"merge"``.
         """
-        card = _check_cardinalities(cardinalities)
+        card = validate_cardinalities(cardinalities)
         if isinstance(segments, pd.DataFrame):
             if feature_names is None:
                 feature_names = [c for c in segments.columns if c not in SEGMENT_COLUMNS]
@@ -554,7 +557,7 @@ class Query:
             raise ValueError(f"segments: expected shape (K, {card.size}), got {vecs.shape}")
         m = _resolve_mask(mask, vecs.shape[0], feature_names, card.size)
         vecs = np.where(m, -1, vecs)
-        weights = _radix_weights(card)
+        weights = radix_weights(card)
         sets = [_expand_masked(v, card, weights) for v in vecs]  # loop over query segments: few
         return cls(sets, card, feature_names, feature_set, overlap)
 
@@ -739,8 +742,11 @@ def search_reference(index: InvertedIndex, query: Query) -> Hits:
 # hits tables
 # --------------------------------------------------------------------------------------
 
-def _clip_columns(clip_id: np.ndarray, clips: pd.DataFrame) -> pd.DataFrame:
-    """Rows of ``clips`` (action_class, style, source, fps) for each ``clip_id``."""
+def clip_labels(clip_id: np.ndarray, clips: pd.DataFrame) -> pd.DataFrame:
+    """Columns action_class, style, source, fps of ``clips`` for each of the (H,) ``clip_id``, in order.
+
+    Raises ValueError naming the clip ids that have no row in ``clips``.
+    """
     for col in ("clip_id", "action_class", "style", "source", "fps"):
         if col not in clips.columns:
             raise ValueError(f"clips: missing column {col!r}")
@@ -752,13 +758,15 @@ def _clip_columns(clip_id: np.ndarray, clips: pd.DataFrame) -> pd.DataFrame:
     return table.iloc[pos][["action_class", "style", "source", "fps"]].reset_index(drop=True)
 
 
-def _finish_hits(
+def filter_sort_hits(
     df: pd.DataFrame,
     max_hits: int | None,
     min_duration_s: float | None,
     max_duration_s: float | None,
     sort_by: Sequence[str],
 ) -> pd.DataFrame:
+    """Keep hits with ``min_duration_s <= duration_s <= max_duration_s``, sort (stable) by
+    ``sort_by`` and keep the first ``max_hits`` rows (None: no bound)."""
     keep = np.ones(len(df), dtype=bool)
     if min_duration_s is not None:
         keep &= df["duration_s"].to_numpy() >= min_duration_s
@@ -813,7 +821,7 @@ def hits_table(
                          " -- was the index built from this table?")
     start_frame = seg["start_frame_native"].to_numpy(np.int64)[first]
     end_frame = seg["end_frame_native"].to_numpy(np.int64)[last]
-    info = _clip_columns(clip_id, clips)
+    info = clip_labels(clip_id, clips)
     df = pd.DataFrame({
         "clip_id": clip_id.astype(object),
         "action_class": info["action_class"].to_numpy(),
@@ -825,7 +833,7 @@ def hits_table(
         "end_frame": end_frame,
         "duration_s": (end_frame - start_frame + 1) / info["fps"].to_numpy(np.float64),
     })
-    return _finish_hits(df, max_hits, min_duration_s, max_duration_s, ("clip_id", "start_frame"))
+    return filter_sort_hits(df, max_hits, min_duration_s, max_duration_s, ("clip_id", "start_frame"))
 
 
 def counts_by_class(hits: pd.DataFrame) -> pd.DataFrame:

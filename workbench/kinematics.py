@@ -37,6 +37,20 @@ def quaternions_to_euler(quat: np.ndarray, order: str) -> np.ndarray:
     return angles.reshape(shape + (3,))
 
 
+def _quaternion_matrix_entries(quat_components: tuple[np.ndarray, ...]) -> list[list[np.ndarray]]:
+    """Rotation matrix entries ``R[row][col]`` from unit quaternion components ``(x, y, z, w)``.
+
+    Each component is an array of any one shape; each entry has that shape.
+    """
+    x, y, z, w = quat_components
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    return [[1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)],
+            [2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)],
+            [2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)]]
+
+
 def quaternions_to_matrices(quat: np.ndarray) -> np.ndarray:
     """Unit quaternions ``(..., 4)`` ``(x, y, z, w)`` to rotation matrices ``(..., 3, 3)``.
 
@@ -63,6 +77,135 @@ def quaternions_to_matrices(quat: np.ndarray) -> np.ndarray:
     return out
 
 
+# ----------------------------------------------------------------------------------------
+# Forward kinematics
+#
+# All three FK entry points share one chain walk over blocks of frames. Inside a block the
+# arrays are joint-major and frame-last, with rotation matrices stored column by column:
+#   glob_r[k, c, r, f] = R[r, c] of the k-th joint that needs a rotation, at frame f,
+#   glob_p[j, a, f]    = component a of joint j's position.
+# Then a matrix product, or a right-multiplication by an elementary rotation, is a few
+# elementwise operations on contiguous (3, n) column blocks broadcast against (n,) scalars:
+# no stacked 3x3 matmuls (numpy runs those one tiny matrix at a time) and no temporaries
+# beyond two scratch columns.
+# ----------------------------------------------------------------------------------------
+
+# Frames per block. One block's working set (~20 joints x 12 values x 2048 frames x 8 bytes,
+# about 4 MB) stays in cache. Measured on a 27,950-frame, 21-joint BVH (2 shared cores):
+# 2048 -> 44 ms, 4096 -> 45 ms, 1024 -> 48 ms, 8192 -> 62 ms, the whole file -> 70 ms.
+_FK_BLOCK_FRAMES = 2048
+_AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
+
+
+def _inner_joints(parents: np.ndarray) -> np.ndarray:
+    """Boolean ``(J,)``: joints with at least one child (only their rotations move positions)."""
+    has_child = np.zeros(len(parents), dtype=bool)
+    has_child[parents[parents >= 0]] = True
+    return has_child
+
+
+def _rotation_slots(needs_rotation: np.ndarray) -> np.ndarray:
+    """int64 ``(J,)``: row of each joint in a block's ``glob_r``, ``-1`` where none is kept."""
+    slots = np.full(len(needs_rotation), -1, dtype=np.int64)
+    slots[needs_rotation] = np.arange(np.count_nonzero(needs_rotation))
+    return slots
+
+
+def _rotate_columns(g: np.ndarray, axis: int, c: np.ndarray, s: np.ndarray,
+                    tmp0: np.ndarray, tmp1: np.ndarray) -> None:
+    """``g <- g · R_axis(angle)`` in place; ``g`` is ``(3 cols, 3 rows, n)``, ``c, s`` are ``(n,)``.
+
+    The elementary rotation only mixes the two columns other than ``axis``.
+    """
+    gb, gd = g[(axis + 1) % 3], g[(axis + 2) % 3]
+    np.multiply(gb, s, out=tmp0)
+    np.multiply(gd, s, out=tmp1)
+    gb *= c
+    gb += tmp1          # gb·c + gd·s
+    gd *= c
+    gd -= tmp0          # gd·c - gb·s
+
+
+def _compose_columns(g_parent: np.ndarray, local_cols: np.ndarray, g: np.ndarray,
+                     tmp: np.ndarray) -> None:
+    """``g <- g_parent · L``, all three ``(3 cols, 3 rows, n)`` column layout."""
+    for c in range(3):
+        out, lc = g[c], local_cols[c]
+        np.multiply(g_parent[0], lc[0], out=out)
+        np.multiply(g_parent[1], lc[1], out=tmp)
+        out += tmp
+        np.multiply(g_parent[2], lc[2], out=tmp)
+        out += tmp
+
+
+def _walk_chain(parents: list[int], slots: np.ndarray, trans: np.ndarray, glob_r: np.ndarray,
+                glob_p: np.ndarray, tmp: np.ndarray, set_rotation) -> None:
+    """One block of frames, root to leaves, in the column layout described above.
+
+    ``trans`` is ``(J, 3, n)``; ``set_rotation(j, g, g_parent)`` fills joint ``j``'s global
+    rotation ``g`` from its parent's (``None`` for a root); it is only called for joints
+    with a slot. ``p_j = p_parent + R_parent · t_j``.
+    """
+    for j, p in enumerate(parents):
+        pos, t = glob_p[j], trans[j]
+        if p < 0:
+            pos[...] = t
+        else:
+            g_parent = glob_r[slots[p]]
+            np.multiply(g_parent[0], t[0], out=pos)
+            np.multiply(g_parent[1], t[1], out=tmp)
+            pos += tmp
+            np.multiply(g_parent[2], t[2], out=tmp)
+            pos += tmp
+            pos += glob_p[p]
+        k = slots[j]
+        if k >= 0:
+            set_rotation(j, glob_r[k], None if p < 0 else glob_r[slots[p]])
+
+
+def _chain_blocks(n_frames: int, parents: np.ndarray, needs_rotation: np.ndarray,
+                  translations: np.ndarray, prepare_block, out_pos: np.ndarray,
+                  out_rot: np.ndarray | None = None) -> None:
+    """Run :func:`_walk_chain` over blocks of frames, writing ``out_pos (F, J, 3)`` and, when
+    given, ``out_rot (F, J, 3, 3)`` (then ``needs_rotation`` must be all true).
+
+    ``prepare_block(f0, f1, tmp0, tmp1)`` returns the ``set_rotation`` callback for frames
+    ``f0:f1`` (it converts that block's local rotations once, up front).
+    """
+    n_joints = len(parents)
+    slots = _rotation_slots(needs_rotation)
+    parent_list = [int(p) for p in parents]
+    n_rot = int(np.count_nonzero(needs_rotation))
+    for f0 in range(0, n_frames, _FK_BLOCK_FRAMES):
+        f1 = min(n_frames, f0 + _FK_BLOCK_FRAMES)
+        n = f1 - f0
+        trans = np.empty((n_joints, 3, n))
+        np.copyto(trans, translations[f0:f1].transpose(1, 2, 0))
+        glob_r = np.empty((n_rot, 3, 3, n))
+        glob_p = np.empty((n_joints, 3, n))
+        tmp0, tmp1 = np.empty((3, n)), np.empty((3, n))
+        set_rotation = prepare_block(f0, f1, tmp0, tmp1)
+        _walk_chain(parent_list, slots, trans, glob_r, glob_p, tmp0, set_rotation)
+        out_pos[f0:f1] = glob_p.transpose(2, 0, 1)
+        if out_rot is not None:
+            out_rot[f0:f1] = glob_r.transpose(3, 0, 2, 1)
+
+
+def _matrix_block_preparer(local_cols_of_block, slots: np.ndarray):
+    """``prepare_block`` for local rotations given as matrices: ``local_cols_of_block(f0, f1)``
+    returns ``(K, 3 cols, 3 rows, n)`` for the joints with a slot."""
+    def prepare_block(f0, f1, tmp0, tmp1):
+        local_cols = local_cols_of_block(f0, f1)
+
+        def set_rotation(j, g, g_parent):
+            if g_parent is None:
+                np.copyto(g, local_cols[slots[j]])
+            else:
+                _compose_columns(g_parent, local_cols[slots[j]], g, tmp0)
+        return set_rotation
+    return prepare_block
+
+
 def forward_kinematics(
     local_rot: np.ndarray, translations: np.ndarray, parents: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -74,38 +217,24 @@ def forward_kinematics(
         parents: int ``(J,)``, ``-1`` for roots, ``parents[j] < j``.
 
     Returns:
-        ``(global_rot (F, J, 3, 3), global_pos (F, J, 3))`` in the file's axes and units.
+        ``(global_rot (F, J, 3, 3), global_pos (F, J, 3))`` float64, C-contiguous, in the
+        file's axes and units.
     """
+    parents = np.asarray(parents)
     n_frames, n_joints = local_rot.shape[:2]
-    # Joint-major working copies: each joint's block is contiguous, so the per-joint
-    # matmuls below stream through memory.
-    loc = np.ascontiguousarray(local_rot.transpose(1, 0, 2, 3))
-    trans = np.ascontiguousarray(translations.transpose(1, 0, 2))
-    glob_r = np.empty_like(loc)
-    glob_p = np.empty((n_joints, n_frames, 3))
-    for j in range(n_joints):
-        p = parents[j]
-        if p < 0:
-            glob_r[j] = loc[j]
-            glob_p[j] = trans[j]
-        else:
-            np.matmul(glob_r[p], loc[j], out=glob_r[j])
-            glob_p[j] = glob_p[p] + np.einsum("fij,fj->fi", glob_r[p], trans[j])
-    return glob_r.transpose(1, 0, 2, 3), glob_p.transpose(1, 0, 2)
+    out_rot = np.empty((n_frames, n_joints, 3, 3))
+    out_pos = np.empty((n_frames, n_joints, 3))
+    every_joint = np.ones(n_joints, dtype=bool)
 
+    def local_cols_of_block(f0, f1):
+        cols = np.empty((n_joints, 3, 3, f1 - f0))
+        np.copyto(cols, local_rot[f0:f1].transpose(1, 3, 2, 0))
+        return cols
 
-def _elementary_matrices(axis: str, angle_rad: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``(..., 3, 3)`` about one coordinate axis by ``angle_rad`` ``(...)``."""
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    out = np.zeros(angle_rad.shape + (3, 3))
-    a = "XYZ".index(axis)
-    b, d = (a + 1) % 3, (a + 2) % 3
-    out[..., a, a] = 1.0
-    out[..., b, b] = c
-    out[..., d, d] = c
-    out[..., b, d] = -s
-    out[..., d, b] = s
-    return out
+    _chain_blocks(n_frames, parents, every_joint, translations,
+                  _matrix_block_preparer(local_cols_of_block, _rotation_slots(every_joint)),
+                  out_pos, out_rot)
+    return out_rot, out_pos
 
 
 def euler_to_matrices(angles_deg: np.ndarray, order: str) -> np.ndarray:
@@ -113,14 +242,30 @@ def euler_to_matrices(angles_deg: np.ndarray, order: str) -> np.ndarray:
 
     Same convention as :func:`euler_to_quaternions` (``R = R_order[0] · R_order[1] ·
     R_order[2]``); scipy's ``from_euler`` is the reference the tests compare against. This
-    is FK's hot path for motions read from BVH: the product of three elementary rotations
-    costs two stacked matmuls, where ``Rotation.from_euler`` runs about 20x slower per
-    rotation in scipy 1.17.
+    is on FK's path for motions read from BVH, where ``Rotation.from_euler`` runs about
+    20x slower per rotation in scipy 1.17: the first elementary rotation is written out and
+    the other two are applied as right-multiplications, each of which only mixes two
+    columns (no stacked matmuls).
     """
     rad = np.deg2rad(np.asarray(angles_deg, dtype=np.float64))
-    out = _elementary_matrices(order[0], rad[..., 0])
-    out = np.matmul(out, _elementary_matrices(order[1], rad[..., 1]))
-    return np.matmul(out, _elementary_matrices(order[2], rad[..., 2]))
+    cos, sin = np.cos(rad), np.sin(rad)
+    out = np.zeros(rad.shape[:-1] + (3, 3))
+    a = _AXIS_INDEX[order[0]]
+    b, d = (a + 1) % 3, (a + 2) % 3
+    out[..., a, a] = 1.0
+    out[..., b, b] = cos[..., 0]
+    out[..., d, d] = cos[..., 0]
+    out[..., b, d] = -sin[..., 0]
+    out[..., d, b] = sin[..., 0]
+    for i in (1, 2):
+        a = _AXIS_INDEX[order[i]]
+        b, d = (a + 1) % 3, (a + 2) % 3
+        c, s = cos[..., i, None], sin[..., i, None]
+        col_b = out[..., :, b].copy()
+        col_d = out[..., :, d]
+        out[..., :, b] = col_b * c + col_d * s
+        out[..., :, d] = col_d * c - col_b * s
+    return out
 
 
 def _group_by_order(orders: tuple[str, ...], joints: np.ndarray) -> dict[str, np.ndarray]:
@@ -146,67 +291,73 @@ def euler_to_matrices_by_joint(euler_deg: np.ndarray, orders: tuple[str, ...]) -
     return out
 
 
-def _inner_joints(parents: np.ndarray) -> np.ndarray:
-    """Boolean ``(J,)``: joints with at least one child (only their rotations move positions)."""
-    has_child = np.zeros(len(parents), dtype=bool)
-    has_child[parents[parents >= 0]] = True
-    return has_child
-
-
-def _chain_positions(loc: np.ndarray, has_child: np.ndarray, translations: np.ndarray,
-                     parents: np.ndarray) -> np.ndarray:
-    """Walk the chain. ``loc`` is joint-major ``(J, F, 3, 3)``, filled for inner joints only."""
-    n_joints, n_frames = loc.shape[:2]
-    trans = np.ascontiguousarray(translations.transpose(1, 0, 2))
-    glob_r = np.empty_like(loc)
-    glob_p = np.empty((n_joints, n_frames, 3))
-    for j in range(n_joints):
-        p = parents[j]
-        if p < 0:
-            glob_r[j] = loc[j]
-            glob_p[j] = trans[j]
-            continue
-        if has_child[j]:
-            np.matmul(glob_r[p], loc[j], out=glob_r[j])
-        rp, t = glob_r[p], trans[j]
-        # R_p @ t written per component: three fused multiply-adds beat a small-matrix einsum.
-        gp = glob_p[j]
-        gp[:, 0] = rp[:, 0, 0] * t[:, 0] + rp[:, 0, 1] * t[:, 1] + rp[:, 0, 2] * t[:, 2]
-        gp[:, 1] = rp[:, 1, 0] * t[:, 0] + rp[:, 1, 1] * t[:, 1] + rp[:, 1, 2] * t[:, 2]
-        gp[:, 2] = rp[:, 2, 0] * t[:, 0] + rp[:, 2, 1] * t[:, 1] + rp[:, 2, 2] * t[:, 2]
-        gp += glob_p[p]
-    return glob_p.transpose(1, 0, 2)
-
-
 def forward_kinematics_positions(
     rotations: np.ndarray, translations: np.ndarray, parents: np.ndarray
 ) -> np.ndarray:
-    """Global joint positions ``(F, J, 3)`` from local quaternions ``(F, J, 4)`` ``(x, y, z, w)``
-    and local translations ``(F, J, 3)`` (file units).
+    """Global joint positions ``(F, J, 3)`` float64 (C-contiguous, file units) from local
+    quaternions ``(F, J, 4)`` ``(x, y, z, w)`` and local translations ``(F, J, 3)``.
 
     Leaf joints' rotations move no position, so their matrices are never built.
     """
     parents = np.asarray(parents)
     n_frames, n_joints = rotations.shape[:2]
-    has_child = _inner_joints(parents)
-    inner = np.flatnonzero(has_child)
-    loc = np.empty((n_joints, n_frames, 3, 3))
-    loc[inner] = quaternions_to_matrices(rotations[:, inner].transpose(1, 0, 2))
-    return _chain_positions(loc, has_child, translations, parents)
+    inner = _inner_joints(parents)
+    inner_idx = np.flatnonzero(inner)
+    out_pos = np.empty((n_frames, n_joints, 3))
+
+    def local_cols_of_block(f0, f1):
+        q = np.empty((len(inner_idx), 4, f1 - f0))
+        np.copyto(q, rotations[f0:f1, inner_idx].transpose(1, 2, 0))
+        q /= np.sqrt(np.einsum("kif,kif->kf", q, q))[:, None]
+        entries = _quaternion_matrix_entries((q[:, 0], q[:, 1], q[:, 2], q[:, 3]))
+        cols = np.empty((len(inner_idx), 3, 3, f1 - f0))
+        for row in range(3):
+            for col in range(3):
+                cols[:, col, row] = entries[row][col]
+        return cols
+
+    _chain_blocks(n_frames, parents, inner, translations,
+                  _matrix_block_preparer(local_cols_of_block, _rotation_slots(inner)), out_pos)
+    return out_pos
 
 
 def forward_kinematics_positions_euler(
     euler_deg: np.ndarray, orders: tuple[str, ...], translations: np.ndarray, parents: np.ndarray
 ) -> np.ndarray:
-    """Global joint positions ``(F, J, 3)`` from local Euler angles in degrees ``(F, J, 3)``
-    (joint ``j`` in intrinsic order ``orders[j]``) and local translations ``(F, J, 3)``."""
+    """Global joint positions ``(F, J, 3)`` float64 (C-contiguous, file units) from local
+    Euler angles in degrees ``(F, J, 3)`` (joint ``j`` in intrinsic order ``orders[j]``)
+    and local translations ``(F, J, 3)``.
+
+    No local matrix is ever built: each joint's global rotation is its parent's, right-
+    multiplied by the three elementary rotations in turn (two columns change per axis).
+    Leaf joints' rotations move no position, so they are skipped.
+    """
     parents = np.asarray(parents)
     n_frames, n_joints = euler_deg.shape[:2]
-    has_child = _inner_joints(parents)
-    loc = np.empty((n_joints, n_frames, 3, 3))
-    for order, js in _group_by_order(orders, np.flatnonzero(has_child)).items():
-        loc[js] = euler_to_matrices(euler_deg[:, js].transpose(1, 0, 2), order)
-    return _chain_positions(loc, has_child, translations, parents)
+    inner = _inner_joints(parents)
+    inner_idx = np.flatnonzero(inner)
+    slots = _rotation_slots(inner)
+    axes = [tuple(_AXIS_INDEX[a] for a in order) for order in orders]
+    out_pos = np.empty((n_frames, n_joints, 3))
+
+    def prepare_block(f0, f1, tmp0, tmp1):
+        rad = np.empty((len(inner_idx), 3, f1 - f0))
+        np.multiply(euler_deg[f0:f1, inner_idx].transpose(1, 2, 0), np.pi / 180.0, out=rad)
+        cos, sin = np.cos(rad), np.sin(rad)
+
+        def set_rotation(j, g, g_parent):
+            if g_parent is None:
+                g[...] = 0.0
+                g[0, 0] = g[1, 1] = g[2, 2] = 1.0
+            else:
+                np.copyto(g, g_parent)
+            k = slots[j]
+            for i, axis in enumerate(axes[j]):
+                _rotate_columns(g, axis, cos[k, i], sin[k, i], tmp0, tmp1)
+        return set_rotation
+
+    _chain_blocks(n_frames, parents, inner, translations, prepare_block, out_pos)
+    return out_pos
 
 
 def interpolate_frames(

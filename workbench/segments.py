@@ -25,6 +25,8 @@ __all__ = [
     "SEGMENT_COLUMNS",
     "analysis_to_native",
     "code_space_size",
+    "radix_weights",
+    "validate_cardinalities",
     "decode_codes",
     "encode_vectors",
     "run_lengths",
@@ -39,8 +41,8 @@ SEGMENT_COLUMNS: tuple[str, ...] = (
 )
 
 
-def _check_cardinalities(cardinalities: Sequence[int] | np.ndarray) -> np.ndarray:
-    """Return cardinalities as int64 ``(n,)``; each must be >= 2 and their product < 2**62."""
+def validate_cardinalities(cardinalities: Sequence[int] | np.ndarray) -> np.ndarray:
+    """Cardinalities as int64 ``(n,)``; raises ValueError unless each is >= 2 and their product < 2**62."""
     card = np.asarray(cardinalities, dtype=np.int64).reshape(-1)
     if card.size == 0:
         raise ValueError("cardinalities: a feature set needs at least one feature")
@@ -53,7 +55,7 @@ def _check_cardinalities(cardinalities: Sequence[int] | np.ndarray) -> np.ndarra
     return card
 
 
-def _radix_weights(card: np.ndarray) -> np.ndarray:
+def radix_weights(card: np.ndarray) -> np.ndarray:
     """Mixed-radix place values ``(n,)`` int64, first feature most significant."""
     # weight_j = prod_{i > j} card_i
     return np.concatenate([np.cumprod(card[::-1])[::-1][1:], [1]]).astype(np.int64)
@@ -61,7 +63,7 @@ def _radix_weights(card: np.ndarray) -> np.ndarray:
 
 def code_space_size(cardinalities: Sequence[int] | np.ndarray) -> int:
     """Number of distinct feature vectors, ``prod(cardinalities)``."""
-    return int(np.prod(_check_cardinalities(cardinalities)))
+    return int(np.prod(validate_cardinalities(cardinalities)))
 
 
 def encode_vectors(values: np.ndarray, cardinalities: Sequence[int] | np.ndarray) -> np.ndarray:
@@ -77,7 +79,7 @@ def encode_vectors(values: np.ndarray, cardinalities: Sequence[int] | np.ndarray
     codes : (F,) int64, ``sum_j values[:, j] * prod_{i>j} cardinalities[i]`` (first feature
         most significant).
     """
-    card = _check_cardinalities(cardinalities)
+    card = validate_cardinalities(cardinalities)
     vals = np.asarray(values)
     if vals.ndim != 2 or vals.shape[1] != card.size:
         raise ValueError(
@@ -90,7 +92,7 @@ def encode_vectors(values: np.ndarray, cardinalities: Sequence[int] | np.ndarray
             frame, feat = (int(i) for i in np.argwhere(bad)[0])
             raise ValueError(
                 f"values[{frame}, {feat}] = {int(vals[frame, feat])} outside 0..{int(card[feat]) - 1}")
-    return vals.astype(np.int64) @ _radix_weights(card)
+    return vals.astype(np.int64) @ radix_weights(card)
 
 
 def decode_codes(codes: np.ndarray, cardinalities: Sequence[int] | np.ndarray) -> np.ndarray:
@@ -105,13 +107,13 @@ def decode_codes(codes: np.ndarray, cardinalities: Sequence[int] | np.ndarray) -
     -------
     values : (K, n) int8.
     """
-    card = _check_cardinalities(cardinalities)
+    card = validate_cardinalities(cardinalities)
     c = np.asarray(codes, dtype=np.int64).reshape(-1)
     size = int(np.prod(card))
     if c.size and (c.min() < 0 or c.max() >= size):
         bad = int(np.flatnonzero((c < 0) | (c >= size))[0])
         raise ValueError(f"codes[{bad}] = {int(c[bad])} outside 0..{size - 1} for cardinalities {card.tolist()}")
-    return ((c[:, None] // _radix_weights(card)) % card).astype(np.int8)
+    return ((c[:, None] // radix_weights(card)) % card).astype(np.int8)
 
 
 def run_lengths(codes: np.ndarray, breaks: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -293,7 +295,7 @@ def segments_from_clips(
     Segments table (see :func:`segments_table`), clips in the given order, ``seg_no``
     ascending within each clip.
     """
-    card = _check_cardinalities(cardinalities)
+    card = validate_cardinalities(cardinalities)
     names = _feature_names(feature_names, card.size)
     ids = np.asarray([str(c) for c in clip_ids], dtype=object)
     if len(values) != ids.size:

@@ -48,16 +48,28 @@ def open_notebook(page: Page, server: Any, relpath: str, timeout_s: float = 90.0
     deadline = time.monotonic() + timeout_s
     page.goto(f"{server.url}/lab/tree/{relpath}?token={server.token}&reset", timeout=timeout_s * 1000)
     page.wait_for_selector(".jp-Notebook .jp-Cell", timeout=timeout_s * 1000)
-    while not page.query_selector(KERNEL_IDLE):
+    while True:
         # A notebook without kernelspec metadata asks for a kernel: take the default (python3).
         dialog = page.query_selector(DIALOG)
         if dialog is not None:
-            if "kernel" not in dialog.inner_text().lower():
-                raise NotebookError(f"unexpected dialog: {dialog.inner_text()!r}")
+            text = dialog.inner_text()
+            if "kernel" not in text.lower():
+                raise NotebookError(f"unexpected dialog: {text!r}")
             page.click(f"{DIALOG} {DIALOG_ACCEPT}")
+        elif _kernel_idle(server, relpath) and page.query_selector(KERNEL_IDLE):
+            return
         if time.monotonic() > deadline:
             raise NotebookError(f"kernel of {relpath} not idle after {timeout_s:.0f} s")
         page.wait_for_timeout(250)
+
+
+def _kernel_idle(server: Any, relpath: str) -> bool:
+    """Whether the server has a session for ``relpath`` whose kernel is idle."""
+    sessions = server.api("/api/sessions")
+    return any(
+        s.get("path") == relpath and (s.get("kernel") or {}).get("execution_state") == "idle"
+        for s in sessions
+    )
 
 
 def _code_cell_prompts(page: Page) -> list[str]:

@@ -108,8 +108,15 @@ def _angle_hysteresis(cos: np.ndarray, on_deg: float, off_deg: float) -> np.ndar
     """Hysteresis on an angle given by its cosine, without arccos.
 
     The cosine falls as the angle grows, so ``angle <= on`` is ``cos >= cos(on)`` and
-    :func:`hysteresis` picks the orientation from the transformed thresholds."""
-    return hysteresis(cos, float(np.cos(np.radians(on_deg))), float(np.cos(np.radians(off_deg))))
+    :func:`hysteresis` picks the orientation from the transformed thresholds. The initial
+    state follows the midpoint rule in *degrees* (the first frame against
+    ``(on + off) / 2``), not in cosine."""
+    initial = None
+    if cos.shape[0]:
+        cos_mid = np.cos(np.radians(0.5 * (on_deg + off_deg)))
+        # ON below the band: angle0 <= mid  <=>  cos0 >= cos(mid); ON above: the reverse.
+        initial = int(bool(cos[0] >= cos_mid)) if on_deg <= off_deg else int(bool(cos[0] <= cos_mid))
+    return hysteresis(cos, float(np.cos(np.radians(on_deg))), float(np.cos(np.radians(off_deg))), initial)
 
 
 def _height_above_floor(ctx: PoseContext, role: str) -> np.ndarray:
@@ -214,9 +221,10 @@ def F1(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.1, off: floa
     """F1, right foot in front: 1 in front, 0 behind (thesis Table 1).
 
     Signed distance of the right ankle from the plane through the left ankle, the left hip
-    and the root (Müller, Röder & Clausen 2005, section 3: "the right foot lies in front of
-    the plane spanned by the left foot, the left hip and the root"), the plane's normal
-    oriented to the side the body faces.
+    and the root, the plane's normal oriented to the side the body faces. After Müller,
+    Röder & Clausen (2005), "Efficient content-based retrieval of motion capture data",
+    SIGGRAPH 2005, section 3: "the right foot lies in front of the plane spanned by the
+    left foot, the left hip and the root".
 
     Thresholds in humerus lengths: ON at ``d >= on`` (default 0.1 hl, about 3 cm), OFF at
     ``d < off`` (default 0 hl). The small positive ``on`` keeps a foot beside the other leg
@@ -233,9 +241,9 @@ def F2(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.1, off: floa
     """F2, left foot in front: 1 in front, 0 behind (thesis Table 1).
 
     Mirror of :func:`F1`: the left ankle against the plane through the right ankle, the
-    right hip and the root (Müller, Röder & Clausen 2005, section 3), oriented with the
-    facing direction. Thresholds in humerus lengths: ON at ``>= on`` (0.1), OFF at
-    ``< off`` (0).
+    right hip and the root, oriented with the facing direction (Müller, Röder & Clausen
+    2005, "Efficient content-based retrieval of motion capture data", SIGGRAPH 2005,
+    section 3). Thresholds in humerus lengths: ON at ``>= on`` (0.1), OFF at ``< off`` (0).
 
     pos (F, len(ROLES), 3) metres, Y-up -> (F,) int8 in {0, 1}.
     """
@@ -248,11 +256,13 @@ def F3(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 110.0, off: fl
     """F3, right elbow bent: 1 bent, 0 stretched (thesis Table 1).
 
     Angle at the right elbow between the upper arm (elbow -> shoulder) and the forearm
-    (elbow -> wrist); 180 degrees is a straight arm. Hysteresis as in Müller, Röder & Clausen
-    (2005): bent switches ON at ``angle <= on`` (110 degrees) and OFF only at
+    (elbow -> wrist); 180 degrees is a straight arm. Hysteresis as in Müller, Röder &
+    Clausen (2005), "Efficient content-based retrieval of motion capture data", SIGGRAPH
+    2005: bent switches ON at ``angle <= on`` (110 degrees) and OFF only at
     ``angle > off`` (120 degrees); in between the previous state holds. A clip starting
-    inside the band starts bent below 115 degrees, stretched from 115 up (midpoint rule of
-    :func:`hysteresis`).
+    inside the band starts bent at or below the midpoint 115 degrees and stretched above it
+    (midpoint rule of :func:`hysteresis`); a NaN first frame (zero-length bone) starts
+    stretched.
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
@@ -264,7 +274,8 @@ def F4(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 110.0, off: fl
        ctx: PoseContext | None = None) -> np.ndarray:
     """F4, left elbow bent: 1 bent, 0 stretched (thesis Table 1).
 
-    Mirror of :func:`F3` for the left arm (Müller, Röder & Clausen 2005): ON at
+    Mirror of :func:`F3` for the left arm (Müller, Röder & Clausen 2005, "Efficient
+    content-based retrieval of motion capture data", SIGGRAPH 2005): ON at
     ``angle <= on`` (110 degrees), OFF at ``angle > off`` (120 degrees).
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.

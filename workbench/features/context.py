@@ -235,8 +235,9 @@ class PoseContext:
             raise ValueError(f"unknown role {role!r}; roles are {ROLES}") from None
 
     def rel(self, role: str, origin: str) -> np.ndarray:
-        """(3, F) vector from ``origin`` to ``role``, metres (memoised)."""
-        return self._cached(("rel", role, origin), lambda: self.p(role) - self.p(origin))
+        """(3, F) vector from ``origin`` to ``role``, metres (a new array each call: caching
+        every difference would hold hundreds of MB for a long clip, and few are reused)."""
+        return self.p(role) - self.p(origin)
 
     @property
     def lowest_y(self) -> np.ndarray:
@@ -280,28 +281,25 @@ class PoseContext:
         return self._cached("spine_up", lambda: _unit(self.rel("neck", "chest")))
 
     # --- body units ----------------------------------------------------------------
-    def _rows(self, role: str) -> np.ndarray:
-        return self.p(role)
-
     @property
     def humerus_length(self) -> float:
         """Humerus length, metres (see :func:`humerus_length`)."""
-        return self._cached("humerus_length", lambda: _humerus_length(self._rows))
+        return self._cached("humerus_length", lambda: _humerus_length(self.p))
 
     @property
     def femur_length(self) -> float:
         """Femur length, metres (see :func:`femur_length`)."""
-        return self._cached("femur_length", lambda: _femur_length(self._rows))
+        return self._cached("femur_length", lambda: _femur_length(self.p))
 
     @property
     def shoulder_width(self) -> float:
         """Shoulder width, metres (see :func:`shoulder_width`)."""
-        return self._cached("shoulder_width", lambda: _shoulder_width(self._rows))
+        return self._cached("shoulder_width", lambda: _shoulder_width(self.p))
 
     @property
     def hip_width(self) -> float:
         """Hip width, metres (see :func:`hip_width`)."""
-        return self._cached("hip_width", lambda: _hip_width(self._rows))
+        return self._cached("hip_width", lambda: _hip_width(self.p))
 
     # --- motion --------------------------------------------------------------------
     def velocity(self, role: str, window: int = 5) -> np.ndarray:

@@ -3,15 +3,21 @@
 Honours every channel of every joint: 0-6 channels on any joint, position channels (which
 *replace* the joint's OFFSET, as MotionBuilder writes and Blender reads them) and rotation
 channels in any order (applied intrinsically in file order). ``End Site`` may be present or
-absent; tabs, CRLF and trailing blank lines are fine; ``Frame Time: 0`` needs ``fps=``.
+absent; tabs, CRLF (or CR-only) line endings, a UTF-8 byte-order mark and trailing blank lines
+are fine; ``Frame Time: 0`` needs ``fps=``.
 
-The MOTION block is parsed by one vectorised call over the whole text: each line break is
-turned into a ``nan`` marker, so a single ``np.fromstring`` yields the values *and* the
-position of every line break, from which the per-line value counts are checked exactly. Only
-when that check fails does a slow per-line pass run, to name the offending line.
+The MOTION block is read by one vectorised call over the whole text. First a byte-class
+check (one ``bytes.translate``) proves the block holds nothing but digits, signs, points,
+exponents and white space, so no ``nan``/``inf``/hex token can slip through either fast path.
+Then pyarrow's CSV reader parses it; when the layout is irregular (tab and space separators
+mixed, as in the CMU files), each line break is turned into a ``nan`` marker and a single
+``np.fromstring`` yields the values *and* the position of every line break, from which the
+per-line value counts are checked exactly. Only when that check fails does a slow per-line
+pass run, to name the offending line.
 """
 from __future__ import annotations
 
+import codecs
 import os
 import re
 import warnings
@@ -27,12 +33,23 @@ from ..motion import POSITION_CHANNELS, ROTATION_CHANNELS, Motion, Skeleton
 
 MAX_DEPTH = 1000          # deeper nesting is not a body; refuse it instead of recursing
 MAX_JOINTS = 10_000
+# Frames x joints the reader will allocate (about 48 bytes each: Euler angles and
+# translations); 5e7 is e.g. 100 joints for 500 000 frames, over an hour at 120 fps.
+MAX_FRAME_JOINTS = 50_000_000
 _VALID_CHANNELS = set(POSITION_CHANNELS) | set(ROTATION_CHANNELS)
 _VALID_CHANNELS_LOWER = {c.lower(): c for c in _VALID_CHANNELS}
+_CHANNEL_HINT = "Xposition Yposition Zposition Xrotation Yrotation Zrotation"
 _ALL_SPACE_RE = re.compile(rb"\s*\Z")
+_SPACE_RE = re.compile(rb"\s*")
 _MOTION_RE = re.compile(rb"^[ \t]*MOTION[ \t]*\r?$", re.MULTILINE)
-_FRAMES_RE = re.compile(rb"^[ \t]*Frames[ \t]*:?[ \t]*(\S*)[ \t]*\r?$", re.MULTILINE)
-_FRAME_TIME_RE = re.compile(rb"^[ \t]*Frame[ \t]+Time[ \t]*:?[ \t]*(\S*)[ \t]*\r?$", re.MULTILINE)
+_FRAMES_RE = re.compile(rb"Frames\s*:?\s*(\S*)", re.IGNORECASE)
+_FRAME_TIME_RE = re.compile(rb"Frame\s+Time\s*:?\s*(\S*)", re.IGNORECASE)
+_NUMBER_RE = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_COUNT_RE = re.compile(r"[0-9]+")
+_NAME_RE = re.compile(r"(?:^|[\s{}])(?:ROOT|JOINT)[ \t]+([^{}]*)")
+# Every byte a frame block may hold: anything else is reported by the slow per-line pass.
+_FRAME_BYTES = b"0123456789+-.eE \t\r\n"
+_NON_FINITE_WORDS = {"nan", "inf", "infinity"}
 
 
 # ----------------------------------------------------------------------------------------
@@ -61,33 +78,43 @@ def parse_bvh(data: bytes | str, path: str = "<bvh>", fps: float | None = None) 
     """Parse BVH text (bytes or str) into a Motion; ``path`` is only used in messages."""
     if isinstance(data, str):
         data = data.encode("utf-8")
+    if fps is not None:
+        try:
+            fps = float(fps)
+        except (TypeError, ValueError):
+            fps = float("nan")
+        if not (np.isfinite(fps) and fps > 0):
+            raise MotionFileError(path, None, f"fps must be a positive number, got {fps!r}")
+    if data.startswith(codecs.BOM_UTF8):
+        data = data[len(codecs.BOM_UTF8):]
     if _ALL_SPACE_RE.match(data):
-        raise MotionFileError(path, None, "empty file")
-    if b"\x00" in data[:65536]:
-        raise MotionFileError(path, None, "binary data (NUL bytes): not a BVH text file")
+        raise MotionFileError(path, None, "empty file" if not data else "file holds only white space")
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        raise MotionFileError(path, data.count(b"\n", 0, nul) + 1,
+                              "binary data (NUL byte): not a BVH text file")
+    if b"\n" not in data and b"\r" in data:
+        data = data.replace(b"\r", b"\n")          # classic Mac line endings
     match = _MOTION_RE.search(data)
     if match is None:
-        header_hint = "no HIERARCHY either" if b"HIERARCHY" not in data[:4096] else "HIERARCHY has no MOTION section"
-        raise MotionFileError(path, _count_lines(data) or None, f"no MOTION line ({header_hint})")
+        # Parse what is there: a truncated or malformed hierarchy gets its own message.
+        _parse_hierarchy(_decode_header(data, path), path, at_end="file ends")
+        raise MotionFileError(path, _count_lines(data), "no MOTION section after the HIERARCHY")
     header = data[: match.start()]
-    try:
-        header_text = header.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = header[: exc.start].count(b"\n") + 1
-        raise MotionFileError(path, line, "header is not UTF-8 text") from None
-    skeleton = _parse_hierarchy(header_text, path)
+    skeleton = _parse_hierarchy(_decode_header(header, path), path, at_end="MOTION comes")
     motion_line = header.count(b"\n") + 1
-    frames, frame_time, body, body_line = _parse_motion_header(data, match.end(), motion_line, path)
+    head = _parse_motion_header(data, match.end(), motion_line, path)
     if fps is None:
-        if frame_time is None or frame_time <= 0:
+        if head.frame_time is None:
+            raise MotionFileError(path, head.frames_line,
+                                  "no 'Frame Time:' line after 'Frames:': pass fps=")
+        if head.frame_time <= 0:
             raise MotionFileError(
-                path, body_line - 1,
-                f"Frame Time is {frame_time if frame_time is not None else 'missing'}: "
-                "pass fps= (or set the source's frame rate in data_manifest.yaml)")
-        fps = fps_from_frame_time(frame_time)
-    elif not (np.isfinite(fps) and fps > 0):
-        raise MotionFileError(path, None, f"fps must be a positive number, got {fps!r}")
-    sink = _parse_frames(body, frames, skeleton, body_line, path)
+                path, head.frame_time_line,
+                f"Frame Time is {head.frame_time_text}, so the frame rate is unknown: pass fps= "
+                "(or set the source's frame rate in data_manifest.yaml)")
+        fps = fps_from_frame_time(head.frame_time)
+    sink = _parse_frames(data, head, skeleton, path)
     return Motion.from_euler(skeleton, sink.euler, sink.translations, fps, source=path)
 
 
@@ -106,189 +133,266 @@ def _count_lines(data: bytes) -> int:
     return data.count(b"\n") + (0 if data.endswith(b"\n") else 1)
 
 
-def _tokens(text: str):
-    """Yield ``(token, line_number)``; braces are tokens of their own even without spaces."""
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        for tok in line.replace("{", " { ").replace("}", " } ").split():
-            yield tok, lineno
+def _decode_header(header: bytes, path: str) -> str:
+    try:
+        return header.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = header.count(b"\n", 0, exc.start) + 1
+        raise MotionFileError(path, line, "header is not UTF-8 text") from None
 
 
-def _parse_hierarchy(text: str, path: str) -> Skeleton:
-    toks = list(_tokens(text))
-    n = len(toks)
-    i = 0
+def _iter_lines(text: str):
+    """Lines split at ``\\n`` only (so line numbers agree with byte counts), ``\\r`` dropped."""
+    start = 0
+    while True:
+        end = text.find("\n", start)
+        if end < 0:
+            yield text[start:].rstrip("\r")
+            return
+        yield text[start:end].rstrip("\r")
+        start = end + 1
 
-    def err(k: int, message: str) -> MotionFileError:
-        line = toks[min(k, n - 1)][1] if n else 1
-        return MotionFileError(path, line, message)
 
-    def number(k: int, what: str) -> float:
-        if k >= n:
-            raise err(k, f"file ends inside {what}")
-        tok = toks[k][0]
-        try:
-            val = float(tok)
-        except ValueError:
-            raise err(k, f"{what}: {tok!r} is not a number") from None
-        if not np.isfinite(val):
-            raise err(k, f"{what}: {tok!r} is not finite")
-        return val
+class _HeaderTokens:
+    """The header's tokens, read lazily one line at a time.
 
-    if n == 0 or toks[0][0] != "HIERARCHY":
-        raise err(0, f"expected HIERARCHY, found {toks[0][0]!r}" if n else "no HIERARCHY")
-    i = 1
+    Braces are tokens of their own even without spaces around them. Being lazy, a file with
+    a million nested joints is refused at ``MAX_DEPTH`` without tokenising the rest.
+    """
+
+    def __init__(self, text: str):
+        self._lines = _iter_lines(text)
+        self._pending: list[str] = []   # tokens left on the current line, reversed
+        self.line = 0                   # number of the current line
+        self.text = ""                  # its text
+
+    def peek(self) -> str | None:
+        while not self._pending:
+            raw = next(self._lines, None)
+            if raw is None:
+                return None
+            self.line += 1
+            self.text = raw
+            self._pending = raw.replace("{", " { ").replace("}", " } ").split()[::-1]
+        return self._pending[-1]
+
+    def next(self) -> str | None:
+        tok = self.peek()
+        if tok is not None:
+            self._pending.pop()
+        return tok
+
+    def on_line(self) -> bool:
+        """Whether tokens are left on the current line."""
+        return bool(self._pending)
+
+    def take_line_words(self) -> list[str]:
+        """Consume the tokens left on the current line up to a brace."""
+        words = []
+        while self._pending and self._pending[-1] not in ("{", "}"):
+            words.append(self._pending.pop())
+        return words
+
+
+def _number(tok: str, path: str, line: int, what: str) -> float:
+    if _NUMBER_RE.fullmatch(tok):
+        value = float(tok)
+        if np.isfinite(value):
+            return value
+    if _NUMBER_RE.fullmatch(tok) or tok.lower().lstrip("+-") in _NON_FINITE_WORDS:
+        raise MotionFileError(path, line, f"{what}: {tok[:40]!r} is not finite")
+    raise MotionFileError(path, line, f"{what}: {tok[:40]!r} is not a number")
+
+
+class _Block:
+    """An open ``{`` in the hierarchy: a joint's block or an End Site's."""
+
+    __slots__ = ("joint", "end_site", "line", "has_offset", "has_channels")
+
+    def __init__(self, joint: int, end_site: bool, line: int):
+        self.joint, self.end_site, self.line = joint, end_site, line
+        self.has_offset = self.has_channels = False
+
+
+def _parse_hierarchy(text: str, path: str, at_end: str) -> Skeleton:
+    """Parse the HIERARCHY section; ``at_end`` completes "... before" in the unclosed message."""
+    toks = _HeaderTokens(text)
+
+    def err(line: int, message: str) -> MotionFileError:
+        return MotionFileError(path, max(line, 1), message)
+
+    first = toks.next()
+    if first != "HIERARCHY":
+        raise err(toks.line, "no HIERARCHY before MOTION" if first is None
+                  else f"expected HIERARCHY, found {first[:40]!r}")
     names: list[str] = []
     parents: list[int] = []
     offsets: list[tuple[float, float, float]] = []
     channels: list[tuple[str, ...]] = []
     end_sites: dict[int, np.ndarray] = {}
-    # Stack entries: index of the joint whose block is open, or -2 for an End Site block.
-    stack: list[int] = []
+    stack: list[_Block] = []
     seen_names: dict[str, int] = {}
-    while i < n:
-        tok, line = toks[i]
+    while (tok := toks.next()) is not None:
+        line = toks.line
         if tok in ("ROOT", "JOINT"):
             if tok == "ROOT" and stack:
-                raise err(i, "ROOT inside another joint")
+                raise err(line, "ROOT inside another joint")
             if tok == "JOINT" and not stack:
-                raise err(i, "JOINT outside any ROOT")
-            if stack and stack[-1] == -2:
-                raise err(i, "JOINT inside an End Site")
-            if i + 2 >= n or toks[i + 1][0] in ("{", "}"):
-                raise err(i, f"{tok} without a name")
-            name = toks[i + 1][0]
-            if toks[i + 1][1] != line:
-                raise err(i, f"{tok} without a name")
-            # A name may contain spaces: take the rest of the line.
-            k = i + 2
-            while k < n and toks[k][1] == line and toks[k][0] != "{":
-                name += " " + toks[k][0]
-                k += 1
+                raise err(line, "JOINT outside any ROOT")
+            if stack and stack[-1].end_site:
+                raise err(line, "JOINT inside an End Site")
+            words = toks.take_line_words()
+            if not words:
+                raise err(line, f"{tok} without a name")
+            name = " ".join(words)
+            # Keep the name's own spacing ("Left  Arm", tabs) when the raw line agrees.
+            raw = _NAME_RE.search(toks.text)
+            if raw is not None and raw.group(1).split() == words:
+                name = raw.group(1).strip()
             if name in seen_names:
-                raise err(i, f"duplicate joint name {name!r} (first at line {seen_names[name]})")
+                raise err(line, f"duplicate joint name {name!r} (first at line {seen_names[name]})")
             if len(names) >= MAX_JOINTS:
-                raise err(i, f"more than {MAX_JOINTS} joints")
-            if k >= n or toks[k][0] != "{":
-                raise err(min(k, n - 1), f"expected '{{' after {tok} {name}")
+                raise err(line, f"more than {MAX_JOINTS} joints")
             if len(stack) >= MAX_DEPTH:
-                raise err(i, f"joints nested deeper than {MAX_DEPTH} levels")
+                raise err(line, f"joints nested deeper than {MAX_DEPTH} levels")
+            brace = toks.next()
+            if brace != "{":
+                raise err(toks.line if brace is not None else line,
+                          f"expected '{{' after {tok} {name}, found "
+                          + (repr(brace[:40]) if brace is not None else "the end of the header"))
             seen_names[name] = line
-            parents.append(stack[-1] if stack else -1)
+            parents.append(stack[-1].joint if stack else -1)
             names.append(name)
             offsets.append((0.0, 0.0, 0.0))
             channels.append(())
-            stack.append(len(names) - 1)
-            i = k + 1
+            stack.append(_Block(len(names) - 1, False, line))
         elif tok == "End":
-            if not stack or stack[-1] == -2:
-                raise err(i, "End Site outside a joint")
-            k = i + 1
-            if k < n and toks[k][0] == "Site":
-                k += 1
-            if k >= n or toks[k][0] != "{":
-                raise err(min(k, n - 1), "expected '{' after End Site")
-            stack.append(-2)
-            end_sites[stack[-2]] = np.zeros(3)
-            i = k + 1
+            if not stack or stack[-1].end_site:
+                raise err(line, "End Site outside a joint")
+            if toks.on_line() and toks.peek() == "Site":
+                toks.next()
+            joint = stack[-1].joint
+            if joint in end_sites:
+                raise err(line, f"second End Site in joint {names[joint]!r}")
+            brace = toks.next()
+            if brace != "{":
+                raise err(toks.line if brace is not None else line, "expected '{' after End Site")
+            end_sites[joint] = np.zeros(3)
+            stack.append(_Block(joint, True, line))
         elif tok == "OFFSET":
             if not stack:
-                raise err(i, "OFFSET outside a joint")
-            xyz = (number(i + 1, "OFFSET"), number(i + 2, "OFFSET"), number(i + 3, "OFFSET"))
-            if stack[-1] == -2:
-                end_sites[stack[-2]] = np.array(xyz)
+                raise err(line, "OFFSET outside a joint")
+            block = stack[-1]
+            if block.has_offset:
+                raise err(line, "second OFFSET in the same block")
+            xyz = []
+            while toks.on_line() and toks.peek() not in ("{", "}") and len(xyz) < 4:
+                xyz.append(_number(toks.next(), path, line, "OFFSET"))
+            if len(xyz) != 3:
+                raise err(line, f"OFFSET needs 3 numbers, found {len(xyz) if len(xyz) < 4 else 'more'}")
+            block.has_offset = True
+            if block.end_site:
+                end_sites[block.joint] = np.array(xyz)
             else:
-                offsets[stack[-1]] = xyz
-            i += 4
+                offsets[block.joint] = (xyz[0], xyz[1], xyz[2])
         elif tok == "CHANNELS":
-            if not stack or stack[-1] == -2:
-                raise err(i, "CHANNELS outside a joint")
-            if i + 1 >= n:
-                raise err(i, "file ends inside CHANNELS")
-            try:
-                count = int(toks[i + 1][0])
-            except ValueError:
-                raise err(i + 1, f"CHANNELS count {toks[i + 1][0]!r} is not an integer") from None
-            if not 0 <= count <= 6:
-                raise err(i + 1, f"CHANNELS count {count} is not between 0 and 6")
-            chans = []
-            for k in range(i + 2, i + 2 + count):
-                if k >= n:
-                    raise err(k, "file ends inside CHANNELS")
-                cname = _VALID_CHANNELS_LOWER.get(toks[k][0].lower())
+            if not stack or stack[-1].end_site:
+                raise err(line, "CHANNELS outside a joint")
+            block = stack[-1]
+            if block.has_channels:
+                raise err(line, f"second CHANNELS line in joint {names[block.joint]!r}")
+            words = toks.take_line_words()
+            if not words or not _COUNT_RE.fullmatch(words[0]):
+                raise err(line, "CHANNELS count " + (f"{words[0][:40]!r} is not an integer" if words
+                                                     else "missing"))
+            count = int(words[0])
+            chans: list[str] = []
+            for word in words[1:]:
+                cname = _VALID_CHANNELS_LOWER.get(word.lower())
                 if cname is None:
-                    raise err(k, f"unknown channel {toks[k][0]!r} (expected one of "
-                                 "Xposition Yposition Zposition Xrotation Yrotation Zrotation)")
+                    raise err(line, f"unknown channel {word[:40]!r} (expected one of {_CHANNEL_HINT})")
                 if cname in chans:
-                    raise err(k, f"channel {cname} listed twice")
+                    raise err(line, f"channel {cname} listed twice")
                 chans.append(cname)
-            channels[stack[-1]] = tuple(chans)
-            i += 2 + count
+            if count != len(chans):
+                raise err(line, f"CHANNELS {count} but {len(chans)} channel names follow")
+            block.has_channels = True
+            channels[block.joint] = tuple(chans)
         elif tok == "}":
             if not stack:
-                raise err(i, "unbalanced '}'")
-            stack.pop()
-            i += 1
+                raise err(line, "unbalanced '}'")
+            block = stack.pop()
+            if not block.has_offset:
+                what = "End Site" if block.end_site else f"joint {names[block.joint]!r}"
+                raise err(block.line, f"{what} has no OFFSET")
         elif tok == "HIERARCHY":
-            raise err(i, "second HIERARCHY")
+            raise err(line, "second HIERARCHY")
         else:
-            raise err(i, f"unexpected {tok!r} in HIERARCHY")
+            raise err(line, f"unexpected {tok[:40]!r} in HIERARCHY")
     if stack:
-        raise err(n - 1, f"{len(stack)} unclosed '{{' before MOTION")
+        block = stack[-1]
+        what = "an End Site" if block.end_site else f"joint {names[block.joint]!r}"
+        raise err(toks.line, f"{at_end} inside {what} (opened at line {block.line}): "
+                             f"{len(stack)} '{{' not closed")
     if not names:
-        raise err(0, "HIERARCHY defines no joints")
+        raise err(toks.line, "HIERARCHY defines no joints")
     return Skeleton(tuple(names), np.array(parents, dtype=np.int64), np.array(offsets),
                     tuple(channels), end_sites)
 
 
-def _parse_motion_header(data: bytes, pos: int, motion_line: int, path: str):
-    """Return ``(frames, frame_time or None, body bytes, first body line number)``."""
-    rest = memoryview(data)[pos:]
+class _MotionHeader:
+    """What the lines after MOTION say, with the line numbers for messages."""
+
+    __slots__ = ("frames", "frames_line", "frame_time", "frame_time_text", "frame_time_line",
+                 "body_start", "body_line")
+
+    def __init__(self) -> None:
+        self.frames: int | None = None
+        self.frames_line = 0
+        self.frame_time: float | None = None
+        self.frame_time_text = ""
+        self.frame_time_line = 0
+        self.body_start = 0               # byte offset of the frame block
+        self.body_line = 0                # its first line number
+
+
+def _parse_motion_header(data: bytes, pos: int, motion_line: int, path: str) -> _MotionHeader:
+    """Read ``Frames:`` and ``Frame Time:`` (either order, blank lines allowed) after MOTION."""
+    head = _MotionHeader()
+    n = len(data)
     line = motion_line
-    lines_seen = 0
-    frames = None
-    frame_time = None
-    # Look at the first few non-empty lines after MOTION for Frames: and Frame Time:.
-    cursor = 0
-    head = bytes(rest[:4096])        # Frames/Frame Time sit in the first lines
-    while cursor < len(head) and lines_seen < 4:
-        nl = head.find(b"\n", cursor)
-        end = len(head) if nl < 0 else nl
-        raw = head[cursor:end]
-        this_line = line + head[:cursor].count(b"\n")
-        stripped = raw.strip()
-        if not stripped:
-            cursor = end + 1
-            if nl < 0:
-                break
-            continue
-        low = stripped.lower()
-        if low.startswith(b"frames"):
-            m = _FRAMES_RE.match(raw)
-            try:
-                frames = int(m.group(1)) if m else None
-            except ValueError:
-                frames = None
-            if frames is None or frames < 0:
-                raise MotionFileError(path, this_line, f"bad Frames line {stripped[:60]!r}")
-        elif low.startswith(b"frame time"):
-            m = _FRAME_TIME_RE.match(raw)
-            try:
-                frame_time = float(m.group(1)) if m else None
-            except ValueError:
-                frame_time = None
-            if frame_time is None or not np.isfinite(frame_time) or frame_time < 0:
-                raise MotionFileError(path, this_line, f"bad Frame Time line {stripped[:60]!r}")
+    cursor = pos
+    while True:
+        # Skip white space (the rest of the previous line, blank lines) in one regex step.
+        skip_end = _SPACE_RE.match(data, cursor).end()
+        line += data.count(b"\n", cursor, skip_end)
+        cursor = skip_end
+        if cursor >= n or (head.frames is not None and head.frame_time is not None):
+            break
+        end = data.find(b"\n", cursor)
+        end = n if end < 0 else end
+        text = data[cursor:end].strip()
+        shown = text[:60].decode("utf-8", "replace")
+        if (m := _FRAMES_RE.fullmatch(text)) and head.frames is None:
+            if not _COUNT_RE.fullmatch(m.group(1).decode("ascii", "replace")):
+                raise MotionFileError(path, line, f"bad Frames line {shown!r}: expected 'Frames: N'")
+            head.frames, head.frames_line = int(m.group(1)), line
+        elif (m := _FRAME_TIME_RE.fullmatch(text)) and head.frame_time is None:
+            value = m.group(1).decode("ascii", "replace")
+            if not _NUMBER_RE.fullmatch(value) or not np.isfinite(float(value)) or float(value) < 0:
+                raise MotionFileError(path, line, f"bad Frame Time line {shown!r}: "
+                                                  "expected 'Frame Time: seconds'")
+            head.frame_time, head.frame_time_text, head.frame_time_line = float(value), value, line
+        elif text[:5].lower() == b"frame":
+            raise MotionFileError(path, line, f"bad or repeated Frames/Frame Time line {shown!r}")
         else:
             break
-        lines_seen += 1
-        cursor = end + 1
-        if nl < 0:
-            break
-    if frames is None:
-        raise MotionFileError(path, line + 1, "MOTION without a 'Frames:' line")
-    body = rest[min(cursor, len(rest)):]
-    body_line = line + head[: min(cursor, len(head))].count(b"\n")
-    return frames, frame_time, body, body_line
+        cursor = end
+    if head.frames is None:
+        raise MotionFileError(path, line if cursor < n else motion_line,
+                              "MOTION without a 'Frames: N' line")
+    head.body_start, head.body_line = cursor, line
+    return head
 
 
 class _FrameSink:
@@ -319,22 +423,38 @@ class _FrameSink:
             dest[:, d] = values[:, c]
 
 
-def _parse_frames(body, frames: int, skeleton: Skeleton, body_line: int, path: str) -> _FrameSink:
+def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: str) -> _FrameSink:
     """Read the frame block into a :class:`_FrameSink`, or raise a MotionFileError naming the line."""
+    frames, body_line = head.frames, head.body_line
     n_channels = skeleton.n_channels
+    body = data[head.body_start:]
+    if frames * max(skeleton.n_joints, 1) > MAX_FRAME_JOINTS:
+        raise MotionFileError(path, head.frames_line,
+                              f"Frames: {frames} x {skeleton.n_joints} joints is more than this "
+                              f"reader holds in memory ({MAX_FRAME_JOINTS} frame-joints)")
+    if frames == 0 or n_channels == 0:
+        # Nothing to read: any frame data is an error (a channel-less skeleton's frames are
+        # empty lines, or none at all).
+        if body.strip():
+            line = body_line + body.count(b"\n", 0, len(body) - len(body.lstrip()))
+            raise MotionFileError(path, line, "frame data after 'Frames: 0'" if frames == 0
+                                  else "frame data, but the hierarchy defines no channels")
+        return _FrameSink(skeleton, frames)
+    # Cheap checks before allocating anything: each frame needs a line, and only number
+    # bytes may appear (this also rules out nan/inf/hex tokens for the fast paths below).
+    if frames > body.count(b"\n") + 1 or body.translate(None, _FRAME_BYTES):
+        _diagnose_frames(body, head, n_channels, path)
     sink = _FrameSink(skeleton, frames)
-    if frames == 0:
-        if bytes(body).strip():
-            raise MotionFileError(path, body_line, "Frames: 0 but frame data follows")
+    if _parse_frames_arrow(body, frames, n_channels, sink):
         return sink
-    if n_channels and _parse_frames_arrow(body, frames, n_channels, sink):
-        return sink
-    body = bytes(body)
     # One nan marker per line break: values and line structure from one vectorised parse.
     marked = body.replace(b"\n", b" nan ") + b" nan"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        flat = np.fromstring(marked, dtype=np.float64, sep=" ")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            flat = np.fromstring(marked, dtype=np.float64, sep=" ")
+    except ValueError:          # a malformed number such as "1e" or "1.2.3"
+        flat = np.empty(0)
     breaks = np.flatnonzero(np.isnan(flat))
     n_lines = body.count(b"\n") + 1
     if len(breaks) == n_lines:
@@ -346,11 +466,11 @@ def _parse_frames(body, frames: int, skeleton: Skeleton, body_line: int, path: s
             if np.isfinite(values).all():
                 sink.fill(values)
                 return sink
-    _diagnose_frames(body, frames, n_channels, body_line, path)
+    _diagnose_frames(body, head, n_channels, path)
     raise MotionFileError(path, body_line, "frame data could not be read")  # pragma: no cover
 
 
-def _parse_frames_arrow(body, frames: int, n_channels: int, sink: _FrameSink) -> bool:
+def _parse_frames_arrow(body: bytes, frames: int, n_channels: int, sink: _FrameSink) -> bool:
     """Fast path: pyarrow's multithreaded CSV reader with a space delimiter.
 
     Returns False (and the caller falls back) unless the block is regular: every row has
@@ -386,8 +506,9 @@ def _parse_frames_arrow(body, frames: int, n_channels: int, sink: _FrameSink) ->
     return bool(np.isfinite(sink.translations).all() and np.isfinite(sink.euler).all())
 
 
-def _diagnose_frames(body: bytes, frames: int, n_channels: int, body_line: int, path: str) -> None:
-    """Slow path, only after the fast parse failed: find and report the first bad line."""
+def _diagnose_frames(body: bytes, head: _MotionHeader, n_channels: int, path: str) -> None:
+    """Slow path, only after a fast check failed: find and report the first bad line."""
+    frames, body_line = head.frames, head.body_line
     text = body.decode("utf-8", errors="replace")
     frame = 0
     for k, raw in enumerate(text.split("\n")):
@@ -396,21 +517,17 @@ def _diagnose_frames(body: bytes, frames: int, n_channels: int, body_line: int, 
         if not toks:
             continue
         if frame >= frames:
-            raise MotionFileError(path, line, f"more frame lines than Frames: {frames}")
+            raise MotionFileError(path, line, f"more frame lines than 'Frames: {frames}' "
+                                              f"(line {head.frames_line}) says")
+        for col, tok in enumerate(toks):
+            _number(tok, path, line, f"frame {frame}, value {col + 1}")
         if len(toks) != n_channels:
             raise MotionFileError(path, line, f"frame {frame} has {len(toks)} values, "
                                               f"the hierarchy defines {n_channels} channels")
-        for col, tok in enumerate(toks):
-            try:
-                val = float(tok)
-            except ValueError:
-                raise MotionFileError(path, line, f"frame {frame}, value {col + 1}: {tok[:40]!r} is not a number") from None
-            if not np.isfinite(val):
-                raise MotionFileError(path, line, f"frame {frame}, value {col + 1}: {tok!r} is not finite")
         frame += 1
     if frame < frames:
-        raise MotionFileError(path, body_line + text.count("\n"),
-                              f"Frames: {frames} but only {frame} frame lines")
+        raise MotionFileError(path, head.frames_line,
+                              f"Frames: {frames} but only {frame} frame lines follow")
 
 
 def channel_columns(skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
@@ -450,12 +567,29 @@ def local_to_channels(motion: Motion) -> np.ndarray:
 # ----------------------------------------------------------------------------------------
 # writing
 # ----------------------------------------------------------------------------------------
+_VALUE_FMT = "%.12g"   # 12 significant digits: 1e-8 absolute even for values near 1e4 (mm)
+_BAD_NAME_RE = re.compile(r"[{}\r\n]|^\s|\s$")
+
+
 def _fmt(x: float) -> str:
-    return f"{x:.10g}"
+    return _VALUE_FMT % x
+
+
+def _check_writable(skeleton: Skeleton) -> None:
+    for j, name in enumerate(skeleton.joint_names):
+        if not name or _BAD_NAME_RE.search(name):
+            raise ValueError(f"joint {j} name {name!r} cannot be written to BVH "
+                             "(empty, a brace, a line break, or white space at either end)")
+    if not np.isfinite(skeleton.offsets).all():
+        raise ValueError("skeleton offsets are not all finite")
+    for j, e in skeleton.end_sites.items():
+        if not np.isfinite(e).all():
+            raise ValueError(f"End Site offset of joint {skeleton.joint_names[j]!r} is not finite")
 
 
 def bvh_header(skeleton: Skeleton) -> str:
     """The HIERARCHY section for ``skeleton`` (tab-indented, one joint per block)."""
+    _check_writable(skeleton)
     children: dict[int, list[int]] = {}
     for j, p in enumerate(skeleton.parents):
         children.setdefault(int(p), []).append(j)
@@ -484,21 +618,38 @@ def bvh_header(skeleton: Skeleton) -> str:
     return "\n".join(out) + "\n"
 
 
+def _frame_time_text(fps: float) -> str:
+    # Integer rates print short (0.0333333333) and the reader snaps them back exactly;
+    # other rates get every digit so 1 / frame_time returns the same float.
+    if float(fps).is_integer():
+        return f"{1.0 / fps:.10g}"
+    return repr(1.0 / fps)
+
+
 def write_bvh(motion: Motion, path: str | PathLike[str]) -> None:
     """Write ``motion`` as BVH with its own channel layout (atomic: temp file, then rename).
 
-    Values are written with 10 significant digits, so read -> write -> read reproduces
-    rotations and positions to well within 1e-6.
+    Values are written with 12 significant digits, so read -> write -> read reproduces
+    rotations and positions to well within 1e-6. A joint's rotation is written as Euler
+    angles in its own channel order; a joint with fewer than three rotation channels can
+    only carry rotations about those axes.
+
+    Raises:
+        ValueError: a joint name BVH cannot hold, or non-finite values.
     """
     path = Path(path)
+    header = bvh_header(motion.skeleton)
     values = local_to_channels(motion)
+    if not np.isfinite(values).all():
+        frame, col = np.argwhere(~np.isfinite(values))[0]
+        raise ValueError(f"frame {frame}, channel {col + 1}: {values[frame, col]} cannot be written")
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
         with open(tmp, "w", newline="\n") as f:
-            f.write(bvh_header(motion.skeleton))
-            f.write(f"MOTION\nFrames: {motion.n_frames}\nFrame Time: {1.0 / motion.fps:.10g}\n")
+            f.write(header)
+            f.write(f"MOTION\nFrames: {motion.n_frames}\nFrame Time: {_frame_time_text(motion.fps)}\n")
             if values.size:
-                np.savetxt(f, values, fmt="%.10g", delimiter=" ")
+                np.savetxt(f, values, fmt=_VALUE_FMT, delimiter=" ")
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)

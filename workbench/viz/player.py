@@ -14,11 +14,14 @@ indexes them and assigns the traits (one comm message per object, batched with
 ``hold_sync``).
 
 Time: the shared slider counts frames of a *timeline* running at the highest clip rate; clip
-``c`` shows frame ``round(i * fps_c / timeline_fps)`` (held on its last frame once it ends), so
-clips of different rates stay in sync. ``Play`` ticks at most ``MAX_TICK_HZ`` times a second:
-``interval = round(1000 * step / timeline_fps)`` ms with ``step = max(1, round(timeline_fps /
-MAX_TICK_HZ))`` frames per tick, e.g. 30 fps -> 1 frame every 33 ms, 120 fps -> 4 frames every
-33 ms, so a high-rate clip still plays in real time without flooding the kernel.
+``c`` shows frame ``floor(i * fps_c / timeline_fps)``, its latest frame at that time, so
+clips of different rates stay in sync (a clip that has ended holds its last frame). ``Play``
+ticks at most ``MAX_TICK_HZ`` times a second: ``interval = round(1000 * step / timeline_fps)``
+ms with ``step = max(1, round(timeline_fps / MAX_TICK_HZ))`` frames per tick, e.g. 30 fps ->
+1 frame every 33 ms, 120 fps -> 4 frames every 33 ms, so a high-rate clip still plays in real
+time without flooding the kernel (the interval is whole milliseconds: 30 fps plays 1% fast).
+The frontend coalesces slider messages while the kernel is busy, so a slow kernel drops
+frames rather than lagging behind.
 
 Display coordinates are Y-up (three.js convention); ``up="z"`` inputs are rotated by -90 deg
 about X, ``(x, y, z) -> (x, z, -y)``, and everything is multiplied by ``unit_scale``.
@@ -126,15 +129,18 @@ def timeline(n_frames: Sequence[int], fps: Sequence[float]) -> tuple[float, np.n
 
     Returns ``(timeline_fps, frame_map)``: the timeline runs at the highest clip rate and
     ``frame_map[i, c]`` (int64, shape ``(T, C)``) is the frame of clip ``c`` shown at timeline
-    frame ``i``: ``min(round(i * fps_c / timeline_fps), n_c - 1)``. ``T`` covers the longest
-    clip; a single clip maps onto itself (``T = n_frames``).
+    frame ``i``, i.e. at time ``i / timeline_fps``: the clip's latest frame at or before that
+    time, ``min(floor(i * fps_c / timeline_fps), n_c - 1)`` (sample and hold; a clip that has
+    ended holds its last frame). ``T`` reaches the last frame of the longest clip; a single clip
+    maps onto itself (``T = n_frames``).
     """
     n = np.asarray(n_frames, dtype=np.int64)
     rates = np.asarray(fps, dtype=np.float64)
     timeline_fps = float(rates.max())
-    length = int(np.max(np.round((n - 1) * timeline_fps / rates))) + 1
+    eps = 1e-9  # 0.1 s * 30 must floor to 3, not 2.9999999
+    length = int(np.ceil(np.max((n - 1) * timeline_fps / rates) - eps)) + 1
     ticks = np.arange(length, dtype=np.float64)[:, None]
-    frame_map = np.minimum(np.round(ticks * rates / timeline_fps).astype(np.int64), n - 1)
+    frame_map = np.minimum(np.floor(ticks * rates / timeline_fps + eps).astype(np.int64), n - 1)
     return timeline_fps, frame_map
 
 
@@ -217,6 +223,8 @@ class _Clip:
     fps: float
     joint_names: list[str] | None
     label: str
+    up: str = "y"
+    unit_scale: float = 1.0
 
 
 def _check_clip(positions: Any, parents: Any, fps: Any, what: str) -> tuple[np.ndarray, np.ndarray, float]:
@@ -299,7 +307,7 @@ class Player(widgets.VBox):
 
     Attributes:
         renderer, scene, camera, controls: the pythreejs objects.
-        play: ``ipywidgets.Play`` (jslinked to ``slider``); slider: ``IntSlider`` over timeline
+        play: ``ipywidgets.Play`` (``play_link``: jslinked to ``slider``); slider: ``IntSlider`` over timeline
             frames ``0 .. len(frame_map) - 1``; time_label: ``Label`` with time and frames.
         timeline_fps: float; frame_map: ``(T, C)`` int64 clip frame at each timeline frame.
         positions: list of ``(F_c, J_c, 3)`` float32 display positions (Y-up, scaled, offset).
@@ -312,23 +320,18 @@ class Player(widgets.VBox):
         self,
         clips: Sequence[_Clip],
         *,
-        up: str = "y",
-        unit_scale: float = 1.0,
         show_labels: bool | None = None,
         width: int = 640,
         height: int = 400,
     ) -> None:
-        if not unit_scale > 0:
-            raise ValueError(f"unit_scale must be > 0, got {unit_scale!r}")
         clips = list(clips)
-        display = [to_y_up(c.positions, up) * unit_scale for c in clips]
+        display = [to_y_up(c.positions, c.up) * c.unit_scale for c in clips]
         # Figure height: median per-frame vertical extent, so one raised arm does not count.
         figure_height = max(
             float(np.median(p[..., 1].max(axis=1) - p[..., 1].min(axis=1))) for p in display
         )
-        if figure_height <= 0:
-            spans = [float(np.ptp(p.reshape(-1, 3), axis=0).max()) for p in display]
-            figure_height = max(max(spans), 1e-3 * unit_scale) if max(spans) > 0 else 1.0
+        if figure_height <= 0:  # e.g. a figure lying flat: use its largest extent instead
+            figure_height = max(float(np.ptp(p.reshape(-1, 3), axis=0).max()) for p in display) or 1.0
         self.figure_height = figure_height
         self.offsets = side_by_side_offsets(display, gap=0.5 * figure_height)
         self.positions = [(p + o).astype(np.float32) for p, o in zip(display, self.offsets)]
@@ -458,7 +461,7 @@ class Player(widgets.VBox):
         self.slider = widgets.IntSlider(value=0, min=0, max=last, step=1, description="frame",
                                         continuous_update=True,
                                         layout=widgets.Layout(width=f"{max(width - 320, 200)}px"))
-        widgets.jslink((self.play, "value"), (self.slider, "value"))
+        self.play_link = widgets.jslink((self.play, "value"), (self.slider, "value"))
         self.time_label = widgets.Label(value=self._time_text(0))
         self.slider.observe(self._on_slider, names="value")
         super().__init__(
@@ -533,8 +536,8 @@ def play(
     positions: np.ndarray | Sequence[np.ndarray] | None = None,
     parents: np.ndarray | Sequence[np.ndarray] | None = None,
     fps: float | Sequence[float] | None = None,
-    up: str = "y",
-    unit_scale: float = 1.0,
+    up: str | Sequence[str] = "y",
+    unit_scale: float | Sequence[float] = 1.0,
     labels: Sequence[str] | None = None,
     width: int = 640,
     height: int = 400,
@@ -545,8 +548,10 @@ def play(
         ``fps``; ``joint_names`` colours left/right joints blue/red, ``source`` names the clip).
     positions: raw ``(F, J, 3)`` joint positions (or a list of them), with ``parents`` ``(J,)``
         int (-1 for roots; one array for all, or one per clip) and ``fps`` (one or per clip).
-    up: the inputs' up axis, "y" or "z" (Z-up is shown Y-up). unit_scale: multiplies all
-        positions (e.g. 0.01 for cm -> m); sizes of spheres, bones and grid follow the figure.
+    up: the inputs' up axis, "y" or "z" (Z-up is shown Y-up), one for all clips or one per
+        clip (Motion objects first, then positions= arrays). unit_scale: multiplies positions
+        (e.g. 0.01 for cm -> m), one or one per clip; sizes of spheres, bones and grid follow
+        the figure, so only clips shown together need a common unit.
     labels: one name per clip, drawn above each clip when there are several (or when given).
     width, height: renderer size in pixels.
 
@@ -554,10 +559,18 @@ def play(
     (see the module docstring). Returns a ``Player`` (an ``ipywidgets.VBox``).
     """
     clips = _gather_clips(motions, positions, parents, fps, labels)
+    ups = [up] * len(clips) if isinstance(up, str) else list(up)
+    scales = [unit_scale] * len(clips) if np.ndim(unit_scale) == 0 else list(unit_scale)
+    if len(ups) != len(clips) or len(scales) != len(clips):
+        raise ValueError(f"play(): {len(clips)} clips but {len(ups)} up axes and {len(scales)} unit_scales")
+    for clip, clip_up, scale in zip(clips, ups, scales):
+        if clip_up.lower() not in ("y", "z"):
+            raise ValueError(f"play(): up must be 'y' or 'z', got {clip_up!r} for {clip.label}")
+        if not (np.isfinite(scale) and scale > 0):
+            raise ValueError(f"play(): unit_scale must be > 0, got {scale!r} for {clip.label}")
+        clip.up, clip.unit_scale = clip_up, float(scale)
     return Player(
         clips,
-        up=up,
-        unit_scale=unit_scale,
         show_labels=True if labels is not None else None,
         width=width,
         height=height,

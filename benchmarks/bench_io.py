@@ -1,0 +1,297 @@
+"""BVH parse and forward-kinematics speed: workbench against pybvh and upc-pymotion.
+
+On ``../shared/mocap/cmu_bfa_m21/content_box-1.bvh`` with its frame block repeated to about
+``--frames`` frames (the repeated file is built in a temporary directory and deleted
+afterwards), each library parses the file and then computes the world positions of every
+joint on every frame. Parse and FK are timed separately, FK starting from the library's
+freshly parsed object and including whatever conversion it needs from that form:
+
+* workbench: ``wb.load_motion(path)``, then ``motion.global_positions()``;
+* pybvh: ``pybvh.read_bvh_file(path)``, then ``bvh.joint_positions()`` (FK of every node,
+  end sites dropped; computed cold, its cache is empty on a fresh object);
+* upc-pymotion: ``pymotion.io.bvh.BVH().load(path)``, then ``get_data()`` (Euler angles to
+  quaternions) and ``pymotion.ops.skeleton_np.fk``.
+
+Runs are interleaved (workbench, pybvh, upc-pymotion, then again) and medians reported; the
+largest position difference of each library from workbench is printed as an agreement check.
+Then parse + FK over every BVH and AMC file of ``../shared/mocap`` (frame-rate overrides
+from ``data_manifest.yaml``, e.g. 100 fps for the karate files).
+
+Usage: ``python benchmarks/bench_io.py [--runs 5] [--frames 28000] [--corpus-runs 1] [--json]``.
+Targets: parse >= 1.5x and FK >= 2x pybvh's frames/s, same file, same run.
+"""
+from __future__ import annotations
+
+import importlib.metadata
+import re
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common as common  # noqa: E402
+
+common.ensure_repo_on_path()
+import workbench as wb  # noqa: E402
+
+SOURCE_FILE = Path("cmu_bfa_m21") / "content_box-1.bvh"
+PARSE_TARGET = 1.5
+FK_TARGET = 2.0
+_FRAMES_LINES_RE = re.compile(rb"^[ \t]*Frames[ \t]*:[^\n]*\n([ \t]*Frame[ \t]+Time[ \t]*:[^\n]*\n)", re.M)
+
+
+def build_repeated_bvh(source: Path, target_frames: int, out_dir: Path) -> tuple[Path, int]:
+    """Write ``source`` with its frame lines repeated to about ``target_frames`` frames.
+
+    Returns ``(path, frames)``; the repeat count is the nearest whole number (at least 1).
+    """
+    data = source.read_bytes()
+    match = _FRAMES_LINES_RE.search(data)
+    if match is None:
+        raise ValueError(f"{source}: no 'Frames:' / 'Frame Time:' lines")
+    lines = [line for line in data[match.end():].splitlines() if line.strip()]
+    repeats = max(1, round(target_frames / len(lines)))
+    frames = repeats * len(lines)
+    block = b"\n".join(lines) + b"\n"
+    path = out_dir / f"{source.stem}_x{repeats}.bvh"
+    with open(path, "wb") as f:
+        f.write(data[:match.start()])
+        f.write(b"Frames: %d\n" % frames)
+        f.write(match.group(1).rstrip(b"\r\n") + b"\n")
+        for _ in range(repeats):
+            f.write(block)
+    return path, frames
+
+
+# ----------------------------------------------------------------------------------------
+# the three libraries: each case parses, then runs FK, and keeps the last positions
+# ----------------------------------------------------------------------------------------
+class Case:
+    """One library: ``run()`` times parse and FK once and keeps the positions and joint names."""
+
+    name = ""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.positions: np.ndarray | None = None
+        self.joint_names: list[str] = []
+
+    def run(self) -> dict[str, float]:
+        parsed, t_parse = common.timed(self.parse)
+        positions, t_fk = common.timed(lambda: self.fk(parsed))
+        self.positions = positions
+        return {"parse": t_parse, "fk": t_fk}
+
+
+class WorkbenchCase(Case):
+    name = f"workbench {wb.__version__}"
+
+    def parse(self):
+        return wb.load_motion(self.path)
+
+    def fk(self, motion):
+        self.joint_names = motion.joint_names
+        return motion.global_positions()
+
+
+class PybvhCase(Case):
+    name = f"pybvh {importlib.metadata.version('pybvh')}"
+
+    def __init__(self, path: Path):
+        super().__init__(path)
+        import pybvh
+
+        self.pybvh = pybvh
+
+    def parse(self):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")      # its world-up inference may warn
+            return self.pybvh.read_bvh_file(self.path)
+
+    def fk(self, bvh):
+        self.joint_names = list(bvh.joint_names)
+        return bvh.joint_positions()
+
+
+class PymotionCase(Case):
+    name = f"upc-pymotion {importlib.metadata.version('upc-pymotion')}"
+
+    def __init__(self, path: Path):
+        super().__init__(path)
+        from pymotion.io.bvh import BVH
+        from pymotion.ops import skeleton_np
+
+        self.bvh_class = BVH
+        self.skeleton_np = skeleton_np
+
+    def parse(self):
+        bvh = self.bvh_class()
+        bvh.load(str(self.path))
+        return bvh
+
+    def fk(self, bvh):
+        self.joint_names = [str(n) for n in bvh.data["names"]]
+        rots, local_pos, parents, offsets, _, _ = bvh.get_data()
+        positions, _ = self.skeleton_np.fk(rots, local_pos[..., 0, :], offsets, parents)
+        return positions
+
+
+def max_difference(case: Case, reference: Case) -> float:
+    """Largest absolute position difference (file units) from the reference, joints by name."""
+    if case.positions is None or reference.positions is None:
+        return float("nan")
+    if case.positions.shape[0] != reference.positions.shape[0]:
+        return float("inf")
+    index = [reference.joint_names.index(n) for n in case.joint_names]
+    return float(np.max(np.abs(case.positions - reference.positions[:, index])))
+
+
+# ----------------------------------------------------------------------------------------
+# corpus
+# ----------------------------------------------------------------------------------------
+def corpus_files(root: Path) -> tuple[list[Path], str | None]:
+    """Every BVH and AMC file under ``root`` (AMC only when the reader exists), and a note."""
+    files = sorted(root.rglob("*.bvh"))
+    amc = sorted(root.rglob("*.amc"))
+    note = None
+    try:
+        import workbench.io.asfamc  # noqa: F401
+    except ImportError as exc:
+        note = f"{len(amc)} AMC files skipped: workbench.io.asfamc not importable ({exc})"
+        amc = []
+    return files + amc, note
+
+
+def fps_overrides(repo_root: Path) -> dict[str, float]:
+    """Source folder -> ``fps_override`` from ``data_manifest.yaml`` (non-null ones only)."""
+    manifest = repo_root / "data_manifest.yaml"
+    if not manifest.exists():
+        return {}
+    import yaml
+
+    sources = (yaml.safe_load(manifest.read_text()) or {}).get("sources", {})
+    return {name: float(s["fps_override"]) for name, s in sources.items()
+            if s and s.get("fps_override") is not None}
+
+
+def corpus_run(files: list[Path], root: Path, overrides: dict[str, float]) -> dict:
+    """Parse + FK of every file once; totals of frames and seconds, and any failures."""
+    frames = 0
+    t_parse = t_fk = 0.0
+    failures: list[str] = []
+    for path in files:
+        fps = overrides.get(path.relative_to(root).parts[0])
+        try:
+            motion, tp = common.timed(lambda: wb.load_motion(path, fps=fps))
+            _, tf = common.timed(motion.global_positions)
+        except Exception as exc:   # a benchmark reports the failure and goes on
+            failures.append(f"{path.relative_to(root)}: {exc}")
+            continue
+        frames += motion.n_frames
+        t_parse += tp
+        t_fk += tf
+    return {"frames": frames, "parse": t_parse, "fk": t_fk, "total": t_parse + t_fk,
+            "failures": failures}
+
+
+# ----------------------------------------------------------------------------------------
+def main(argv: list[str] | None = None) -> dict:
+    parser = common.base_parser(__doc__.split("\n")[0])
+    parser.add_argument("--frames", type=int, default=28_000,
+                        help="approximate frame count of the repeated file (default 28000)")
+    parser.add_argument("--corpus-runs", type=int, default=1,
+                        help="passes over ../shared/mocap; the median total is reported, 0 skips it")
+    args = parser.parse_args(argv)
+    mocap = common.mocap_root()
+    source = mocap / SOURCE_FILE
+    if not source.exists():
+        parser.error(f"{source} not found: the shared mocap data must sit beside the repository")
+
+    with tempfile.TemporaryDirectory(prefix="bench_io_") as tmp:
+        path, n_frames = build_repeated_bvh(source, args.frames, Path(tmp))
+        cases = [WorkbenchCase(path), PybvhCase(path), PymotionCase(path)]
+        times = common.interleaved({c.name: c.run for c in cases}, args.runs, progress=not args.json)
+    n_joints = cases[0].positions.shape[1]
+
+    med = {c.name: {phase: common.median(ts) for phase, ts in times[c.name].items()} for c in cases}
+    fps = {c.name: {phase: common.rate(n_frames, s) for phase, s in med[c.name].items()} for c in cases}
+    both = {c.name: common.rate(n_frames, med[c.name]["parse"] + med[c.name]["fk"]) for c in cases}
+    diffs = {c.name: max_difference(c, cases[0]) for c in cases}
+
+    print()
+    common.print_table(
+        ["library", "parse s", "parse frames/s", "FK s", "FK frames/s", "parse+FK frames/s",
+         "max |pos - workbench|"],
+        [[c.name, med[c.name]["parse"], fps[c.name]["parse"], med[c.name]["fk"], fps[c.name]["fk"],
+          both[c.name], diffs[c.name] if c is not cases[0] else "-"] for c in cases],
+        title=(f"{SOURCE_FILE.name} repeated to {n_frames:,} frames x {n_joints} joints: "
+               f"median of {args.runs} interleaved runs (wall clock; positions in file units)"))
+
+    wb_name = cases[0].name
+    ratio_rows = []
+    ratios = {}
+    for other, key in ((cases[1], "pybvh"), (cases[2], "pymotion")):
+        rp = common.ratio(fps[wb_name]["parse"], fps[other.name]["parse"])
+        rf = common.ratio(fps[wb_name]["fk"], fps[other.name]["fk"])
+        ratios[key] = (rp, rf)
+        ratio_rows.append([f"workbench / {other.name}", f"{rp:.2f}x", f"{rf:.2f}x",
+                           f"{common.ratio(both[wb_name], both[other.name]):.2f}x"])
+    print()
+    common.print_table(["frames/s ratio", "parse", "FK", "parse+FK"], ratio_rows)
+    parse_ok = ratios["pybvh"][0] >= PARSE_TARGET
+    fk_ok = ratios["pybvh"][1] >= FK_TARGET
+    print(f"targets vs pybvh: parse >= {PARSE_TARGET}x {'met' if parse_ok else 'NOT met'}, "
+          f"FK >= {FK_TARGET}x {'met' if fk_ok else 'NOT met'}")
+
+    figures = {
+        "frames": n_frames, "joints": n_joints, "runs": args.runs,
+        "parse_fps": fps[wb_name]["parse"], "fk_fps": fps[wb_name]["fk"],
+        "pybvh_parse_fps": fps[cases[1].name]["parse"], "pybvh_fk_fps": fps[cases[1].name]["fk"],
+        "pymotion_parse_fps": fps[cases[2].name]["parse"], "pymotion_fk_fps": fps[cases[2].name]["fk"],
+        "parse_ratio_vs_pybvh": ratios["pybvh"][0], "fk_ratio_vs_pybvh": ratios["pybvh"][1],
+        "parse_ratio_vs_pymotion": ratios["pymotion"][0], "fk_ratio_vs_pymotion": ratios["pymotion"][1],
+        "max_diff_pybvh": diffs[cases[1].name], "max_diff_pymotion": diffs[cases[2].name],
+        "parse_target_met": parse_ok, "fk_target_met": fk_ok,
+    }
+
+    if args.corpus_runs > 0:
+        files, note = corpus_files(mocap)
+        overrides = fps_overrides(common.REPO_ROOT)
+        passes = [corpus_run(files, mocap, overrides) for _ in range(args.corpus_runs)]
+        passes.sort(key=lambda p: p["total"])
+        corpus = passes[len(passes) // 2]
+        n_bvh = sum(1 for f in files if f.suffix.lower() == ".bvh")
+        loaded = len(files) - len(corpus["failures"])
+        print()
+        common.print_table(
+            ["corpus", "files", "frames", "parse s", "FK s", "total s", "parse+FK frames/s"],
+            [[f"{mocap.name} ({n_bvh} BVH + {len(files) - n_bvh} AMC)", loaded, corpus["frames"],
+              corpus["parse"], corpus["fk"], corpus["total"],
+              common.rate(corpus["frames"], corpus["total"])]],
+            title=f"whole corpus, workbench, one file at a time "
+                  f"({'median of ' + str(args.corpus_runs) + ' passes' if args.corpus_runs > 1 else 'one pass'})")
+        if note:
+            print(f"note: {note}")
+        for failure in corpus["failures"][:5]:
+            print(f"FAILED {failure}")
+        if len(corpus["failures"]) > 5:
+            print(f"... and {len(corpus['failures']) - 5} more failures")
+        figures.update({
+            "corpus_fps": common.rate(corpus["frames"], corpus["total"]),
+            "corpus_files": loaded, "corpus_frames": corpus["frames"],
+            "corpus_seconds": corpus["total"], "corpus_failures": len(corpus["failures"]),
+            "corpus_amc_skipped": note is not None,
+        })
+    else:
+        figures["corpus_fps"] = None
+
+    if args.json:
+        common.emit_json(figures)
+    return figures
+
+
+if __name__ == "__main__":
+    main()
