@@ -26,14 +26,32 @@ _LAZY = {
     "ROLES": "body",
     "load_manifest": "io.manifest",
     "play": "viz.player",
+    "features": None,
+    "compute_features": "features",
+    "feature_set": "features",
+    "feature_sets": "features",
+    "register_feature": "features",
+    "register_feature_set": "features",
+    "InvertedIndex": "index",
+    "Query": "index",
+    "search": "index",
+    "hits_table": "index",
+    "counts_by_class": "index",
+    "segments_from_clips": "segments",
+    "dtw_search": "evaluate",
+    "precision_by_class": "evaluate",
+    "fetch": "fetch",
 }
 
 
 def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
+    if name not in _LAZY:
         raise AttributeError(f"module 'workbench' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    module = _LAZY[name]
+    if module is None:            # a subpackage itself
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        value = getattr(importlib.import_module(f".{module}", __name__), name)
     globals()[name] = value
     return value
 

@@ -134,21 +134,3 @@ def analysis_to_native(frames: np.ndarray, analysis_fps: float, native_fps: floa
     """Map analysis-rate frame indices to the nearest native frame index (clipped)."""
     native = np.rint(np.asarray(frames, dtype=np.float64) * (native_fps / analysis_fps)).astype(np.int64)
     return np.clip(native, 0, max(n_native - 1, 0))
-
-
-def body_units(canonical: np.ndarray) -> dict[str, float]:
-    """Median body lengths in metres of a canonical sequence ``(F, R, 3)``: humerus, shoulder
-    width, hip width, femur, and standing height proxy (head above the lower ankle)."""
-    p = np.asarray(canonical, dtype=np.float64)
-
-    def dist(a: str, b: str) -> float:
-        return float(np.median(np.linalg.norm(p[:, ROLE_INDEX[a]] - p[:, ROLE_INDEX[b]], axis=-1)))
-
-    ankle_y = np.minimum(p[:, ROLE_INDEX["l_ankle"], 1], p[:, ROLE_INDEX["r_ankle"], 1])
-    return {
-        "humerus": 0.5 * (dist("l_shoulder", "l_elbow") + dist("r_shoulder", "r_elbow")),
-        "shoulder_width": dist("l_shoulder", "r_shoulder"),
-        "hip_width": dist("l_hip", "r_hip"),
-        "femur": 0.5 * (dist("l_hip", "l_knee") + dist("r_hip", "r_knee")),
-        "height": float(np.median(p[:, ROLE_INDEX["head"], 1] - ankle_y)),
-    }

@@ -460,7 +460,7 @@ def _progress_bar(total: int, enabled: bool, what: str):
         return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="file", desc=f"fetch ({what})", file=sys.stderr)
+    return tqdm(total=total, unit="file", desc=f"fetch ({what})", file=sys.stderr, disable=None)
 
 
 class _QuietPooch:

@@ -114,11 +114,16 @@ def jupyter_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Jupyter
     env.pop("JUPYTER_PATH", None)
     # No news feed or update check (no internet, and their opt-in toast covers the lower
     # right corner of the notebook, i.e. part of a canvas).
-    settings = home / "jupyter_config" / "lab" / "user-settings" / "@jupyterlab" / "apputils-extension"
-    settings.mkdir(parents=True)
-    (settings / "notification.jupyterlab-settings").write_text(
-        json.dumps({"fetchNews": "false", "checkForUpdates": False, "doNotDisturbMode": True})
-    )
+    # No autosave either: a test that runs a repository notebook must not rewrite it.
+    settings = home / "jupyter_config" / "lab" / "user-settings" / "@jupyterlab"
+    for plugin, values in (
+        ("apputils-extension/notification", {"fetchNews": "false", "checkForUpdates": False,
+                                             "doNotDisturbMode": True}),
+        ("docmanager-extension/plugin", {"autosave": False}),
+    ):
+        path = settings / f"{plugin}.jupyterlab-settings"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(values))
     port, token = _free_port(), secrets.token_hex(16)
     url = f"http://127.0.0.1:{port}"
     log_path = base / "jupyter.log"

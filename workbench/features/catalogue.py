@@ -766,12 +766,13 @@ def root_fast(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 2.3, of
     return _speed_fast(as_context(pos, fps, ctx), "root", on, off, window)
 
 
-def root_slow(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.5, off: float = 0.7,
+def root_slow(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.5, off: float = 1.0,
               window: int = 5, ctx: PoseContext | None = None) -> np.ndarray:
     """Root (pelvis) nearly at rest (1) or moving (0).
 
     Speed of the root over a centred ``window``, in humerus lengths per second: ON at
-    ``<= on`` (0.5 hl/s), OFF above ``off`` (0.7 hl/s). Counterpart of :func:`root_fast`
+    ``<= on`` (0.5 hl/s), OFF above ``off`` (1.0 hl/s; a narrower band flickers on the
+    sway of a fighting stance). Counterpart of :func:`root_fast`
     (after Müller, Röder & Clausen 2005; thresholds are this catalogue's choice).
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.

@@ -640,14 +640,14 @@ def _parse_amc_values(data: bytes, asf: AsfSkeleton, path: str) -> tuple[list[np
     mat = text.view(np.uint8).reshape(n_lines, width)
     length = _strings.str_len(text).astype(np.int64)
 
-    # Classify each line by its first token.
-    is_space = mat == 32
-    has_space = is_space.any(axis=1)
-    first_len = np.where(has_space, is_space.argmax(axis=1), length)
-    col = np.arange(width)
-    in_line = col[None, :] < length[:, None]
-    digits = (mat >= 48) & (mat <= 57)
-    is_frame = (length > 0) & ~has_space & np.all(digits | ~in_line, axis=1)
+    # Classify each line by its first token, looking only as far as the longest joint name.
+    labels = _joint_value_labels(asf)
+    names = list(asf.skeleton.joint_names)
+    key_width = min(max(len(n.encode()) for n in names) + 1, width)
+    head = mat[:, :key_width]
+    space = head == 32
+    first_len = np.where(space.any(axis=1), space.argmax(axis=1), np.minimum(length, key_width))
+    is_frame = _strings.isdigit(text)
     is_comment = mat[:, 0] == ord("#")
     is_keyword = mat[:, 0] == ord(":")
     is_blank = length == 0
@@ -669,23 +669,20 @@ def _parse_amc_values(data: bytes, asf: AsfSkeleton, path: str) -> tuple[list[np
             angle = "rad"
         # :FULLY-SPECIFIED and other header keywords do not change the reading
 
-    # Joint of each line's first token: compare a NUL-padded key of the first token.
-    labels = _joint_value_labels(asf)
-    names = list(asf.skeleton.joint_names)
-    key_width = min(max(len(n.encode()) for n in names) + 1, width)
-    key_mat = np.where(col[None, :key_width] < first_len[:, None], mat[:, :key_width], 0).astype(np.uint8)
+    # Joint of each line's first token: compare the first token, NUL-padded to key_width.
+    key_mat = np.where(np.arange(key_width)[None, :] < first_len[:, None], head, 0).astype(np.uint8)
     keys = np.ascontiguousarray(key_mat).view(f"S{key_width}").ravel()
     uniq, inverse = np.unique(keys, return_inverse=True)
     name_to_joint = {n.encode(): j for j, n in enumerate(names)}
     uniq_joint = np.array([name_to_joint.get(bytes(u), -1) for u in uniq], dtype=np.int64)
     joint = uniq_joint[inverse.ravel()]
-    joint[first_len > key_width - 1] = -1           # a longer token cannot be a joint name
+    joint[first_len >= key_width] = -1           # a longer token cannot be a joint name
     body = np.arange(n_lines) >= first
     is_data = body & ~(is_frame | is_blank | is_comment)
     unknown = np.flatnonzero(is_data & (joint < 0))
     if unknown.size:
         k = int(unknown[0])
-        token = bytes(text[k][: first_len[k]]).decode("utf-8", "replace")
+        token = bytes(text[k]).split()[0].decode("utf-8", "replace")
         what = "keyword" if is_keyword[k] else "bone"
         raise MotionFileError(path, k + 1, f"unknown {what} {token[:40]!r} (the ASF's bones are "
                                            f"{', '.join(names[1:])})")
@@ -714,11 +711,11 @@ def _parse_amc_values(data: bytes, asf: AsfSkeleton, path: str) -> tuple[list[np
         n_values = len(labels[j])
         if n_values == 0:
             if rows.size:
-                _check_counts(mat, rows, len(name.encode()), 0, name, labels[j], path)
+                _check_counts(mat, length, rows, len(name.encode()), 0, name, labels[j], path)
             values.append(np.zeros((n_frames, 0)))
             continue
         _check_one_per_frame(rows, frame_of_line, frame_lines, numbers, name, path)
-        values.append(_parse_rows(mat, rows, len(name.encode()), n_values, name, labels[j], path))
+        values.append(_parse_rows(mat, length, rows, len(name.encode()), n_values, name, labels[j], path))
     return values, angle
 
 
@@ -744,10 +741,11 @@ def _check_one_per_frame(rows: np.ndarray, frame_of_line: np.ndarray, frame_line
                           + (" (file ends inside the frame: truncated?)" if f == n_frames - 1 else ""))
 
 
-def _check_counts(mat: np.ndarray, rows: np.ndarray, name_len: int, n_values: int, name: str,
-                  labels: tuple[str, ...], path: str) -> np.ndarray:
+def _check_counts(mat: np.ndarray, length: np.ndarray, rows: np.ndarray, name_len: int, n_values: int,
+                  name: str, labels: tuple[str, ...], path: str) -> np.ndarray:
     """The value bytes of ``rows`` (after the name), spaces for padding; checks the token count."""
-    block = mat[rows, name_len:].copy()
+    end = max(int(length[rows].max()), name_len)
+    block = mat[rows, name_len:end + 1]       # one padding column keeps the rows apart
     block[block == 0] = 32
     token = block != 32
     starts = token.copy()
@@ -762,10 +760,10 @@ def _check_counts(mat: np.ndarray, rows: np.ndarray, name_len: int, n_values: in
     return block
 
 
-def _parse_rows(mat: np.ndarray, rows: np.ndarray, name_len: int, n_values: int, name: str,
-                labels: tuple[str, ...], path: str) -> np.ndarray:
+def _parse_rows(mat: np.ndarray, length: np.ndarray, rows: np.ndarray, name_len: int, n_values: int,
+                name: str, labels: tuple[str, ...], path: str) -> np.ndarray:
     """Values ``(len(rows), n_values)`` of one joint's lines, by one ``np.fromstring`` call."""
-    block = _check_counts(mat, rows, name_len, n_values, name, labels, path)
+    block = _check_counts(mat, length, rows, name_len, n_values, name, labels, path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         flat = np.fromstring(block.tobytes(), dtype=np.float64, sep=" ")

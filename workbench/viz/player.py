@@ -436,7 +436,8 @@ class Player(widgets.VBox):
             quaternion=tuple(look_at_quaternion(eye, self.target, np.array([0.0, 1.0, 0.0])).tolist()),
             up=(0.0, 1.0, 0.0),
             # Head light: moves with the camera so the figure stays lit from any orbit angle.
-            children=[three.DirectionalLight(color="#ffffff", position=(0.3, 1.0, 0.5), intensity=0.55)],
+            # (A PointLight: pythreejs' DirectionalLight logs "t.on is not a function".)
+            children=[three.PointLight(color="#ffffff", position=(0.0, 0.5 * distance, 0.0), intensity=0.6)],
         )
         children.append(self.camera)
         self.scene = three.Scene(children=children, background=BACKGROUND_COLOR)
