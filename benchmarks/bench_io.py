@@ -17,7 +17,7 @@ largest position difference of each library from workbench is printed as an agre
 Then parse + FK over every BVH and AMC file of ``../shared/mocap`` (frame-rate overrides
 from ``data_manifest.yaml``, e.g. 100 fps for the karate files).
 
-Usage: ``python benchmarks/bench_io.py [--runs 5] [--frames 28000] [--corpus-runs 1] [--json]``.
+Usage: ``python benchmarks/bench_io.py [--runs 5] [--frames 28000] [--corpus-runs 3] [--json]``.
 Targets: parse >= 1.5x and FK >= 2x pybvh's frames/s, same file, same run.
 """
 from __future__ import annotations
@@ -78,6 +78,14 @@ class Case:
         self.path = path
         self.positions: np.ndarray | None = None
         self.joint_names: list[str] = []
+
+    def warm_up(self, path: Path) -> None:
+        """Parse and FK once, untimed (imports, first-call set-up such as thread pools)."""
+        saved, self.path = self.path, path
+        try:
+            self.fk(self.parse())
+        finally:
+            self.path = saved
 
     def run(self) -> dict[str, float]:
         parsed, t_parse = common.timed(self.parse)
@@ -202,7 +210,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser = common.base_parser(__doc__.split("\n")[0])
     parser.add_argument("--frames", type=int, default=28_000,
                         help="approximate frame count of the repeated file (default 28000)")
-    parser.add_argument("--corpus-runs", type=int, default=1,
+    parser.add_argument("--corpus-runs", type=int, default=3,
                         help="passes over ../shared/mocap; the median total is reported, 0 skips it")
     args = parser.parse_args(argv)
     mocap = common.mocap_root()
@@ -213,6 +221,8 @@ def main(argv: list[str] | None = None) -> dict:
     with tempfile.TemporaryDirectory(prefix="bench_io_") as tmp:
         path, n_frames = build_repeated_bvh(source, args.frames, Path(tmp))
         cases = [WorkbenchCase(path), PybvhCase(path), PymotionCase(path)]
+        for case in cases:
+            case.warm_up(source)
         times = common.interleaved({c.name: c.run for c in cases}, args.runs, progress=not args.json)
     n_joints = cases[0].positions.shape[1]
 

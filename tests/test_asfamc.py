@@ -2,6 +2,7 @@
 checks, an independent reference FK, a BVH round trip, and bad input."""
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -108,6 +109,11 @@ EXPECTED_JOINTS = np.array([
 EXPECTED_TIP_END = np.array([[2, 2, 4], [1, 3, -2], [3, 0, 3]], dtype=float)
 
 
+def _line(text: str, fragment: str) -> int:
+    """1-based number of the first line of ``text`` containing ``fragment``."""
+    return next(k for k, line in enumerate(text.splitlines(), start=1) if fragment in line)
+
+
 def _write(tmp_path: Path, name: str, text: str) -> Path:
     p = tmp_path / name
     p.write_text(text)
@@ -139,7 +145,7 @@ def test_read_asf_fields(chain):
     np.testing.assert_array_equal(lower.limits, [[-180, 180], [-180, 180]])
     assert tip.limits.shape == (0, 2)
     assert asf.hierarchy == {"root": ("upper",), "upper": ("lower",), "lower": ("tip",)}
-    assert upper.line == 19
+    assert [b.line for b in asf.bones] == [17, 26, 36]
     assert asf.units_to_metres == pytest.approx(0.0254 / 0.45, rel=1e-15)
     assert asf_length_to_metres(asf) == asf.units_to_metres
 
@@ -213,6 +219,12 @@ def test_amc_comments_blank_lines_and_no_dof_bone(tmp_path, chain):
     amc = CHAIN_AMC.replace("lower 0 0\n", "lower 0 0\ntip\n# a comment\n\n")
     m = read_amc(_write(tmp_path, "c.amc", amc), asf=chain[0])
     np.testing.assert_allclose(m.global_positions(), EXPECTED_JOINTS, atol=1e-12)
+    # CRLF line ends and tabs
+    amc = CHAIN_AMC.replace("\n", "\r\n").replace("lower 0 90", "lower\t0\t 90")
+    m = read_amc(_write(tmp_path, "crlf.amc", amc), asf=chain[0])
+    np.testing.assert_allclose(m.global_positions(), EXPECTED_JOINTS, atol=1e-12)
+    m = read_amc(chain[1], asf=_write(tmp_path, "crlf.asf", CHAIN_ASF.replace("\n", "\r\n")))
+    np.testing.assert_allclose(m.global_positions(), EXPECTED_JOINTS, atol=1e-12)
     # bones in another order within a frame
     amc = CHAIN_AMC.replace("upper 90\nlower 0 90\n", "lower 0 90\nupper 90\n")
     m = read_amc(_write(tmp_path, "d.amc", amc), asf=chain[0])
@@ -238,30 +250,39 @@ def _raises(path: Path, line: int | None, *words: str, **kw) -> None:
 
 def test_truncated_asf(tmp_path):
     lines = CHAIN_ASF.splitlines(keepends=True)
-    cut = lines.index("     length 3\n") + 1            # inside the 'lower' bone block
+    cut = _line(CHAIN_ASF, "length 3")            # the file ends inside the 'lower' bone block
     p = _write(tmp_path, "t.asf", "".join(lines[:cut]))
-    _raises(p, cut, "file ends inside the bone block begun at line 28")
-    # cut inside the hierarchy
-    cut = lines.index("    upper lower\n") + 1
+    _raises(p, cut, "file ends inside the bone block begun at line 26", "truncated")
+    cut = _line(CHAIN_ASF, "upper lower")         # ... inside the hierarchy
     p = _write(tmp_path, "t2.asf", "".join(lines[:cut]))
-    _raises(p, cut, "file ends inside :hierarchy")
+    _raises(p, cut, "file ends inside :hierarchy (begun at line 43")
 
 
 def test_asf_missing_sections_and_bad_fields(tmp_path):
     text = CHAIN_ASF
-    start, stop = text.index(":bonedata"), text.index(":hierarchy")
-    p = _write(tmp_path, "nb.asf", text[:start] + text[stop:])
-    _raises(p, None if False else len((text[:start] + text[stop:]).splitlines()), "no :bonedata section")
-    p = _write(tmp_path, "bad_len.asf", text.replace("length 3", "length three"))
-    _raises(p, 31, "bone lower: length", "'three' is not a number")
-    p = _write(tmp_path, "bad_dof.asf", text.replace("dof rx rz", "dof rx tz"))
-    _raises(p, 33, "bone lower", "'tz'", "not supported")
-    p = _write(tmp_path, "bad_hier.asf", text.replace("lower tip", "lower toe"))
-    _raises(p, 51, "unknown bone 'toe'")
-    p = _write(tmp_path, "no_dir.asf", text.replace("     direction 0 0 1\n", ""))
-    _raises(p, 38, "bone block without 'direction'")
-    p = _write(tmp_path, "axis.asf", text.replace("0 0 90  XYZ", "0 0 90 XYQ"))
-    _raises(p, 23, "not a permutation of XYZ")
+    no_bonedata = text[:text.index(":bonedata")] + text[text.index(":hierarchy"):]
+    p = _write(tmp_path, "nb.asf", no_bonedata)
+    _raises(p, len(no_bonedata.splitlines()), "no :bonedata section")
+    cases = [
+        ("length 3", "length three", ("bone lower: length", "'three' is not a number")),
+        ("dof rx rz", "dof rx tz", ("bone lower", "'tz'", "not supported")),
+        ("lower tip", "lower toe", (":hierarchy: unknown bone 'toe'",)),
+        ("0 0 90  XYZ", "0 0 90 XYQ", ("bone upper: axis order 'XYQ' is not a permutation of XYZ",)),
+        ("direction 0 1 0", "direction 0 1", ("bone lower: direction needs 3 numbers, found 2",)),
+        ("    dof rx\n", "    dof rx\n    stiffness 3\n", ("unknown bone entry 'stiffness'",)),
+    ]
+    for k, (old, new, words) in enumerate(cases):
+        bad = text.replace(old, new)
+        _raises(_write(tmp_path, f"bad{k}.asf", bad), _line(bad, new.strip().splitlines()[-1]), *words)
+    # a missing entry is reported at the block's 'begin'
+    bad = text.replace("     direction 0 0 1\n", "")
+    _raises(_write(tmp_path, "nodir.asf", bad), 36, "bone block without 'direction'")
+    bad = text.replace("    upper lower\n", "")
+    _raises(_write(tmp_path, "orphan.asf", bad), 26, "bone 'lower' is not connected to the root")
+    bad = text.replace("    upper lower\n", "    tip lower\n")          # lower <-> tip cycle
+    _raises(_write(tmp_path, "cycle.asf", bad), 26, "bone 'lower' is not connected to the root")
+    bad = text.replace("    lower tip\n", "    lower tip\n    upper tip\n")
+    _raises(_write(tmp_path, "twice.asf", bad), 48, "bone 'tip' already has parent 'lower' (line 47)")
 
 
 def test_unknown_bone_in_amc(tmp_path, chain):
@@ -398,10 +419,24 @@ def test_cmu_knee_hinge_matches_dof(cmu):
             np.testing.assert_allclose(angle, np.abs(rx), atol=1e-5, err_msg=f"{stem} {side} knee")
 
 
+@functools.lru_cache(maxsize=None)
+def _amc_rows(path: Path) -> tuple[dict[str, list[float]], ...]:
+    """Each frame's values per bone, read line by line (the test's own reference parser)."""
+    frames: list[dict[str, list[float]]] = []
+    for line in path.read_text().splitlines():
+        toks = line.split()
+        if not toks or toks[0][0] in "#:":
+            continue
+        if toks[0].isdigit() and len(toks) == 1:
+            frames.append({})
+        else:
+            frames[-1][toks[0]] = [float(v) for v in toks[1:]]
+    return tuple(frames)
+
+
 def _amc_column(path: Path, bone: str) -> np.ndarray:
-    """A bone's AMC values, read line by line (test-side reference parser)."""
-    rows = [line.split()[1:] for line in path.read_text().splitlines() if line.split()[:1] == [bone]]
-    return np.array(rows, dtype=float)
+    """A bone's AMC values ``(F, n_dof)`` from :func:`_amc_rows`."""
+    return np.array([f[bone] for f in _amc_rows(path)])
 
 
 @realdata
@@ -423,8 +458,7 @@ def test_cmu_no_flips(cmu):
         # and the body (hands, fingers, toes aside) turns less than 25 deg per 1/120 s
         m, _ = cmu[stem]
         body = [j for j, n in enumerate(m.joint_names) if not any(e in n for e in EXTREMITIES)]
-        g = Rotation.from_quat(m.global_rotations()[:, body].reshape(-1, 4))
-        g = g.as_quat().reshape(m.n_frames, len(body), 4)
+        g = m.global_rotations()[:, body]
         a = Rotation.from_quat(g[1:].reshape(-1, 4))
         b = Rotation.from_quat(g[:-1].reshape(-1, 4))
         assert np.degrees((a.inv() * b).magnitude()).max() < 25, stem
@@ -453,7 +487,7 @@ def test_cmu_matches_reference_fk(cmu):
                     m_root = _axis(tok[1], values["root"][k]) @ m_root
             frame_rot["root"], end["root"] = c_root @ m_root, asf.root_position + t
             c_of = {"root": c_root}
-            for name in [n for n in m.joint_names[1:]]:
+            for name in m.joint_names[1:]:
                 b = bones[name]
                 c = _fixed(b.axis_order, b.axis_deg)
                 c_of[name] = c
@@ -478,19 +512,6 @@ def _fixed(order: str, xyz_deg) -> np.ndarray:
 
 def _axis(a: str, deg: float) -> np.ndarray:
     return Rotation.from_rotvec(np.radians(deg) * np.eye(3)["XYZ".index(a.upper())]).as_matrix()
-
-
-def _amc_rows(path: Path) -> list[dict[str, list[float]]]:
-    frames: list[dict[str, list[float]]] = []
-    for line in path.read_text().splitlines():
-        toks = line.split()
-        if not toks or toks[0][0] in "#:":
-            continue
-        if toks[0].isdigit() and len(toks) == 1:
-            frames.append({})
-        else:
-            frames[-1][toks[0]] = [float(v) for v in toks[1:]]
-    return frames
 
 
 @realdata

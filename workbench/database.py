@@ -3,9 +3,15 @@
 Layout of a database folder::
 
     CURRENT                  name of the live generation (replaced atomically)
-    cache/<sha256>.npz       one per source file: the motion (float32) and its canonical
-                             positions; shared by generations, so a rebuild re-reads only
-                             files whose bytes changed
+    .build.lock              held (``flock``) by a running build: a second build into the
+                             same folder fails at once instead of racing it
+    cache/<sha256>-<recipe>.npz   one per source file and reading recipe: the motion
+                             (float32) and its canonical positions. ``recipe`` digests
+                             everything besides the file's bytes that the entry depends on
+                             (frame-rate override, ASF skeleton bytes, body map, analysis
+                             rate, cache format), so a manifest change re-reads exactly the
+                             files it affects. Shared by generations: a rebuild re-reads
+                             only files whose bytes (or recipe) changed.
     gen-000007/              one complete, immutable generation
         clips.parquet        the clips table
         canonical.npy        float32 (N, len(ROLES), 3): every clip's canonical positions,
@@ -14,20 +20,31 @@ Layout of a database folder::
         build_report.json
 
 A build writes a new generation under a temporary name, fsyncs it, renames it, and only then
-points ``CURRENT`` at it (write + fsync + ``os.replace``). A crash or Ctrl-C at any moment
-therefore leaves the previous generation live and intact.
+points ``CURRENT`` at it (write + fsync + ``os.replace``). A crash, SIGKILL or Ctrl-C at any
+moment therefore leaves the previous generation live and intact; the next build removes the
+temporaries a killed build left behind. After a build the live generation and the one it
+replaced are kept (so a notebook that opened the database before the rebuild keeps
+working), older ones and cache entries neither of them uses are removed.
 """
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
+import re
 import shutil
 import time
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from os import PathLike
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Iterator
+
+try:                         # POSIX; elsewhere concurrent builds are not detected
+    import fcntl
+except ImportError:          # pragma: no cover
+    fcntl = None
 
 import numpy as np
 import pandas as pd
@@ -39,7 +56,10 @@ from .io.manifest import FileEntry, Manifest, SourceSpec, default_manifest_path,
 from .motion import Motion, Skeleton
 
 CACHE_FORMAT = 1          # bump when the cache content changes; old entries are rebuilt
+DB_FORMAT = 2             # meta.json "format": 2 adds the clips table's cache_key column
 MOTION_SUFFIXES = (".bvh", ".amc")
+LOCK_FILE = ".build.lock"
+_GENERATION = re.compile(r"gen-\d{6,}")
 
 CLIP_COLUMNS = [
     "clip_id", "source", "path", "action_class", "content", "style", "side", "subject",
@@ -48,7 +68,17 @@ CLIP_COLUMNS = [
 
 
 class DatabaseError(RuntimeError):
-    """A database folder that cannot be opened (missing, or from an incompatible build)."""
+    """A database folder that cannot be opened (missing, or from an incompatible build), or
+    a build that cannot run (another build holds the folder)."""
+
+
+class BuildError(DatabaseError):
+    """A build that produced nothing (no file could be read); ``report`` says why per file.
+    The previous generation stays live."""
+
+    def __init__(self, message: str, report: "BuildReport"):
+        super().__init__(message)
+        self.report = report
 
 
 # ----------------------------------------------------------------------------------------
@@ -121,8 +151,6 @@ def _write_cache(path: Path, motion: Motion, canonical: np.ndarray | None, meta:
     }
     if canonical is not None:
         arrays["canonical"] = canonical.astype(np.float32)
-    import io
-
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     atomic_write_bytes(path, buf.getvalue())
@@ -137,7 +165,8 @@ def _read_cache_meta(path: Path) -> dict | None:
     return meta if meta.get("cache_format") == CACHE_FORMAT else None
 
 
-def _read_cache_motion(path: Path) -> Motion:
+def _read_cache_motion(path: Path, source: str | None = None) -> Motion:
+    """The cached motion; ``source`` names the clip's file (identical files share an entry)."""
     with np.load(path) as z:
         sk = _skeleton_from_json(str(z["skeleton"]))
         meta = json.loads(str(z["meta"]))
@@ -145,7 +174,7 @@ def _read_cache_motion(path: Path) -> Motion:
         translations = np.empty(euler.shape)
         translations[:] = sk.offsets
         translations[:, z["pos_joints"]] = z["translations"]
-    return Motion.from_euler(sk, euler, translations, meta["fps"], source=meta.get("path"))
+    return Motion.from_euler(sk, euler, translations, meta["fps"], source=source or meta.get("path"))
 
 
 def _read_cache_canonical(path: Path) -> np.ndarray | None:

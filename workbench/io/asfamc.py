@@ -293,12 +293,15 @@ def parse_asf(text: str, path: str = "<asf>") -> AsfSkeleton:
         return " ".join(sections[key][1]) if key in sections else ""
 
     mass, length, angle = _parse_units(sections.get(":units"), path)
-    for key in (":root", ":bonedata", ":hierarchy"):
+    def section(key: str):
         if key not in sections:
             raise MotionFileError(path, last_line, f"no {key} section (truncated file?)")
-    root_order, root_axis, root_pos, root_ori = _parse_root(sections[":root"], angle, path)
-    bones = _parse_bonedata(sections[":bonedata"], angle, path, last_line)
-    hierarchy = _parse_hierarchy(sections[":hierarchy"], bones, path, last_line)
+        return sections[key]
+
+    # Parsed in file order, so a truncated file is reported where it was cut.
+    root_order, root_axis, root_pos, root_ori = _parse_root(section(":root"), angle, path)
+    bones = _parse_bonedata(section(":bonedata"), angle, path, last_line)
+    hierarchy = _parse_hierarchy(section(":hierarchy"), bones, path, last_line)
     return AsfSkeleton(path, head(":version"), head(":name"), documentation, mass, length, angle,
                        root_order, root_axis, root_pos, root_ori, tuple(bones), hierarchy)
 
@@ -410,8 +413,9 @@ def _parse_bonedata(section, angle: str, path: str, last_line: int) -> list[AsfB
                 i += 1
                 break
             if key == "begin":
-                raise MotionFileError(path, lineno, f"'begin' inside the bone block begun at line {begin} (missing 'end')")
-            if key not in _BONE_KEYS and key != "":
+                raise MotionFileError(path, lineno,
+                                      f"'begin' inside the bone block begun at line {begin} (missing 'end')")
+            if key not in _BONE_KEYS:
                 # limits continue on the following lines as bare numbers: "(-70.0 70.0)".
                 if "limits" in entries and _is_number(toks[0]):
                     entries["limits"][1].extend(toks)
@@ -531,30 +535,13 @@ def _parse_hierarchy(section, bones: list[AsfBone], path: str, last_line: int) -
     if not closed:
         raise MotionFileError(path, last_line, f"file ends inside :hierarchy (begun at line {start}; no 'end')")
     hierarchy = {p: tuple(c) for p, c in children.items()}
-    reached = set(_depth_first_checked(hierarchy, path, start))
+    # Every bone has at most one parent and the root none, so the walk from the root is a
+    # tree walk; a bone it misses is unconnected (or in a cycle away from the root).
+    reached = set(_depth_first(hierarchy))
     for b in bones:
         if b.name not in reached:
             raise MotionFileError(path, b.line, f"bone {b.name!r} is not connected to the root in :hierarchy")
     return hierarchy
-
-
-def _depth_first_checked(hierarchy: dict[str, tuple[str, ...]], path: str, line: int) -> list[str]:
-    order = _depth_first_limited(hierarchy, sum(len(c) for c in hierarchy.values()) + 1)
-    if order is None:
-        raise MotionFileError(path, line, ":hierarchy has a cycle")
-    return order
-
-
-def _depth_first_limited(hierarchy: dict[str, tuple[str, ...]], limit: int) -> list[str] | None:
-    order: list[str] = []
-    stack = [ROOT_NAME]
-    while stack:
-        name = stack.pop()
-        order.append(name)
-        if len(order) > limit:
-            return None
-        stack.extend(reversed(hierarchy.get(name, ())))
-    return order
 
 
 # ----------------------------------------------------------------------------------------
@@ -689,9 +676,9 @@ def _parse_amc_values(data: bytes, asf: AsfSkeleton, path: str) -> tuple[list[np
 
     # Frame numbers must count up by one.
     n_frames = frame_lines.size
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        numbers = np.fromstring(b" ".join(text[frame_lines].tolist()), dtype=np.int64, sep=" ")
+    numbers = _fromstring(b" ".join(text[frame_lines].tolist()), np.int64)
+    if numbers is None or numbers.size != n_frames:     # pragma: no cover (digit-only lines)
+        raise MotionFileError(path, int(frame_lines[0]) + 1, "frame numbers could not be read")
     steps = np.flatnonzero(np.diff(numbers) != 1)
     if steps.size:
         k = int(frame_lines[steps[0] + 1])
@@ -720,6 +707,20 @@ def _parse_amc_values(data: bytes, asf: AsfSkeleton, path: str) -> tuple[list[np
 
 
 _WHITESPACE = bytes.maketrans(b"\t\r\x0b\x0c", b"    ")
+
+
+def _fromstring(buf: bytes, dtype) -> np.ndarray | None:
+    """Space-separated numbers, or ``None`` when the text is not all numbers.
+
+    numpy < 2.3 warns and returns the numbers read so far, newer numpy raises; either way
+    the caller's count check (or ``None``) sends it to the diagnosing slow path.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        try:
+            return np.fromstring(buf, dtype=dtype, sep=" ")
+        except ValueError:
+            return None
 
 
 def _check_one_per_frame(rows: np.ndarray, frame_of_line: np.ndarray, frame_lines: np.ndarray,
@@ -764,10 +765,8 @@ def _parse_rows(mat: np.ndarray, length: np.ndarray, rows: np.ndarray, name_len:
                 name: str, labels: tuple[str, ...], path: str) -> np.ndarray:
     """Values ``(len(rows), n_values)`` of one joint's lines, by one ``np.fromstring`` call."""
     block = _check_counts(mat, length, rows, name_len, n_values, name, labels, path)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        flat = np.fromstring(block.tobytes(), dtype=np.float64, sep=" ")
-    if flat.size == rows.size * n_values and np.isfinite(flat).all():
+    flat = _fromstring(block.tobytes(), np.float64)
+    if flat is not None and flat.size == rows.size * n_values and np.isfinite(flat).all():
         return flat.reshape(rows.size, n_values)
     # Slow path, only after the fast parse failed: find the first bad value.
     for r, k in enumerate(rows):
@@ -777,8 +776,9 @@ def _parse_rows(mat: np.ndarray, length: np.ndarray, rows: np.ndarray, name_len:
             except ValueError:
                 val = None
             if val is None or not np.isfinite(val):
+                shown = tok[:40].decode("utf-8", "replace")
                 raise MotionFileError(path, int(k) + 1, f"bone {name!r}, value {v + 1} ({labels[v]}): "
-                                                        f"{tok[:40].decode('utf-8', 'replace')!r} is not a finite number")
+                                                        f"{shown!r} is not a finite number")
     raise MotionFileError(path, int(rows[0]) + 1, f"values of bone {name!r} could not be read")  # pragma: no cover
 
 

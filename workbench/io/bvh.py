@@ -147,7 +147,8 @@ def _iter_lines(text: str):
     while True:
         end = text.find("\n", start)
         if end < 0:
-            yield text[start:].rstrip("\r")
+            if start < len(text):       # no empty last "line" after a final line break
+                yield text[start:].rstrip("\r")
             return
         yield text[start:end].rstrip("\r")
         start = end + 1
@@ -389,7 +390,7 @@ def _parse_motion_header(data: bytes, pos: int, motion_line: int, path: str) -> 
             break
         cursor = end
     if head.frames is None:
-        raise MotionFileError(path, line if cursor < n else motion_line,
+        raise MotionFileError(path, motion_line + 1 if cursor < n else motion_line,
                               "MOTION without a 'Frames: N' line")
     head.body_start, head.body_line = cursor, line
     return head
