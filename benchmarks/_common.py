@@ -45,13 +45,15 @@ def base_parser(description: str, runs: int = 5) -> argparse.ArgumentParser:
     return parser
 
 
-def timed(fn: Callable[[], T]) -> tuple[T, float]:
+def timed(fn: Callable[[], T], collect: bool = True) -> tuple[T, float]:
     """Call ``fn()`` once; return ``(its result, wall seconds)``.
 
-    A garbage collection runs first (untimed) and the collector is paused during the call,
-    so one implementation does not pay for another's garbage.
+    A garbage collection runs first (untimed; skip it with ``collect=False`` when timing
+    many small calls, where it would dominate the run time) and the collector is paused
+    during the call, so one implementation does not pay for another's garbage.
     """
-    gc.collect()
+    if collect:
+        gc.collect()
     enabled = gc.isenabled()
     gc.disable()
     try:
@@ -113,7 +115,7 @@ def fmt_num(x: Any, digits: int = 3) -> str:
         return f"{x:.{digits - 1}e}"
     if abs(x) >= 10 ** digits:
         return f"{x:,.0f}"
-    return f"{x:.{digits}g}"
+    return f"{x:#.{digits}g}".rstrip(".")
 
 
 def print_table(headers: Sequence[str], rows: Sequence[Sequence[Any]], title: str | None = None,

@@ -22,6 +22,7 @@ Targets: parse >= 1.5x and FK >= 2x pybvh's frames/s, same file, same run.
 """
 from __future__ import annotations
 
+import gc
 import importlib.metadata
 import re
 import sys
@@ -78,6 +79,14 @@ class Case:
         self.path = path
         self.positions: np.ndarray | None = None
         self.joint_names: list[str] = []
+
+    def parse(self):
+        """Read ``self.path`` into the library's own object."""
+        raise NotImplementedError
+
+    def fk(self, parsed) -> np.ndarray:
+        """World positions ``(F, J, 3)`` of every joint from the parsed object (sets joint_names)."""
+        raise NotImplementedError
 
     def warm_up(self, path: Path) -> None:
         """Parse and FK once, untimed (imports, first-call set-up such as thread pools)."""
@@ -190,11 +199,12 @@ def corpus_run(files: list[Path], root: Path, overrides: dict[str, float]) -> di
     frames = 0
     t_parse = t_fk = 0.0
     failures: list[str] = []
+    gc.collect()
     for path in files:
         fps = overrides.get(path.relative_to(root).parts[0])
         try:
-            motion, tp = common.timed(lambda: wb.load_motion(path, fps=fps))
-            _, tf = common.timed(motion.global_positions)
+            motion, tp = common.timed(lambda: wb.load_motion(path, fps=fps), collect=False)
+            _, tf = common.timed(motion.global_positions, collect=False)
         except Exception as exc:   # a benchmark reports the failure and goes on
             failures.append(f"{path.relative_to(root)}: {exc}")
             continue
@@ -213,6 +223,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--corpus-runs", type=int, default=3,
                         help="passes over ../shared/mocap; the median total is reported, 0 skips it")
     args = parser.parse_args(argv)
+    if args.runs < 1 or args.frames < 1 or args.corpus_runs < 0:
+        parser.error("--runs and --frames must be >= 1, --corpus-runs >= 0")
     mocap = common.mocap_root()
     source = mocap / SOURCE_FILE
     if not source.exists():

@@ -3,7 +3,8 @@
 Shapes use ``F`` frames and ``J`` joints. Quaternions are scalar-last ``(x, y, z, w)``
 (scipy's order). Forward kinematics follows the BVH definition
 ``T_joint = T_parent · Translate(t_joint) · R_joint``: loops run over joints (the chain
-demands it), every operation inside is vectorised over frames.
+demands it) and over blocks of a few thousand frames (so the working set stays in cache);
+every operation inside is vectorised over the frames of a block.
 """
 from __future__ import annotations
 
@@ -138,7 +139,7 @@ def _compose_columns(g_parent: np.ndarray, local_cols: np.ndarray, g: np.ndarray
         out += tmp
 
 
-def _walk_chain(parents: list[int], slots: np.ndarray, trans: np.ndarray, glob_r: np.ndarray,
+def _walk_chain(parents: list[int], slots: list[int], trans: np.ndarray, glob_r: np.ndarray,
                 glob_p: np.ndarray, tmp: np.ndarray, set_rotation) -> None:
     """One block of frames, root to leaves, in the column layout described above.
 
@@ -173,7 +174,7 @@ def _chain_blocks(n_frames: int, parents: np.ndarray, needs_rotation: np.ndarray
     ``f0:f1`` (it converts that block's local rotations once, up front).
     """
     n_joints = len(parents)
-    slots = _rotation_slots(needs_rotation)
+    slots = _rotation_slots(needs_rotation).tolist()
     parent_list = [int(p) for p in parents]
     n_rot = int(np.count_nonzero(needs_rotation))
     for f0 in range(0, n_frames, _FK_BLOCK_FRAMES):
@@ -191,7 +192,7 @@ def _chain_blocks(n_frames: int, parents: np.ndarray, needs_rotation: np.ndarray
             out_rot[f0:f1] = glob_r.transpose(3, 0, 2, 1)
 
 
-def _matrix_block_preparer(local_cols_of_block, slots: np.ndarray):
+def _matrix_block_preparer(local_cols_of_block, slots: list[int]):
     """``prepare_block`` for local rotations given as matrices: ``local_cols_of_block(f0, f1)``
     returns ``(K, 3 cols, 3 rows, n)`` for the joints with a slot."""
     def prepare_block(f0, f1, tmp0, tmp1):
@@ -232,7 +233,7 @@ def forward_kinematics(
         return cols
 
     _chain_blocks(n_frames, parents, every_joint, translations,
-                  _matrix_block_preparer(local_cols_of_block, _rotation_slots(every_joint)),
+                  _matrix_block_preparer(local_cols_of_block, _rotation_slots(every_joint).tolist()),
                   out_pos, out_rot)
     return out_rot, out_pos
 
@@ -317,7 +318,7 @@ def forward_kinematics_positions(
         return cols
 
     _chain_blocks(n_frames, parents, inner, translations,
-                  _matrix_block_preparer(local_cols_of_block, _rotation_slots(inner)), out_pos)
+                  _matrix_block_preparer(local_cols_of_block, _rotation_slots(inner).tolist()), out_pos)
     return out_pos
 
 
@@ -336,7 +337,7 @@ def forward_kinematics_positions_euler(
     n_frames, n_joints = euler_deg.shape[:2]
     inner = _inner_joints(parents)
     inner_idx = np.flatnonzero(inner)
-    slots = _rotation_slots(inner)
+    slots = _rotation_slots(inner).tolist()
     axes = [tuple(_AXIS_INDEX[a] for a in order) for order in orders]
     out_pos = np.empty((n_frames, n_joints, 3))
 
