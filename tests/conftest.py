@@ -31,3 +31,20 @@ def mocap_dir() -> Path:
 @pytest.fixture(scope="session")
 def repo_dir() -> Path:
     return REPO
+
+
+@pytest.fixture(scope="session")
+def corpus_build(tmp_path_factory, mocap_dir):
+    """(db folder, BuildReport) of the whole shared corpus, built once per session."""
+    from workbench.database import build_database
+
+    db_dir = tmp_path_factory.mktemp("corpus") / "db"
+    return db_dir, build_database(mocap_dir, db_dir, progress=False)
+
+
+@pytest.fixture(scope="session")
+def corpus_db(corpus_build):
+    """The opened database of the whole shared corpus."""
+    from workbench.database import open_database
+
+    return open_database(corpus_build[0])

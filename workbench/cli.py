@@ -21,6 +21,9 @@ def _cmd_build(args: argparse.Namespace) -> int:
         print(f"  skipped {s['file']}: {s['reason']}")
     if len(report.skipped) > 20:
         print(f"  ... and {len(report.skipped) - 20} more (see the report)")
+    if report.missing:
+        shown = ", ".join(report.missing[:3]) + (" ..." if len(report.missing) > 3 else "")
+        print(f"  {len(report.missing)} files of the manifest are not in {args.data} (partial fetch?): {shown}")
     if args.report:
         out = Path(args.report)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -56,12 +59,31 @@ def _cmd_show(args: argparse.Namespace) -> int:
     m = db.motion(args.clip)
     sk = m.skeleton
     for key in ("clip_id", "source", "path", "action_class", "content", "style", "side", "subject", "licence"):
-        print(f"{key:13s} {row[key]}")
+        value = row[key]
+        print(f"{key:13s} {'-' if value is None or value != value else value}")   # NaN: no label
     print(f"{'frames':13s} {m.n_frames} at {m.fps:g} fps ({m.duration_s:.2f} s)")
     print(f"{'joints':13s} {m.n_joints}, {sk.n_channels} channels")
     for j, name in enumerate(sk.joint_names):
         parent = sk.joint_names[sk.parents[j]] if sk.parents[j] >= 0 else "-"
         print(f"  {j:3d} {name:22s} parent {parent:22s} {' '.join(sk.channels[j])}")
+    return 0
+
+
+def _cmd_fetch(args: argparse.Namespace) -> int:
+    # workbench.fetch.main_fetch reports its own errors as "error: ..."; here they go through
+    # main() so every subcommand fails the same way ("workbench: error: ..." and exit 1).
+    from .fetch import default_data_dir, fetch
+    from .io.manifest import default_manifest_path, load_manifest
+
+    manifest = load_manifest(args.manifest or default_manifest_path())
+    report = fetch(manifest, args.dest or default_data_dir(), from_dir=args.from_dir,
+                   source=args.source, progress=not args.quiet)
+    if args.quiet:
+        print(report.summary_line())
+    if not report.ok:
+        bad = report.failures
+        raise RuntimeError(f"{len(bad)} file(s) not fetched, first {bad[0].path}: {bad[0].status.value}"
+                           + (f" ({bad[0].detail})" if bad[0].detail else ""))
     return 0
 
 
@@ -82,14 +104,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     data = sub.add_parser("data", help="fetch the motion data named in data_manifest.yaml")
     data_sub = data.add_subparsers(dest="data_command", required=True, metavar="SUBCOMMAND")
-    from .fetch import add_fetch_arguments, main_fetch
+    from .fetch import add_fetch_arguments
 
     f = data_sub.add_parser("fetch", help="copy from a local mirror (--from) or download, verifying sha256",
                             description="Fetch every file of data_manifest.yaml into --dest, verifying sha256. "
                                         "With --from DIR, copy from a local mirror laid out like shared/mocap; "
                                         "a second run does nothing.")
     add_fetch_arguments(f)
-    f.set_defaults(func=main_fetch)
+    f.set_defaults(func=_cmd_fetch)
 
     b = sub.add_parser("build", help="build or update the motion database from a data folder",
                        description="Read every motion file in --data into the database folder --db. "
@@ -119,14 +141,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args = None
     try:
+        args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)
     except SystemExit:
         raise
     except KeyboardInterrupt:
-        print("workbench: interrupted (the previous database is intact)", file=sys.stderr)
+        # a build writes its generation atomically: nothing half-done is live
+        intact = " (the previous database is intact)" if getattr(args, "command", None) == "build" else ""
+        print(f"workbench: interrupted{intact}", file=sys.stderr)
         return 130
     except Exception as exc:   # one clear line, not a traceback
         text = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
