@@ -14,18 +14,38 @@ from workbench.viz.player import (
     LEFT_COLOR,
     RIGHT_COLOR,
     bone_transforms,
+    drawn_parts,
     fit_distance,
     joint_side,
     look_at_quaternion,
     playback_timing,
     side_by_side_offsets,
+    sphere_mesh,
     timeline,
+    tube_mesh,
     to_y_up,
 )
 
 
+def joint_vertices(player: Player, clip: int = 0) -> np.ndarray:
+    """The joint-sphere vertex array last sent to the browser."""
+    return player.joint_mesh[clip].geometry.attributes["position"].array
+
+
 def joint_positions(player: Player, clip: int = 0) -> np.ndarray:
-    return np.array([m.position for m in player.joint_meshes[clip]])
+    """Centres of the drawn joint spheres, ``(J, 3)``."""
+    n_joints = len(player.drawn_joints[clip])
+    return joint_vertices(player, clip).astype(np.float64).reshape(n_joints, -1, 3).mean(axis=1)
+
+
+def bone_ends(player: Player, clip: int = 0) -> np.ndarray:
+    """Centres of each drawn bone tube's two end rings, ``(B, 2, 3)`` (parent end, child end)."""
+    vertices = player.bone_mesh[clip].geometry.attributes["position"].array.astype(np.float64)
+    return vertices.reshape(len(player.bone_children[clip]), 2, -1, 3).mean(axis=2)
+
+
+def hex_rgb(color: str) -> tuple[float, float, float]:
+    return tuple(int(color[k:k + 2], 16) / 255 for k in (1, 3, 5))
 
 
 def y_to_z_up(p: np.ndarray) -> np.ndarray:
@@ -49,9 +69,17 @@ def test_widget_structure(walk):
     assert renderer.scene is p.scene and renderer.camera is p.camera
     assert list(renderer.controls) == [p.controls] and p.controls.controlling is p.camera
     assert (renderer.width, renderer.height) == (640, 400)
-    assert len(p.joint_meshes[0]) == 20 and len(p.bone_meshes[0]) == 19
+    n_sphere, n_tube = len(p.sphere_vertices), len(p.tube_vertices)
+    joints, bones = p.joint_mesh[0].geometry, p.bone_mesh[0].geometry
+    assert joints.attributes["position"].array.shape == (20 * n_sphere, 3)
+    assert joints.attributes["position"].array.dtype == np.float32
+    assert bones.attributes["position"].array.shape == (19 * n_tube, 3)
+    assert bones.attributes["normal"].array.shape == (19 * n_tube, 3)
+    # Index arrays reference every vertex of every copy and nothing beyond.
+    assert joints.index.array.max() == 20 * n_sphere - 1 and bones.index.array.max() == 19 * n_tube - 1
     scene_objects = set(p.scene.children)
-    assert set(p.joint_meshes[0]) <= scene_objects and set(p.bone_meshes[0]) <= scene_objects
+    assert {p.joint_mesh[0], p.bone_mesh[0]} <= scene_objects
+    assert p.joint_mesh[0].frustumCulled is False
     assert p.camera in scene_objects
     grids = [c for c in p.scene.children if isinstance(c, three.GridHelper)]
     assert len(grids) == 1
@@ -80,28 +108,30 @@ def test_play_interval_from_fps(walk, fps, step, interval):
 
 def test_set_frame_moves_objects_to_the_frame_positions(walk):
     p = play(FakeMotion(walk))
-    expected0 = walk[0].astype(np.float32).astype(np.float64)
-    np.testing.assert_array_equal(joint_positions(p), expected0)
+    sphere = p.sphere_vertices
+    assert p.shown_frames == [0]
+    np.testing.assert_array_equal(joint_vertices(p), (walk[0].astype(np.float32)[:, None] + sphere).reshape(-1, 3))
     p.set_frame(17)
-    assert p.slider.value == 17
+    assert p.slider.value == 17 and p.shown_frames == [17]
     pos = walk[17].astype(np.float32)
-    np.testing.assert_array_equal(joint_positions(p), pos.astype(np.float64))
-    # Bones: midpoint of their joints, +Y turned onto the bone, Y scaled to its length.
+    # Sphere j is the template moved to joint j of frame 17, exactly (float32 addition).
+    np.testing.assert_array_equal(joint_vertices(p), (pos[:, None] + sphere).reshape(-1, 3))
+    np.testing.assert_allclose(joint_positions(p), walk[17], atol=1e-6)
+    # Bones: each tube's end rings circle its parent and child joints.
     children = np.flatnonzero(WALKER_PARENTS >= 0)
     assert p.bone_children[0].tolist() == children.tolist()
-    head = pos[WALKER_PARENTS[children]].astype(np.float64)
-    tail = pos[children].astype(np.float64)
-    mid = np.array([m.position for m in p.bone_meshes[0]])
-    np.testing.assert_array_equal(mid, (0.5 * (head + tail)).astype(np.float32).astype(np.float64))
-    quat = np.array([m.quaternion for m in p.bone_meshes[0]])
-    scale = np.array([m.scale for m in p.bone_meshes[0]])
-    lengths = np.linalg.norm(tail - head, axis=1)
-    np.testing.assert_allclose(scale[:, 1], lengths, rtol=1e-6)
-    np.testing.assert_array_equal(scale[:, [0, 2]], 1.0)
-    np.testing.assert_allclose(Rotation.from_quat(quat).apply([0.0, 1.0, 0.0]), (tail - head) / lengths[:, None], atol=1e-6)
+    ends = bone_ends(p)
+    np.testing.assert_allclose(ends[:, 0], walk[17, WALKER_PARENTS[children]], atol=1e-5)
+    np.testing.assert_allclose(ends[:, 1], walk[17, children], atol=1e-5)
+    # Tube normals stay unit length and perpendicular to the bone.
+    normals = p.bone_mesh[0].geometry.attributes["normal"].array.reshape(19, -1, 3)
+    axis = walk[17, children] - walk[17, WALKER_PARENTS[children]]
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=-1), 1.0, atol=1e-6)
+    np.testing.assert_allclose(np.einsum("bvi,bi->bv", normals, axis), 0.0, atol=1e-6)
     # The frontend moving the slider (jslink from Play) has the same effect.
     p.slider.value = 42
-    np.testing.assert_array_equal(joint_positions(p), walk[42].astype(np.float32).astype(np.float64))
+    np.testing.assert_array_equal(joint_vertices(p), (walk[42].astype(np.float32)[:, None] + sphere).reshape(-1, 3))
     assert p.time_label.value == "  1.40 s   frame 42"
     with pytest.raises(IndexError, match="frame 60 out of range 0..59"):
         p.set_frame(60)
@@ -113,7 +143,7 @@ def test_motion_and_arrays_give_the_same_scene(walk):
     for i in (0, 33):
         a.set_frame(i)
         b.set_frame(i)
-        np.testing.assert_array_equal(joint_positions(a), joint_positions(b))
+        np.testing.assert_array_equal(joint_vertices(a), joint_vertices(b))
     np.testing.assert_array_equal(a.camera.position, b.camera.position)
 
 
@@ -121,7 +151,8 @@ def test_z_up_input_is_shown_y_up(walk):
     p = play(positions=y_to_z_up(walk), parents=WALKER_PARENTS, fps=30.0, up="z")
     p.set_frame(9)
     # (x, y, z) -> (x, -z, y) -> (x, y, z): both turns only swap and negate, so exact.
-    np.testing.assert_array_equal(joint_positions(p), walk[9].astype(np.float32).astype(np.float64))
+    np.testing.assert_array_equal(p.positions[0], walk.astype(np.float32))
+    np.testing.assert_array_equal(joint_vertices(p), (walk[9].astype(np.float32)[:, None] + p.sphere_vertices).reshape(-1, 3))
     np.testing.assert_array_equal(to_y_up(np.array([[1.0, 2.0, 3.0]]), "z"), [[1.0, 3.0, -2.0]])
     np.testing.assert_array_equal(to_y_up(np.array([[1.0, 2.0, 3.0]]), "Y"), [[1.0, 2.0, 3.0]])
 
@@ -155,6 +186,7 @@ def test_several_clips_side_by_side_share_one_timeline(walk):
     assert x1.min() - x0.max() == pytest.approx(0.5 * p.figure_height, abs=1e-5)
     assert x0.min() == pytest.approx(-(x1.max()), abs=1e-5)  # row centred on X = 0
     p.set_frame(100)
+    assert p.shown_frames == [25, 100]
     np.testing.assert_allclose(joint_positions(p, 0) - p.offsets[0], walk[25], atol=1e-5)
     np.testing.assert_allclose(joint_positions(p, 1) - p.offsets[1], fast[100], atol=1e-5)
     # Walkers at the same time (100/120 s vs 25/30 s) are in the same pose.
@@ -168,14 +200,21 @@ def test_several_clips_side_by_side_share_one_timeline(walk):
 def test_labels_and_side_colours(walk):
     p = play(FakeMotion(walk), labels=["walker"])
     assert [s.material.map.string for s in p.scene.children if isinstance(s, three.Sprite)] == ["walker"]
-    colours = [m.material.color for m in p.joint_meshes[0]]
+    n_sphere = len(p.sphere_vertices)
+    colours = p.joint_mesh[0].geometry.attributes["color"].array.reshape(20, n_sphere, 3)
+    assert np.all(colours == colours[:, :1])  # one colour per sphere
     expected = [
         LEFT_COLOR if n.startswith("Left") else RIGHT_COLOR if n.startswith("Right") else CENTER_COLOR
         for n in WALKER_JOINTS
     ]
-    assert colours == expected
+    np.testing.assert_allclose(colours[:, 0], [hex_rgb(c) for c in expected], atol=1e-7)
+    # A bone takes its child joint's colour.
+    bone_colours = p.bone_mesh[0].geometry.attributes["color"].array.reshape(19, -1, 3)[:, 0]
+    np.testing.assert_array_equal(bone_colours, colours[p.bone_children[0], 0])
+    assert p.joint_mesh[0].material.vertexColors == "VertexColors"
     raw = play(positions=walk, parents=WALKER_PARENTS, fps=30.0)
-    assert {m.material.color for m in raw.joint_meshes[0]} == {CENTER_COLOR}
+    raw_colours = raw.joint_mesh[0].geometry.attributes["color"].array
+    np.testing.assert_allclose(raw_colours, np.broadcast_to(hex_rgb(CENTER_COLOR), raw_colours.shape), atol=1e-7)
 
 
 @pytest.mark.parametrize(
@@ -280,3 +319,90 @@ def test_bad_input_names_the_frame_and_argument(walk):
         play(walk)
     with pytest.raises(ValueError, match="only apply to positions= arrays"):
         play(FakeMotion(walk), fps=60)
+    with pytest.raises(ValueError, match="motion 0: 3 joint_names for 20 joints"):
+        play(FakeMotion(walk, joint_names=["a", "b", "c"]))
+
+
+def outward_faces(vertices: np.ndarray, faces: np.ndarray, outward: np.ndarray) -> np.ndarray:
+    a, b, c = (vertices[faces[:, k]].astype(np.float64) for k in range(3))
+    return np.einsum("ij,ij->i", np.cross(b - a, c - a), outward) > 0
+
+
+def test_sphere_template():
+    vertices, faces = sphere_mesh(0.5, width_segments=10, height_segments=6)
+    assert vertices.shape == (52, 3) and faces.shape == (100, 3)
+    np.testing.assert_allclose(np.linalg.norm(vertices, axis=1), 0.5, rtol=1e-6)
+    np.testing.assert_allclose(vertices.mean(axis=0), 0.0, atol=1e-7)  # centred: mean = centre
+    assert np.all(outward_faces(vertices, faces, vertices[faces].mean(axis=1)))
+    # Closed surface: every edge is shared by exactly two faces.
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    assert np.all(np.unique(edges, axis=0, return_counts=True)[1] == 2)
+
+
+def test_tube_template():
+    vertices, normals, faces = tube_mesh(0.1, radial_segments=8)
+    assert vertices.shape == normals.shape == (16, 3) and faces.shape == (16, 3)
+    np.testing.assert_array_equal(vertices[:8, 1], -0.5)
+    np.testing.assert_array_equal(vertices[8:, 1], 0.5)
+    np.testing.assert_allclose(np.hypot(vertices[:, 0], vertices[:, 2]), 0.1, rtol=1e-6)
+    np.testing.assert_allclose(normals, vertices * [10, 0, 10], atol=1e-6)
+    assert np.all(outward_faces(vertices, faces, vertices[faces].mean(axis=1) * [1, 0, 1]))
+
+
+def test_single_joint_has_no_bone_mesh():
+    p = play(positions=np.zeros((4, 1, 3)), parents=np.array([-1]), fps=30.0)
+    assert p.bone_mesh == [None] and p.bone_children[0].size == 0
+    p.set_frame(3)
+    assert p.shown_frames == [3]
+
+
+def test_camera_is_pointed_again_when_a_view_appears(walk):
+    p = play(FakeMotion(walk))
+    calls = []
+    p.camera.exec_three_obj_method = lambda name, *args: calls.append((name, args))
+    assert p.renderer._view_count == 0  # view tracking on
+    p.renderer._view_count = 1  # what the frontend reports when the renderer is displayed
+    assert calls == [("lookAt", (tuple(p.target.tolist()),))]
+    p.renderer._view_count = 0  # view closed: nothing to point
+    assert len(calls) == 1
+
+
+def with_ground_root(walk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The walker 5 m away under an extra root joint fixed at the world origin (as Bandai's
+    ``joint_Root``): joint 0 is the origin, joint 1 the hips, the rest follow."""
+    positions = np.concatenate([np.zeros((len(walk), 1, 3)), walk + [5.0, 0.0, 5.0]], axis=1)
+    parents = np.concatenate([[-1], np.where(WALKER_PARENTS >= 0, WALKER_PARENTS + 1, 0)])
+    return positions, parents
+
+
+def test_drawn_parts_drop_non_rigid_bones(walk):
+    positions, parents = with_ground_root(walk)
+    bones, joints = drawn_parts(positions, parents, tolerance=0.17)
+    # The origin -> hips "bone" stretches as the walker moves: neither it nor the origin joint.
+    assert bones.tolist() == list(range(2, 21)) and joints.tolist() == list(range(1, 21))
+    # Without a bone, a joint is drawn; a walker alone keeps everything.
+    assert drawn_parts(np.zeros((3, 1, 3)), np.array([-1]), 0.1)[1].tolist() == [0]
+    bones, joints = drawn_parts(walk, WALKER_PARENTS, 0.17)
+    assert bones.tolist() == list(range(1, 20)) and joints.tolist() == list(range(20))
+
+
+def test_ground_reference_root_is_not_drawn_or_framed(walk):
+    positions, parents = with_ground_root(walk)
+    p = play(positions=positions, parents=parents, fps=30.0)
+    assert p.drawn_joints[0].tolist() == list(range(1, 21))
+    assert p.bone_children[0].tolist() == list(range(2, 21))
+    assert joint_vertices(p).shape == (20 * len(p.sphere_vertices), 3)
+    np.testing.assert_allclose(joint_positions(p), walk[0] + [5.0, 0.0, 5.0], atol=1e-5)
+    np.testing.assert_allclose(bone_ends(p)[:, 0], walk[0, WALKER_PARENTS[1:]] + [5.0, 0.0, 5.0], atol=1e-5)
+    # The camera frames the walker, not the origin.
+    lo = walk.reshape(-1, 3).min(axis=0) + [5.0, 0.0, 5.0]
+    hi = walk.reshape(-1, 3).max(axis=0) + [5.0, 0.0, 5.0]
+    np.testing.assert_allclose(p.target, 0.5 * (lo + hi), atol=1e-5)
+
+
+def test_bone_transforms_of_chosen_bones():
+    positions = np.array([[[0, 0, 0], [0, 2, 0], [0, 2, 3]]], dtype=float)
+    children, mid, quat, length = bone_transforms(positions, np.array([-1, 0, 1]), np.array([2]))
+    assert children.tolist() == [2]
+    np.testing.assert_array_equal(mid[0], [[0, 2, 1.5]])
+    np.testing.assert_array_equal(length[0], [3.0])

@@ -6,7 +6,9 @@
   serves; the repository is linked into it as ``root/"repo"``, so repository notebooks open
   as ``"repo/notebooks/NAME.ipynb"`` (their kernels then run in the real notebooks folder) and
   tests write scratch notebooks straight into ``root``. Kernels get the repository on
-  PYTHONPATH. Stopped at the end by its own PID (after shutting down its kernels via the API).
+  PYTHONPATH. JupyterLab's news/update toasts and autosave are off (a run must not rewrite a
+  repository notebook). Stopped at the end by its own PID (after shutting down its kernels
+  through the REST API; ``server.api(path)`` returns JSON from it).
 - ``chromium_context`` (session): a Playwright persistent Chromium context
   (``/usr/bin/chromium``, headless, fresh user-data dir).
 - ``lab_page`` (function): a new page in that context, closed afterwards; console errors are
@@ -131,6 +133,8 @@ def jupyter_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Jupyter
         str(bin_dir / "jupyter"), "lab", "--no-browser", "--allow-root",
         "--ip", "127.0.0.1", "--port", str(port), "--ServerApp.port_retries=0",
         f"--ServerApp.token={token}", f"--ServerApp.root_dir={root}",
+        # Checkpoints of opened notebooks go to the temp folder, not .ipynb_checkpoints/ in the repo.
+        f"--FileCheckpoints.root_dir={base / 'checkpoints'}",
         "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate",
     ]
     with open(log_path, "wb") as log:

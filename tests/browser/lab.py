@@ -83,7 +83,7 @@ def run_all(page: Page, timeout_s: float = 180.0) -> None:
 
     A click made before the kernel is idle does nothing, so wait for idle and retry until
     the first code cell shows ``[*]`` or an execution count. Raises ``NotebookError`` with the
-    error text if a cell wrote a traceback.
+    error text as soon as a cell shows a traceback.
     """
     deadline = time.monotonic() + timeout_s
     started = False
@@ -99,21 +99,27 @@ def run_all(page: Page, timeout_s: float = 180.0) -> None:
                 started = True
                 break
             page.wait_for_timeout(250)
-    # Done when every code cell shows an execution count (not "[ ]" or "[*]") and the kernel is idle.
+    # Done when every code cell shows an execution count (not "[ ]" or "[*]") and the kernel
+    # is idle. A cell that raises stops the run (later cells stay "[ ]"): report it at once.
     while True:
+        errors = _cell_errors(page)
+        if errors:
+            raise NotebookError("a cell raised:\n" + "\n---\n".join(errors))
         prompts = _code_cell_prompts(page)
         if prompts and all(p not in ("[ ]:", "[*]:", "") for p in prompts):
             if page.query_selector(KERNEL_IDLE):
-                break
+                return
         if time.monotonic() > deadline:
             raise NotebookError(f"Run All did not finish in {timeout_s:.0f} s; prompts {prompts}")
         page.wait_for_timeout(250)
-    errors = [
+
+
+def _cell_errors(page: Page) -> list[str]:
+    """Texts of traceback outputs on the page."""
+    return [
         text for text in page.eval_on_selector_all(ERROR_OUTPUT, "els => els.map(e => e.innerText)")
         if "Traceback" in text or "Error" in text
     ]
-    if errors:
-        raise NotebookError("a cell raised:\n" + "\n---\n".join(errors))
 
 
 def canvas(page: Page, index: int = 0) -> Locator:

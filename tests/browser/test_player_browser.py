@@ -11,6 +11,7 @@ import pytest
 
 from . import synthetic
 from .lab import (
+    NotebookError,
     changed_pixels,
     distinct_colors,
     notebook_canvas_screenshots,
@@ -21,21 +22,31 @@ from .lab import (
     slider_max,
     slider_value,
     wait_for_canvas,
-    wait_for_canvas_change,
 )
 
 N_FRAMES = 60
 FPS = 30.0
 
 
-def write_player_notebook(path: Path, frame_count: int = N_FRAMES, fps: float = FPS) -> Path:
-    """A notebook that builds ``play()`` on the synthetic walker (its source pasted in)."""
+TWO_CLIPS = (
+    "from workbench.viz import play\n"
+    "slow = FakeMotion(walking_figure(60, 30.0), fps=30.0, source='walk_30fps.bvh')\n"
+    "fast = FakeMotion(walking_figure(240, 120.0), fps=120.0, source='walk_120fps.bvh')\n"
+    "player = play(slow, fast)\n"
+    "player"
+)
+
+
+def write_player_notebook(path: Path, frame_count: int = N_FRAMES, fps: float = FPS, code: str | None = None) -> Path:
+    """A notebook that builds ``play()`` on the synthetic walker (its source pasted in);
+    ``code`` replaces the default player cell."""
     nb = nbformat.v4.new_notebook()
     nb.cells = [
         nbformat.v4.new_markdown_cell("# Player smoke test: a synthetic walker"),
         nbformat.v4.new_code_cell(inspect.getsource(synthetic)),
         nbformat.v4.new_code_cell(
-            "from workbench.viz import play\n"
+            code
+            or "from workbench.viz import play\n"
             f"walker = FakeMotion(walking_figure({frame_count}, {fps}), fps={fps})\n"
             "player = play(walker)\n"
             "player"
@@ -59,16 +70,20 @@ def test_slider_moves_the_skeleton(jupyter_server, lab_page, player_notebook, tm
     )
     print(f"notebook_canvas_screenshots took {time.monotonic() - started:.1f} s; shots in {tmp_path}")
     assert first.size == second.size and first.width == 640 and abs(first.height - 400) <= 1
-    print("console errors:", lab_page.console_errors)
-    # Not blank: a grid, two sides' colours, shading -> many colours and the figure's pixels.
+    # Not blank: grid lines and both body sides are drawn (left joints blue, right red).
     for shot in (first, second):
-        assert distinct_colors(shot) > 50
-        background = np.asarray(shot)[0, 0]
-        assert (np.abs(np.asarray(shot).astype(int) - background).max(axis=-1) > 40).sum() > 2000
+        rgb = np.asarray(shot).astype(int)
+        r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+        assert distinct_colors(shot) > 20
+        assert ((b - r > 60) & (b - g > 30)).sum() > 300  # blue: left side
+        assert ((r - b > 60) & (r - g > 60)).sum() > 300  # red: right side
+        grey = (np.abs(r - g) < 8) & (np.abs(g - b) < 8)
+        assert (grey & (r < 225)).sum() > 2000  # grid lines and the grey spine on #f4f4f4
     # Frame 15 is a quarter gait cycle on: legs at full swing and the body 0.6 m further on.
     assert changed_pixels(first, second) > 1500
     assert slider_value(lab_page, 0) == 15
     assert slider_max(lab_page, 0) == N_FRAMES - 1
+    assert lab_page.console_errors == []
 
 
 def test_play_button_and_keys(jupyter_server, lab_page, player_notebook):
@@ -93,3 +108,29 @@ def test_play_button_and_keys(jupyter_server, lab_page, player_notebook):
     lab_page.wait_for_timeout(700)
     assert slider_value(lab_page) == paused_at
     assert changed_pixels(before, screenshot_canvas(lab_page)) > 1500
+
+
+def test_two_clips_follow_one_slider(jupyter_server, lab_page, tmp_path):
+    write_player_notebook(jupyter_server.root / "player_two_clips.ipynb", code=TWO_CLIPS)
+    first, second = notebook_canvas_screenshots(
+        lab_page, jupyter_server, "player_two_clips.ipynb", frames=(0, 60), save_dir=tmp_path
+    )
+    # Timeline at 120 fps: frame 60 is 0.5 s, i.e. frame 15 of the 30 fps clip and 60 of the
+    # other; both walkers (left and right halves of the view) move.
+    assert slider_max(lab_page) == 239
+    width = first.width
+    for half in ((0, 0, width // 2, first.height), (width // 2, 0, width, first.height)):
+        assert changed_pixels(first.crop(half), second.crop(half)) > 800
+    assert lab_page.console_errors == []
+
+
+def test_run_all_reports_a_failing_cell(jupyter_server, lab_page):
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell(src) for src in ("x = 1", "1 / 0", "y = 2")]
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    nbformat.write(nb, jupyter_server.root / "failing.ipynb")
+    open_notebook(lab_page, jupyter_server, "failing.ipynb")
+    started = time.monotonic()
+    with pytest.raises(NotebookError, match="ZeroDivisionError"):
+        run_all(lab_page)
+    assert time.monotonic() - started < 60  # reported at once, not at the Run All timeout

@@ -5,13 +5,15 @@ under one shared slider. Inputs are duck-typed Motion objects (anything with
 ``global_positions()``, ``parents``, ``fps`` and optionally ``joint_names``/``source``) or raw
 arrays ``positions=(F, J, 3)``, ``parents=(J,)``, ``fps=``.
 
-How it draws: every joint is a small sphere ``Mesh`` and every bone (joint -> parent) is a unit
-cylinder ``Mesh`` placed at the bone's midpoint, rotated from +Y onto the bone direction and
-scaled along Y to the bone length. pythreejs' old three.js (r97) cannot animate vertices of a
-geometry in the browser, so the kernel moves the objects: all per-frame transforms are
-precomputed once, vectorised over frames and bones, as float32 arrays; a slider change only
-indexes them and assigns the traits (one comm message per object, batched with
-``hold_sync``).
+How it draws: every joint is a small sphere and every bone (parent joint -> child joint) a
+thin tube. pythreejs' old three.js (r97) cannot animate vertices in the browser, so the kernel
+moves them: per clip, all joint spheres form one ``Mesh`` and all bone tubes another, and a
+frame is sent as their vertex arrays (binary buffers, two or three messages per clip). One
+pythreejs object per joint would cost one comm message each, ~0.5 ms apiece through the
+kernel (measured: ~18 ms a frame for a 20-joint figure, vs ~1 ms this way). Everything that
+depends on the frame (joint positions, bone midpoints, rotations, lengths) is precomputed
+once as float32, vectorised over frames and bones; a slider change only indexes it and
+places the template vertices with one ``einsum``.
 
 Time: the shared slider counts frames of a *timeline* running at the highest clip rate; clip
 ``c`` shows frame ``floor(i * fps_c / timeline_fps)``, its latest frame at that time, so
@@ -45,7 +47,9 @@ MAX_TICK_HZ: float = 30.0
 JOINT_RADIUS: float = 0.022
 """Joint sphere radius as a fraction of the figure height."""
 BONE_RADIUS: float = 0.011
-"""Bone cylinder radius as a fraction of the figure height."""
+"""Bone tube radius as a fraction of the figure height."""
+RIGID_TOLERANCE: float = 0.1
+"""A bone whose length varies by more than this fraction of the figure height is not drawn."""
 
 LEFT_COLOR = "#2f6fd6"
 RIGHT_COLOR = "#d94a3d"
@@ -85,18 +89,38 @@ def to_y_up(positions: np.ndarray, up: str) -> np.ndarray:
     raise ValueError(f"up: expected 'y' or 'z', got {up!r}")
 
 
+def drawn_parts(positions: np.ndarray, parents: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Which bones and joints to draw: ``(bone_children (B,), joints (K,))`` int64.
+
+    A bone (``child`` -> ``parents[child]``) whose length changes by more than ``tolerance``
+    over the clip is no body segment: e.g. Bandai's ``joint_Root`` stays at the world origin
+    while ``Hips`` walks 8 m away from it. Such bones are not drawn, nor joints all of whose
+    bones are such (a joint without any bone is drawn). positions: ``(F, J, 3)``.
+    """
+    children = np.flatnonzero(parents >= 0)
+    lengths = np.linalg.norm(positions[:, children] - positions[:, parents[children]], axis=-1)
+    rigid = children[np.ptp(lengths, axis=0) <= tolerance] if len(children) else children
+    has_bone = np.zeros(len(parents), dtype=bool)
+    has_bone[children] = has_bone[parents[children]] = True
+    has_rigid = np.zeros(len(parents), dtype=bool)
+    has_rigid[rigid] = has_rigid[parents[rigid]] = True
+    return rigid.astype(np.int64), np.flatnonzero(has_rigid | ~has_bone).astype(np.int64)
+
+
 def bone_transforms(
-    positions: np.ndarray, parents: np.ndarray
+    positions: np.ndarray, parents: np.ndarray, children: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per-frame placement of a unit +Y cylinder on every bone (parent joint -> child joint).
 
-    positions: ``(F, J, 3)`` joint positions; parents: ``(J,)`` int, -1 for roots.
+    positions: ``(F, J, 3)`` joint positions; parents: ``(J,)`` int, -1 for roots;
+    children: the bones to place, by child joint (default: every joint with a parent).
     Returns ``(children (B,), midpoints (F, B, 3), quaternions (F, B, 4), lengths (F, B))``:
     bone ``b`` joins ``children[b]`` to its parent; quaternions are scalar-last ``(x, y, z, w)``
     (scipy and three.js order) rotating +Y onto the bone direction. Zero-length bones get the
     identity rotation. All outputs are float32 except ``children`` (int64).
     """
-    children = np.flatnonzero(parents >= 0)
+    if children is None:
+        children = np.flatnonzero(parents >= 0)
     heads = positions[:, parents[children]].astype(np.float64)
     tails = positions[:, children].astype(np.float64)
     vectors = tails - heads
@@ -207,6 +231,77 @@ def fit_distance(
     return float(max(needed.max(), 1e-6))
 
 
+def _outward(vertices: np.ndarray, faces: np.ndarray, outward: np.ndarray) -> np.ndarray:
+    """Faces re-wound counter-clockwise seen from outside (three.js front faces): a face
+    whose normal points against ``outward`` (one direction per face) is flipped."""
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), outward) < 0
+    faces = faces.copy()
+    faces[inward] = faces[inward][:, ::-1]
+    return faces
+
+
+def sphere_mesh(radius: float, width_segments: int = 10, height_segments: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """UV sphere around the origin: ``(vertices (V, 3) float32, faces (T, 3) int64)``.
+
+    ``V = 2 + (height_segments - 1) * width_segments`` (one vertex per pole), faces wound
+    counter-clockwise seen from outside; the unit normals are ``vertices / radius``.
+    """
+    w, h = width_segments, height_segments
+    theta = np.pi * np.arange(1, h) / h  # polar angle of each ring
+    phi = 2 * np.pi * np.arange(w) / w
+    rings = np.stack(
+        [np.outer(np.sin(theta), np.cos(phi)), np.repeat(np.cos(theta)[:, None], w, axis=1),
+         np.outer(np.sin(theta), np.sin(phi))],
+        axis=-1,
+    ).reshape(-1, 3)
+    vertices = np.concatenate([[[0.0, 1.0, 0.0]], rings, [[0.0, -1.0, 0.0]]]) * radius
+    m = np.arange(w)
+    m_next = (m + 1) % w
+    top = np.stack([np.zeros(w, dtype=np.int64), 1 + m, 1 + m_next], axis=-1)
+    k = np.arange(h - 2)[:, None]
+    upper, upper_next = 1 + k * w + m, 1 + k * w + m_next
+    lower, lower_next = upper + w, upper_next + w
+    middle = np.concatenate([
+        np.stack([upper, lower, upper_next], axis=-1).reshape(-1, 3),
+        np.stack([upper_next, lower, lower_next], axis=-1).reshape(-1, 3),
+    ])
+    last_ring = 1 + (h - 2) * w
+    bottom = np.stack([np.full(w, len(vertices) - 1), last_ring + m_next, last_ring + m], axis=-1)
+    faces = np.concatenate([top, middle, bottom])
+    centroids = vertices[faces].mean(axis=1)
+    return vertices.astype(np.float32), _outward(vertices, faces, centroids)
+
+
+def tube_mesh(radius: float, radial_segments: int = 8) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Open cylinder of height 1 along Y, centred on the origin (ends hidden in the joints).
+
+    Returns ``(vertices (2R, 3) float32, normals (2R, 3) float32, faces (2R, 3) int64)``:
+    rows ``0 .. R-1`` are the ``y = -0.5`` ring, ``R .. 2R-1`` the ``y = +0.5`` ring.
+    """
+    r = radial_segments
+    phi = 2 * np.pi * np.arange(r) / r
+    ring = np.stack([np.cos(phi), np.zeros(r), np.sin(phi)], axis=-1)
+    vertices = np.concatenate([radius * ring - [0.0, 0.5, 0.0], radius * ring + [0.0, 0.5, 0.0]])
+    normals = np.concatenate([ring, ring])
+    m = np.arange(r)
+    m_next = (m + 1) % r
+    faces = np.concatenate([np.stack([m, r + m, m_next], axis=-1), np.stack([m_next, r + m, r + m_next], axis=-1)])
+    outward = vertices[faces].mean(axis=1) * [1.0, 0.0, 1.0]
+    return vertices.astype(np.float32), normals.astype(np.float32), _outward(vertices, faces, outward)
+
+
+def _tiled_faces(faces: np.ndarray, n_vertices: int, copies: int) -> np.ndarray:
+    """Index array (uint32, flat) of ``copies`` meshes of ``n_vertices`` vertices each."""
+    offsets = n_vertices * np.arange(copies, dtype=np.int64)[:, None, None]
+    return (faces[None] + offsets).reshape(-1).astype(np.uint32)
+
+
+def _rgb(color: str) -> tuple[float, float, float]:
+    """``"#rrggbb"`` -> RGB in 0..1."""
+    return tuple(int(color[k:k + 2], 16) / 255 for k in (1, 3, 5))
+
+
 def _nice_step(x: float) -> float:
     """Smallest of 1, 2, 5 x 10^k that is >= x."""
     power = 10.0 ** np.floor(np.log10(x))
@@ -269,6 +364,8 @@ def _gather_clips(
             )
         pos, par, rate = _check_clip(m.global_positions(), m.parents, m.fps, f"motion {k}")
         names = list(getattr(m, "joint_names", None) or []) or None
+        if names is not None and len(names) != pos.shape[1]:
+            raise ValueError(f"motion {k}: {len(names)} joint_names for {pos.shape[1]} joints")
         source = getattr(m, "source", None)
         clips.append(_Clip(pos, par, rate, names, Path(source).stem if source else f"clip {k}"))
     if positions is not None:
@@ -305,6 +402,8 @@ def _gather_clips(
 class Player(widgets.VBox):
     """A pythreejs skeleton player (an ``ipywidgets.VBox``: renderer above, controls below).
 
+    Build it with ``play(...)``, which validates the inputs.
+
     Attributes:
         renderer, scene, camera, controls: the pythreejs objects.
         play: ``ipywidgets.Play`` (``play_link``: jslinked to ``slider``); slider: ``IntSlider`` over timeline
@@ -312,8 +411,11 @@ class Player(widgets.VBox):
         timeline_fps: float; frame_map: ``(T, C)`` int64 clip frame at each timeline frame.
         positions: list of ``(F_c, J_c, 3)`` float32 display positions (Y-up, scaled, offset).
         offsets: ``(C, 3)`` float64 offset added to each clip (side-by-side layout).
-        joint_meshes[c][j]: sphere of joint j of clip c; bone_meshes[c][b]: cylinder of bone b,
-            joining bone_children[c][b] to its parent.
+        drawn_joints[c]: joints of clip c that are drawn (see ``drawn_parts``);
+        joint_mesh[c]: one Mesh of its joint spheres (see ``joint_vertices``);
+        bone_mesh[c]: one Mesh of all its bone tubes (``bone_vertices``; None without bones),
+            bone b joining joint bone_children[c][b] to its parent.
+        shown_frames: the frame of each clip currently drawn.
     """
 
     def __init__(
@@ -333,7 +435,12 @@ class Player(widgets.VBox):
         if figure_height <= 0:  # e.g. a figure lying flat: use its largest extent instead
             figure_height = max(float(np.ptp(p.reshape(-1, 3), axis=0).max()) for p in display) or 1.0
         self.figure_height = figure_height
-        self.offsets = side_by_side_offsets(display, gap=0.5 * figure_height)
+        parts = [drawn_parts(p, c.parents, RIGID_TOLERANCE * figure_height) for p, c in zip(display, clips)]
+        self.bone_children = [bones for bones, _ in parts]
+        self.drawn_joints = [joints for _, joints in parts]
+        self.offsets = side_by_side_offsets(
+            [p[:, joints] for p, joints in zip(display, self.drawn_joints)], gap=0.5 * figure_height
+        )
         self.positions = [(p + o).astype(np.float32) for p, o in zip(display, self.offsets)]
         self.timeline_fps, self.frame_map = timeline(
             [len(p) for p in self.positions], [c.fps for c in clips]
@@ -341,61 +448,80 @@ class Player(widgets.VBox):
         self.labels = [c.label for c in clips]
 
         # All per-frame bone placements at once, vectorised over frames and bones.
-        self.bone_children: list[np.ndarray] = []
         self._bone_mid: list[np.ndarray] = []
-        self._bone_quat: list[np.ndarray] = []
+        self._bone_rot: list[np.ndarray] = []
         self._bone_scale: list[np.ndarray] = []
-        min_length = np.float32(1e-4 * figure_height)  # keeps zero-length bones invertible
-        for p, c in zip(self.positions, clips):
-            children, mid, quat, length = bone_transforms(p, c.parents)
+        min_length = np.float32(1e-4 * figure_height)  # keeps zero-length bones non-degenerate
+        for p, c, bones in zip(self.positions, clips, self.bone_children):
+            _, mid, quat, length = bone_transforms(p, c.parents, bones)
             scale = np.ones((*length.shape, 3), dtype=np.float32)
             scale[..., 1] = np.maximum(length, min_length)
-            self.bone_children.append(children)
+            rot = Rotation.from_quat(quat.reshape(-1, 4)).as_matrix().astype(np.float32)
             self._bone_mid.append(mid)
-            self._bone_quat.append(quat)
+            self._bone_rot.append(rot.reshape(*length.shape, 3, 3))
             self._bone_scale.append(scale)
 
-        materials = {
-            side: three.MeshLambertMaterial(color=color)
-            for side, color in (("left", LEFT_COLOR), ("right", RIGHT_COLOR), ("center", CENTER_COLOR))
-        }
-        sphere = three.SphereGeometry(radius=JOINT_RADIUS * figure_height, widthSegments=12, heightSegments=8)
-        cylinder = three.CylinderGeometry(
-            radiusTop=BONE_RADIUS * figure_height,
-            radiusBottom=BONE_RADIUS * figure_height,
-            height=1.0,
-            radialSegments=8,
-        )
-        self.joint_meshes: list[list[three.Mesh]] = []
-        self.bone_meshes: list[list[three.Mesh]] = []
-        first = self.frame_map[0]
+        # One mesh of all joint spheres and one of all bone tubes per clip: a frame is then
+        # two or three binary array messages per clip instead of one message per object
+        # (~0.5 ms each through the kernel's comm, measured).
+        self.sphere_vertices, sphere_faces = sphere_mesh(JOINT_RADIUS * figure_height)
+        self.tube_vertices, self.tube_normals, tube_faces = tube_mesh(BONE_RADIUS * figure_height)
+        sphere_normals = self.sphere_vertices / np.linalg.norm(self.sphere_vertices, axis=1, keepdims=True)
+        material = three.MeshLambertMaterial(vertexColors="VertexColors")
+        side_rgb = {side: _rgb(color) for side, color in
+                    (("left", LEFT_COLOR), ("right", RIGHT_COLOR), ("center", CENTER_COLOR))}
+        self.joint_mesh: list[three.Mesh] = []
+        self.bone_mesh: list[three.Mesh | None] = []
+        self._joint_attr: list[three.BufferAttribute] = []
+        self._bone_attr: list[tuple[three.BufferAttribute, three.BufferAttribute] | None] = []
+        self._shown = self.frame_map[0].copy()
         for c, clip in enumerate(clips):
-            n_joints = self.positions[c].shape[1]
-            sides = [joint_side(n) for n in clip.joint_names] if clip.joint_names else ["center"] * n_joints
-            f = int(first[c])
-            self.joint_meshes.append([
-                three.Mesh(geometry=sphere, material=materials[sides[j]], position=tuple(xyz))
-                for j, xyz in enumerate(self.positions[c][f].tolist())
-            ])
-            self.bone_meshes.append([
-                three.Mesh(
-                    geometry=cylinder,
-                    material=materials[sides[child]],
-                    position=tuple(mid),
-                    quaternion=tuple(quat),
-                    scale=tuple(scale),
-                )
-                for child, mid, quat, scale in zip(
-                    self.bone_children[c].tolist(),
-                    self._bone_mid[c][f].tolist(),
-                    self._bone_quat[c][f].tolist(),
-                    self._bone_scale[c][f].tolist(),
-                )
-            ])
-        self._shown = first.copy()
+            sides = (
+                [joint_side(n) for n in clip.joint_names] if clip.joint_names
+                else ["center"] * self.positions[c].shape[1]
+            )
+            colors = np.array([side_rgb[s] for s in sides], dtype=np.float32)  # (J, 3) every joint
+            n_joints = len(self.drawn_joints[c])
+            f = int(self._shown[c])
+            n_sphere = len(self.sphere_vertices)
+            position = three.BufferAttribute(array=self.joint_vertices(c, f), normalized=False)
+            geometry = three.BufferGeometry(
+                index=three.BufferAttribute(array=_tiled_faces(sphere_faces, n_sphere, n_joints), normalized=False),
+                attributes={
+                    "position": position,
+                    "normal": three.BufferAttribute(array=np.tile(sphere_normals, (n_joints, 1)), normalized=False),
+                    "color": three.BufferAttribute(
+                        array=np.repeat(colors[self.drawn_joints[c]], n_sphere, axis=0), normalized=False
+                    ),
+                },
+            )
+            # Vertices move away from the geometry's first bounding sphere: never cull.
+            self.joint_mesh.append(three.Mesh(geometry=geometry, material=material, frustumCulled=False))
+            self._joint_attr.append(position)
+            n_bones = len(self.bone_children[c])
+            if n_bones == 0:
+                self.bone_mesh.append(None)
+                self._bone_attr.append(None)
+                continue
+            n_tube = len(self.tube_vertices)
+            vertices, normals = self.bone_vertices(c, f)
+            position = three.BufferAttribute(array=vertices, normalized=False)
+            normal = three.BufferAttribute(array=normals, normalized=False)
+            geometry = three.BufferGeometry(
+                index=three.BufferAttribute(array=_tiled_faces(tube_faces, n_tube, n_bones), normalized=False),
+                attributes={
+                    "position": position,
+                    "normal": normal,
+                    "color": three.BufferAttribute(
+                        array=np.repeat(colors[self.bone_children[c]], n_tube, axis=0), normalized=False
+                    ),
+                },
+            )
+            self.bone_mesh.append(three.Mesh(geometry=geometry, material=material, frustumCulled=False))
+            self._bone_attr.append((position, normal))
 
         # Ground grid under the whole-clip bounding box of every clip.
-        all_points = np.concatenate([p.reshape(-1, 3) for p in self.positions])
+        all_points = np.concatenate([self._drawn_positions(c).reshape(-1, 3) for c in range(len(clips))])
         lo, hi = all_points.min(axis=0).astype(float), all_points.max(axis=0).astype(float)
         cell = _nice_step(figure_height / 4)
         extent = max(hi[0] - lo[0], hi[2] - lo[2]) + 2 * figure_height
@@ -410,12 +536,19 @@ class Player(widgets.VBox):
         )
         self.floor_height = float(lo[1])
 
-        children: list[three.Object3D] = [grid, three.AmbientLight(color="#ffffff", intensity=0.55)]
-        for meshes in self.bone_meshes + self.joint_meshes:
-            children.extend(meshes)
+        # Sky/ground light shades the figure from above. pythreejs' point and directional
+        # lights (r97) log "Error setting state: t.on is not a function" in the browser.
+        children: list[three.Object3D] = [
+            grid,
+            three.AmbientLight(color="#ffffff", intensity=0.35),
+            # Its "sky" direction leans toward the default camera so tubes show their roundness.
+            three.HemisphereLight(color="#ffffff", groundColor="#505050", intensity=0.8,
+                                  position=(0.4, 1.0, 0.8)),
+        ]
+        children.extend(m for m in self.bone_mesh + self.joint_mesh if m is not None)
         has_labels = show_labels if show_labels is not None else len(clips) > 1
         if has_labels:
-            children.extend(self._label_sprites(lo, hi))
+            children.extend(self._label_sprites(hi))
 
         # Camera: in front (+Z), a little to the side and above, just far enough for the
         # bounding box of every frame (and the labels) to fit the view.
@@ -435,9 +568,6 @@ class Player(widgets.VBox):
             position=tuple(eye.tolist()),
             quaternion=tuple(look_at_quaternion(eye, self.target, np.array([0.0, 1.0, 0.0])).tolist()),
             up=(0.0, 1.0, 0.0),
-            # Head light: moves with the camera so the figure stays lit from any orbit angle.
-            # (A PointLight: pythreejs' DirectionalLight logs "t.on is not a function".)
-            children=[three.PointLight(color="#ffffff", position=(0.0, 0.5 * distance, 0.0), intensity=0.6)],
         )
         children.append(self.camera)
         self.scene = three.Scene(children=children, background=BACKGROUND_COLOR)
@@ -487,20 +617,39 @@ class Player(widgets.VBox):
         for c, f in enumerate(self.frame_map[i].tolist()):
             if f == self._shown[c]:
                 continue
-            for mesh, xyz in zip(self.joint_meshes[c], self.positions[c][f].tolist()):
-                mesh.position = tuple(xyz)
-            for mesh, mid, quat, scale in zip(
-                self.bone_meshes[c],
-                self._bone_mid[c][f].tolist(),
-                self._bone_quat[c][f].tolist(),
-                self._bone_scale[c][f].tolist(),
-            ):
-                with mesh.hold_sync():
-                    mesh.position = tuple(mid)
-                    mesh.quaternion = tuple(quat)
-                    mesh.scale = tuple(scale)
+            self._joint_attr[c].array = self.joint_vertices(c, f)
+            if self._bone_attr[c] is not None:
+                position, normal = self._bone_attr[c]
+                position.array, normal.array = self.bone_vertices(c, f)
             self._shown[c] = f
         self.time_label.value = self._time_text(i)
+
+    @property
+    def shown_frames(self) -> list[int]:
+        """Frame of each clip currently drawn."""
+        return self._shown.tolist()
+
+    def joint_vertices(self, c: int, f: int) -> np.ndarray:
+        """``(K * V, 3)`` float32 vertices of clip ``c``'s joint spheres at its frame ``f``:
+        sphere ``k`` (rows ``k*V .. k*V+V-1``) is ``sphere_vertices`` moved to joint
+        ``drawn_joints[c][k]``."""
+        centres = self.positions[c][f][self.drawn_joints[c]]
+        return (centres[:, None, :] + self.sphere_vertices[None]).reshape(-1, 3)
+
+    def _drawn_positions(self, c: int) -> np.ndarray:
+        """``(F, K, 3)`` display positions of clip ``c``'s drawn joints."""
+        return self.positions[c][:, self.drawn_joints[c]]
+
+    def bone_vertices(self, c: int, f: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(B * V, 3)`` float32 vertices and normals of clip ``c``'s bone tubes at frame ``f``:
+        ``tube_vertices`` scaled along Y to the bone length, turned onto the bone and moved to
+        its midpoint, so the tube's ``y = -0.5`` ring circles the parent joint and ``y = +0.5``
+        the child joint (``bone_children[c][b]``)."""
+        rot = self._bone_rot[c][f]
+        local = self.tube_vertices[None] * self._bone_scale[c][f][:, None, :]
+        vertices = self._bone_mid[c][f][:, None, :] + np.einsum("bij,bvj->bvi", rot, local)
+        normals = np.einsum("bij,vj->bvi", rot, self.tube_normals)
+        return vertices.reshape(-1, 3).astype(np.float32), normals.reshape(-1, 3).astype(np.float32)
 
     def _time_text(self, i: int) -> str:
         frames = " ".join(f"{f}" for f in self.frame_map[i].tolist())
@@ -515,18 +664,22 @@ class Player(widgets.VBox):
         if change["new"]:
             self.point_camera()
 
-    def _label_sprites(self, lo: np.ndarray, hi: np.ndarray) -> list[three.Sprite]:
+    def _label_sprites(self, hi: np.ndarray) -> list[three.Sprite]:
+        """A text sprite above each clip, no wider than the clip's box plus most of the gap."""
         sprites = []
-        text_height = 0.12 * self.figure_height
-        for p, label in zip(self.positions, self.labels):
-            x_centre = 0.5 * float(p[..., 0].min() + p[..., 0].max())
+        gap = 0.5 * self.figure_height  # as in side_by_side_offsets
+        for c, label in enumerate(self.labels):
+            p = self._drawn_positions(c)
+            x_lo, x_hi = float(p[..., 0].min()), float(p[..., 0].max())
             z_centre = 0.5 * float(p[..., 2].min() + p[..., 2].max())
             texture = three.TextTexture(string=label, size=64, color="#303030", squareTexture=False)
-            # TextTexture's canvas is about 0.6 em wide per character plus padding.
-            aspect = max(1.0, 0.6 * len(label) + 0.4)
+            # TextTexture's canvas is the text's measured width by (size + 2) px; Arial
+            # averages ~0.58 em per character.
+            aspect = (0.58 * 64 * len(label) + 2) / 66
+            text_height = min(0.12 * self.figure_height, (x_hi - x_lo + 0.8 * gap) / aspect)
             sprites.append(three.Sprite(
                 material=three.SpriteMaterial(map=texture, transparent=True),
-                position=(x_centre, float(hi[1]) + 0.2 * self.figure_height, z_centre),
+                position=(0.5 * (x_lo + x_hi), float(hi[1]) + 0.2 * self.figure_height, z_centre),
                 scale=(text_height * aspect, text_height, 1.0),
             ))
         return sprites

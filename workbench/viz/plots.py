@@ -1,0 +1,267 @@
+"""Static matplotlib figures for retrieval: feature matrices, segmentations, hit lists.
+
+Each function draws into a new figure (or into ``ax`` when given) and returns the
+:class:`matplotlib.figure.Figure`; nothing is shown or saved here (in Jupyter the returned
+figure displays itself; elsewhere call ``fig.savefig``).
+
+- :func:`plot_feature_matrix` -- thesis Fig. 14: per-frame features as a binary/ternary image;
+- :func:`plot_segmentation` -- thesis Fig. 15: segment blocks, labelled with their vectors;
+- :func:`plot_hits` -- a hit list: per hit a strip of stick-figure poses (side view).
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.colors import BoundaryNorm, ListedColormap
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch, Rectangle
+
+from ..body import ROLE_INDEX
+
+__all__ = ["BONE_CHAINS", "plot_feature_matrix", "plot_hits", "plot_segmentation"]
+
+# value -> colour: 0 white, 1 black (thesis Fig. 14), 2 grey ("still" of the ternary form)
+_VALUE_COLOURS = ["white", "black", "0.6"]
+_VALUE_LABELS = {0: "0 (no / behind / backward)", 1: "1 (yes / in front / forward)", 2: "2 (still)"}
+
+#: Polylines of the stick figure over canonical roles: trunk, arms, legs.
+BONE_CHAINS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("trunk", ("root", "spine", "chest", "neck", "head")),
+    ("left", ("neck", "l_shoulder", "l_elbow", "l_wrist")),
+    ("right", ("neck", "r_shoulder", "r_elbow", "r_wrist")),
+    ("left", ("root", "l_hip", "l_knee", "l_ankle", "l_toes")),
+    ("right", ("root", "r_hip", "r_knee", "r_ankle", "r_toes")),
+)
+_SIDE_COLOURS = {"trunk": "0.15", "left": "tab:blue", "right": "tab:red"}
+_VECTOR_COLUMNS_EXCLUDED = frozenset({
+    "clip_id", "feature_set", "seg_no", "start_frame", "end_frame", "start_frame_native",
+    "end_frame_native", "code", "first_seg", "last_seg",
+})
+
+
+def _new_axes(ax: Axes | None, figsize: tuple[float, float]) -> tuple[Figure, Axes]:
+    if ax is not None:
+        return ax.figure, ax
+    fig = Figure(figsize=figsize, layout="constrained")
+    return fig, fig.add_subplot()
+
+
+def plot_feature_matrix(
+    values: np.ndarray,
+    feature_names: Sequence[str],
+    fps: float = 30.0,
+    *,
+    start_frame: int = 0,
+    ax: Axes | None = None,
+    title: str | None = None,
+) -> Figure:
+    """Features over time as an image (thesis Fig. 14): one row per feature, one column per frame.
+
+    Parameters
+    ----------
+    values : (F, n) int feature matrix, values 0, 1 (and 2 for ternary features).
+    feature_names : (n,) row labels.
+    fps : frame rate of ``values``; the x axis is time in seconds.
+    start_frame : frame number of the first row of ``values`` (for excerpts).
+    ax : axes to draw into (default: a new figure).
+
+    Returns the figure; its axes hold one image.
+    """
+    vals = np.asarray(values)
+    names = [str(n) for n in feature_names]
+    if vals.ndim != 2 or vals.shape[1] != len(names):
+        raise ValueError(f"values: expected shape (frames, {len(names)}) for {len(names)} feature names, got {vals.shape}")
+    if vals.size and (vals.min() < 0 or vals.max() > 2):
+        raise ValueError(f"values: expected 0, 1 or 2 (boolean or ternary features), found {int(vals.min())}..{int(vals.max())}")
+    if not fps > 0:
+        raise ValueError(f"fps = {fps}: must be > 0")
+    fig, ax = _new_axes(ax, (9.0, 0.9 + 0.32 * len(names)))
+    t0 = start_frame / fps
+    t1 = (start_frame + vals.shape[0]) / fps
+    cmap = ListedColormap(_VALUE_COLOURS)
+    norm = BoundaryNorm([-0.5, 0.5, 1.5, 2.5], cmap.N)
+    ax.imshow(vals.T, aspect="auto", interpolation="nearest", cmap=cmap, norm=norm,
+              extent=(t0, t1, len(names) - 0.5, -0.5))
+    ax.set_yticks(range(len(names)), names)
+    ax.set_xlabel("time (s)")
+    # thin separators between feature rows
+    for y in np.arange(len(names) - 1) + 0.5:
+        ax.axhline(y, color="0.8", lw=0.5)
+    present = sorted(int(v) for v in np.unique(vals)) if vals.size else []
+    ax.legend(handles=[Patch(facecolor=_VALUE_COLOURS[v], edgecolor="0.3", label=_VALUE_LABELS[v]) for v in present],
+              loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
+    ax.set_title(title if title is not None else f"features over {vals.shape[0]} frames at {fps:g} fps")
+    return fig
+
+
+def _vector_columns(segments: pd.DataFrame, feature_names: Sequence[str] | None) -> list[str]:
+    if feature_names is not None:
+        cols = [str(c) for c in feature_names]
+        missing = [c for c in cols if c not in segments.columns]
+        if missing:
+            raise ValueError(f"segments: missing feature columns {missing}")
+        return cols
+    cols = [c for c in segments.columns if c not in _VECTOR_COLUMNS_EXCLUDED]
+    if not cols:
+        raise ValueError("segments: no feature columns (expected one int column per feature)")
+    return cols
+
+
+def plot_segmentation(
+    segments: pd.DataFrame,
+    feature_names: Sequence[str] | None = None,
+    fps: float = 30.0,
+    *,
+    max_clips: int = 8,
+    ax: Axes | None = None,
+    title: str | None = None,
+) -> Figure:
+    """Segments as blocks along time, labelled with their feature vectors (thesis Fig. 15).
+
+    Parameters
+    ----------
+    segments : a segments table (``db.segments(set)`` rows, or one clip's rows); columns
+        clip_id, start_frame, end_frame (analysis frames, inclusive), code and the vector.
+    feature_names : the vector columns (default: every column that is not a fixed one).
+    fps : frame rate of start_frame/end_frame; the x axis is time in seconds.
+    max_clips : draw the first ``max_clips`` clips, one row each, in table order.
+
+    Returns the figure; one rectangle patch per segment drawn, blocks of equal vectors share
+    a colour, and blocks wide enough carry their vector as text, e.g. ``(1,0)``.
+    """
+    for col in ("clip_id", "start_frame", "end_frame"):
+        if col not in segments.columns:
+            raise ValueError(f"segments: missing column {col!r}")
+    if not fps > 0:
+        raise ValueError(f"fps = {fps}: must be > 0")
+    cols = _vector_columns(segments, feature_names)
+    clip_order = list(pd.unique(segments["clip_id"].astype(str)))[:max(int(max_clips), 1)]
+    seg = segments[segments["clip_id"].astype(str).isin(clip_order)]
+    fig, ax = _new_axes(ax, (10.0, 0.9 + 0.55 * max(len(clip_order), 1)))
+    if seg.empty:
+        ax.text(0.5, 0.5, "no segments", ha="center", va="center", transform=ax.transAxes)
+        ax.set_axis_off()
+        return fig
+    row = pd.Index(clip_order).get_indexer(seg["clip_id"].astype(str))
+    start = seg["start_frame"].to_numpy(np.float64) / fps
+    end = (seg["end_frame"].to_numpy(np.float64) + 1.0) / fps
+    vecs = seg[cols].to_numpy(np.int64)
+    # colour by distinct vector, in order of first appearance (stable across rows)
+    _, first, inverse = np.unique(vecs, axis=0, return_index=True, return_inverse=True)
+    rank = np.argsort(np.argsort(first))[inverse.reshape(-1)]
+    palette = [c for c in ("#8dd3c7", "#ffffb3", "#bebada", "#fb8072", "#80b1d3", "#fdb462", "#b3de69",
+                           "#fccde5", "#d9d9d9", "#bc80bd", "#ccebc5", "#ffed6f")]
+    span = float(end.max() - start.min()) or 1.0
+    for r, a, b, k, v in zip(row, start, end, rank, vecs):   # one patch per segment
+        ax.add_patch(Rectangle((a, r - 0.4), b - a, 0.8, facecolor=palette[int(k) % len(palette)],
+                               edgecolor="0.2", linewidth=0.6))
+        if (b - a) / span > 0.035:
+            ax.text(0.5 * (a + b), r, "(" + ",".join(str(int(x)) for x in v) + ")", ha="center", va="center",
+                    fontsize="x-small" if len(v) > 3 else "small")
+    ax.set_xlim(float(start.min()), float(end.max()))
+    ax.set_ylim(len(clip_order) - 0.5, -0.5)
+    ax.set_yticks(range(len(clip_order)), [c.split("/")[-1] for c in clip_order], fontsize="small")
+    ax.set_xlabel("time (s)")
+    name = str(seg["feature_set"].iloc[0]) if "feature_set" in seg.columns else ""
+    ax.set_title(title if title is not None else
+                 f"segments{' of ' + name if name else ''}: vectors ({', '.join(cols)})")
+    return fig
+
+
+def _side_view(pose: np.ndarray, forward: tuple[float, float], origin: np.ndarray, floor: float) -> np.ndarray:
+    """(R, 3) canonical pose -> (R, 2) side view: (distance along ``forward``, height above ``floor``)."""
+    rel = pose - origin
+    return np.stack([rel[:, 0] * forward[0] + rel[:, 2] * forward[1], pose[:, 1] - floor], axis=1)
+
+
+def _facing(pos: np.ndarray) -> tuple[float, float]:
+    """Mean horizontal facing direction (fx, fz) of (F, R, 3) canonical poses: left x up."""
+    left = (pos[:, ROLE_INDEX["l_hip"]] - pos[:, ROLE_INDEX["r_hip"]]
+            + pos[:, ROLE_INDEX["l_shoulder"]] - pos[:, ROLE_INDEX["r_shoulder"]]).mean(axis=0)
+    fx, fz = -left[2], left[0]
+    norm = float(np.hypot(fx, fz))
+    return (0.0, 1.0) if norm == 0 else (fx / norm, fz / norm)
+
+
+def _analysis_range(start_native: int, end_native: int, fps: float, analysis_fps: float, n: int) -> tuple[int, int]:
+    r = analysis_fps / fps
+    a = int(np.floor(start_native * r + 1e-9))
+    b = int(np.ceil((end_native + 1) * r - 1e-9)) - 1
+    a = min(max(a, 0), n - 1)
+    return a, min(max(b, a), n - 1)
+
+
+def plot_hits(
+    db: Any,
+    hits: pd.DataFrame,
+    n: int = 8,
+    poses: int = 5,
+    *,
+    spacing_m: float = 0.9,
+    title: str | None = None,
+) -> Figure:
+    """The first ``n`` hits as strips of ``poses`` stick figures, seen from the side.
+
+    Parameters
+    ----------
+    db : a :class:`workbench.database.MotionDatabase` (anything with ``clip(id)`` giving
+        fps, ``canonical(id)`` and ``analysis_fps``).
+    hits : hits table (clip_id, start_frame, end_frame NATIVE inclusive; action_class
+        optional) -- ``db.search`` or ``workbench.evaluate.dtw_search`` output.
+    n : number of hits (rows) drawn.
+    poses : stick figures per hit, evenly spaced in time from the first to the last frame.
+    spacing_m : horizontal distance between consecutive figures of a strip, metres.
+
+    Each figure is drawn in the hit's own side view: horizontal = along the body's mean
+    facing direction over the hit (relative to the pose's root), vertical = height above
+    the hit's lowest point; left limbs blue, right red. Returns the figure: one axes per hit,
+    ``len(BONE_CHAINS)`` lines per pose.
+    """
+    for col in ("clip_id", "start_frame", "end_frame"):
+        if col not in hits.columns:
+            raise ValueError(f"hits: missing column {col!r}")
+    if poses < 1 or n < 1:
+        raise ValueError(f"n = {n}, poses = {poses}: both must be >= 1")
+    shown = hits.head(int(n))
+    # about 0.8 inch per metre: five 1.8 m figures 0.9 m apart fill a 5.5 inch strip
+    fig = Figure(figsize=(max(5.5, 0.8 * poses * spacing_m + 1.6), 1.75 * max(len(shown), 1)), layout="constrained")
+    if shown.empty:
+        ax = fig.add_subplot()
+        ax.text(0.5, 0.5, "no hits", ha="center", va="center", transform=ax.transAxes)
+        ax.set_axis_off()
+        return fig
+    axes = fig.subplots(len(shown), 1, squeeze=False)[:, 0]
+    chains = [(side, np.array([ROLE_INDEX[r] for r in roles])) for side, roles in BONE_CHAINS]
+    afps = float(db.analysis_fps)
+    for ax, hit in zip(axes, shown.to_dict("records")):   # loop over the (few) hits drawn
+        clip_id = str(hit["clip_id"])
+        row = db.clip(clip_id)
+        pos = np.asarray(db.canonical(clip_id), dtype=np.float64)
+        a, b = _analysis_range(int(hit["start_frame"]), int(hit["end_frame"]), float(row["fps"]), afps, pos.shape[0])
+        frames = np.unique(np.round(np.linspace(a, b, poses)).astype(np.int64))
+        frames = np.resize(frames, poses) if frames.size < poses else frames     # very short hits repeat frames
+        excerpt = pos[a:b + 1]
+        forward = _facing(excerpt)
+        floor = float(excerpt[:, :, 1].min())
+        for i, f in enumerate(frames):
+            xy = _side_view(pos[f], forward, pos[f, ROLE_INDEX["root"]], floor)
+            xy[:, 0] += i * spacing_m
+            for side, idx in chains:
+                ax.plot(xy[idx, 0], xy[idx, 1], color=_SIDE_COLOURS[side], lw=1.6, solid_capstyle="round")
+            ax.text(i * spacing_m, -0.12, f"{f / afps:.2f}s", ha="center", va="top", fontsize="x-small", color="0.4")
+        label = f"{clip_id}"
+        if pd.notna(hit.get("action_class")):
+            label += f"  [{hit['action_class']}]"
+        label += f"  frames {int(hit['start_frame'])}-{int(hit['end_frame'])}"
+        ax.set_title(label, fontsize="small", loc="left")
+        ax.set_aspect("equal")
+        ax.set_xlim(-0.6 * spacing_m, (poses - 0.4) * spacing_m)
+        ax.set_ylim(-0.3, max(2.0, float(excerpt[:, :, 1].max() - floor) + 0.1))
+        ax.set_axis_off()
+    if title:
+        fig.suptitle(title)
+    return fig
