@@ -78,6 +78,8 @@ def parse(text: str, frames_wanted=None) -> RefBVH:
             frame_time = float(line.split(":")[1])
             break
     data = [line for line in lines[k:] if line.strip()]
+    if not any(j.channels for j in joints):
+        data = [""] * frames          # no channels: every frame line is empty (or absent)
     wanted = range(len(data)) if frames_wanted is None else frames_wanted
     rows = {f: [float(w) for w in data[f].split()] for f in wanted}
     return RefBVH(joints, frames, frame_time, rows, len(data))

@@ -137,7 +137,21 @@ BROKEN: dict[str, tuple[bytes, int | None, tuple[str, ...]]] = {
     "hex_value": (text(base(l19="1 2 3 0x10 20 30 5 6 7")), 19, ("'0x10' is not a number",)),
     "underscore_value": (text(base(l19="1 2 3 1_0 20 30 5 6 7")), 19, ("'1_0' is not a number",)),
     "malformed_exponent": (text(base(l20="4 5 6 40 50 1e 8 9 10")), 20, ("'1e' is not a number",)),
+    "unicode_separator": (text(base(l19="1 2 3 10 20 30 5 6\u20287")), 19, ("value 8", "is not a number")),
     "comma_decimal": (text(base(l20="4 5 6 40 50 60,5 8 9 10")), 20, ("'60,5' is not a number",)),
+    # The same kinds of bad values in a block with mixed tab/space separators, which the
+    # reader's np.fromstring path handles instead of pyarrow's.
+    "mixed_layout_hex": (text(base(l19="1\t2 3 0x10 20 30 5 6 7")), 19, ("'0x10' is not a number",)),
+    "mixed_layout_nan_parens": (text(base(l20="4\t5 6 40 nan(1) 60 8 9 10")), 20, ("'nan(1)' is not a number",)),
+    "mixed_layout_infinity": (text(base(l19="1\t2 3 Infinity 20 30 5 6 7")), 19, ("'Infinity' is not finite",)),
+    "mixed_layout_overflow": (text(base(l20="4\t5 6 40 50 60 8 9 -1e400")), 20, ("'-1e400' is not finite",)),
+    "mixed_layout_date": (text(base(l20="4\t5 6 2020-01-01 50 60 8 9 10")), 20, ("'2020-01-01' is not a number",)),
+    "mixed_layout_too_few": (text(base(l19="1\t2 3 10 20 30 5 6")), 19, ("frame 0 has 8 values",)),
+    "nan_parens": (text(base(l20="4 5 6 40 nan(1) 60 8 9 10")), 20, ("'nan(1)' is not a number",)),
+    "boolean_column": (text(base(l19="1 2 3 True 20 30 5 6 7", l20="4 5 6 False 50 60 8 9 10")), 19,
+                       ("'True' is not a number",)),
+    "time_value": (text(base(l19="1 2 3 12:30:00 20 30 5 6 7", l20="4 5 6 12:31:00 50 60 8 9 10")), 19,
+                   ("'12:30:00' is not a number",)),
     "unknown_channel": (text(base(l9="\t\tCHANNELS 3 Zrotation Xrotation Wrotation")), 9,
                         ("unknown channel 'Wrotation'",)),
     "duplicate_channel": (text(base(l9="\t\tCHANNELS 3 Zrotation Xrotation Zrotation")), 9,
@@ -236,8 +250,9 @@ def test_bad_fps_argument(tmp_path: Path):
     path = tmp_path / "ok.bvh"
     path.write_bytes(text(BASE_LINES))
     for fps in (0, -30, float("nan"), float("inf"), "fast"):
-        with pytest.raises(wb.MotionFileError, match="fps must be a positive number"):
+        with pytest.raises(wb.MotionFileError) as info:
             wb.load_motion(path, fps=fps)
+        assert str(info.value) == f"{path}: fps must be a positive number, got {fps!r}"
 
 
 # ------------------------------------------------------------------------------------------

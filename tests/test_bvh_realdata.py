@@ -33,16 +33,30 @@ def _clips() -> dict[str, dict[str, str]]:
 CLIPS = _clips()
 BVH_FILES = sorted(CLIPS)
 realdata = pytest.mark.realdata
-per_file = pytest.mark.parametrize("rel", BVH_FILES, ids=BVH_FILES)
 
 
 def _zero_frame_time(rel: str) -> bool:
     return float(CLIPS[rel]["frame_time"]) == 0.0
 
 
+ZERO_FRAME_TIME_FILES = [rel for rel in BVH_FILES if _zero_frame_time(rel)]
+
+
 def _load(rel: str) -> wb.Motion:
     fps = FPS_FOR_ZERO_FRAME_TIME if _zero_frame_time(rel) else None
     return wb.load_motion(MOCAP / rel, fps=fps)
+
+
+# Module-scoped and parametrized: pytest groups the per-file tests by file, so each file is
+# read once for all of them.
+@pytest.fixture(scope="module", params=BVH_FILES, ids=BVH_FILES)
+def rel(request) -> str:
+    return request.param
+
+
+@pytest.fixture(scope="module")
+def motion(rel: str) -> wb.Motion:
+    return _load(rel)
 
 
 @realdata
@@ -52,10 +66,8 @@ def test_corpus_is_complete():
 
 
 @realdata
-@per_file
-def test_reads_and_matches_reference_fk(rel: str):
+def test_reads_and_matches_reference_fk(rel: str, motion: wb.Motion):
     path = MOCAP / rel
-    motion = _load(rel)
     row = CLIPS[rel]
     assert motion.n_frames == int(row["frames"])
     assert motion.n_joints == int(row["joints"])
@@ -70,10 +82,14 @@ def test_reads_and_matches_reference_fk(rel: str):
 
 
 @realdata
-@per_file
+def test_zero_frame_time_files_are_the_karate_ones():
+    assert len(ZERO_FRAME_TIME_FILES) == 340
+    assert all(rel.startswith("hachaj_karate/") for rel in ZERO_FRAME_TIME_FILES)
+
+
+@realdata
+@pytest.mark.parametrize("rel", ZERO_FRAME_TIME_FILES, ids=ZERO_FRAME_TIME_FILES)
 def test_zero_frame_time_needs_fps(rel: str):
-    if not _zero_frame_time(rel):
-        pytest.skip("file has a frame time")
     path = MOCAP / rel
     lines = path.read_text().splitlines()
     frame_time_line = next(k for k, line in enumerate(lines, 1) if line.startswith("Frame Time"))
@@ -88,9 +104,7 @@ def test_zero_frame_time_needs_fps(rel: str):
 
 
 @realdata
-@per_file
-def test_round_trip(rel: str, tmp_path: Path):
-    motion = _load(rel)
+def test_round_trip(rel: str, motion: wb.Motion, tmp_path: Path):
     out = tmp_path / Path(rel).name
     wb.save_bvh(motion, out)
     back = wb.load_motion(out)

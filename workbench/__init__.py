@@ -41,6 +41,9 @@ _LAZY = {
     "dtw_search": "evaluate",
     "precision_by_class": "evaluate",
     "fetch": "fetch",
+    "query_from_motion": "retrieval",
+    "RetrievalQuery": "retrieval",
+    "infer_body_map": "retrieval",
 }
 
 

@@ -572,10 +572,8 @@ def _read_and_cache(path: Path, rel: str, recipe: dict[str, Any], asf: Path | No
 
 def _build_retrieval(gen_dir: Path, clips: pd.DataFrame, canonical: np.ndarray, analysis_fps: float) -> None:
     """Segments and inverted lists per feature set (see :mod:`workbench.retrieval_build`)."""
-    try:
-        from .retrieval_build import build_retrieval_tables
-    except ImportError:          # retrieval not installed in this build of the package
-        return
+    from .retrieval_build import build_retrieval_tables
+
     build_retrieval_tables(gen_dir, clips, canonical, analysis_fps)
 
 

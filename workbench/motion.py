@@ -51,8 +51,14 @@ class Skeleton:
             raise ValueError("joint_names, parents, offsets and channels must have one entry per joint")
         if len(set(self.joint_names)) != n:
             raise ValueError("joint names must be unique")
-        if np.any(parents >= np.arange(n)):
-            raise ValueError("parents[j] must be < j (file order)")
+        if np.any(parents >= np.arange(n)) or np.any(parents < -1):
+            raise ValueError("parents[j] must be -1 (a root) or an earlier joint's index")
+        valid = set(POSITION_CHANNELS) | set(ROTATION_CHANNELS)
+        for name, chans in zip(self.joint_names, self.channels):
+            bad = [c for c in chans if c not in valid]
+            if bad or len(set(chans)) != len(chans):
+                raise ValueError(f"joint {name!r}: channels {list(chans)} must be distinct names from "
+                                 f"{sorted(valid)}")
         object.__setattr__(self, "joint_names", tuple(self.joint_names))
         object.__setattr__(self, "parents", parents)
         object.__setattr__(self, "offsets", offsets)

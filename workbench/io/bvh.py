@@ -6,14 +6,13 @@ channels in any order (applied intrinsically in file order). ``End Site`` may be
 absent; tabs, CRLF (or CR-only) line endings, a UTF-8 byte-order mark and trailing blank lines
 are fine; ``Frame Time: 0`` needs ``fps=``.
 
-The MOTION block is read by one vectorised call over the whole text. First a byte-class
-check (one ``bytes.translate``) proves the block holds nothing but digits, signs, points,
-exponents and white space, so no ``nan``/``inf``/hex token can slip through either fast path.
-Then pyarrow's CSV reader parses it; when the layout is irregular (tab and space separators
-mixed, as in the CMU files), each line break is turned into a ``nan`` marker and a single
-``np.fromstring`` yields the values *and* the position of every line break, from which the
-per-line value counts are checked exactly. Only when that check fails does a slow per-line
-pass run, to name the offending line.
+The MOTION block is read by one vectorised call over the whole text: pyarrow's CSV reader;
+when the layout is irregular (tab and space separators mixed, as in the CMU files), each line
+break is turned into a ``nan`` marker and a single ``np.fromstring`` yields the values *and*
+the position of every line break, from which the per-line value counts are checked exactly.
+A block holding an ``n`` or an ``x`` (``nan``, ``inf``, hex) never reaches either. Only when
+a check fails does a slow per-line pass run, to name the offending line; it applies the
+strict rules (decimal numbers only, finite, one per channel on every line).
 """
 from __future__ import annotations
 
@@ -47,8 +46,8 @@ _FRAME_TIME_RE = re.compile(rb"Frame\s+Time\s*:?\s*(\S*)", re.IGNORECASE)
 _NUMBER_RE = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _COUNT_RE = re.compile(r"[0-9]+")
 _NAME_RE = re.compile(r"(?:^|[\s{}])(?:ROOT|JOINT)[ \t]+([^{}]*)")
-# Every byte a frame block may hold: anything else is reported by the slow per-line pass.
-_FRAME_BYTES = b"0123456789+-.eE \t\r\n"
+# Frames x joints above which the reader counts the block's lines before allocating.
+_EXACT_COUNT_ABOVE = 2_000_000
 _NON_FINITE_WORDS = {"nan", "inf", "infinity"}
 
 
@@ -80,11 +79,12 @@ def parse_bvh(data: bytes | str, path: str = "<bvh>", fps: float | None = None) 
         data = data.encode("utf-8")
     if fps is not None:
         try:
-            fps = float(fps)
+            rate = float(fps)
         except (TypeError, ValueError):
-            fps = float("nan")
-        if not (np.isfinite(fps) and fps > 0):
+            rate = float("nan")
+        if not (np.isfinite(rate) and rate > 0):
             raise MotionFileError(path, None, f"fps must be a positive number, got {fps!r}")
+        fps = rate
     if data.startswith(codecs.BOM_UTF8):
         data = data[len(codecs.BOM_UTF8):]
     if _ALL_SPACE_RE.match(data):
@@ -141,58 +141,49 @@ def _decode_header(header: bytes, path: str) -> str:
         raise MotionFileError(path, line, "header is not UTF-8 text") from None
 
 
-def _iter_lines(text: str):
-    """Lines split at ``\\n`` only (so line numbers agree with byte counts), ``\\r`` dropped."""
-    start = 0
-    while True:
-        end = text.find("\n", start)
-        if end < 0:
-            if start < len(text):       # no empty last "line" after a final line break
-                yield text[start:].rstrip("\r")
-            return
-        yield text[start:end].rstrip("\r")
-        start = end + 1
+_TOKEN_CHUNK_LINES = 4096
 
 
 class _HeaderTokens:
-    """The header's tokens, read lazily one line at a time.
+    """The header's tokens as ``(token, line)`` pairs, tokenised lazily in chunks of lines.
 
-    Braces are tokens of their own even without spaces around them. Being lazy, a file with
-    a million nested joints is refused at ``MAX_DEPTH`` without tokenising the rest.
+    Braces are tokens of their own even without spaces around them. Chunks end at line
+    ends, so once a token of line ``L`` is in :attr:`items`, all of line ``L`` is. Being
+    lazy, a file with a million nested joints is refused at ``MAX_DEPTH`` after a few
+    thousand lines instead of tokenising all of it.
     """
 
     def __init__(self, text: str):
-        self._lines = _iter_lines(text)
-        self._pending: list[str] = []   # tokens left on the current line, reversed
-        self.line = 0                   # number of the current line
-        self.text = ""                  # its text
+        self._text = text
+        self._pos = 0                         # where the next untokenised line starts
+        self.items: list[tuple[str, int]] = []
+        self.lines: list[str] = []            # raw text of the lines tokenised so far
 
-    def peek(self) -> str | None:
-        while not self._pending:
-            raw = next(self._lines, None)
-            if raw is None:
-                return None
-            self.line += 1
-            self.text = raw
-            self._pending = raw.replace("{", " { ").replace("}", " } ").split()[::-1]
-        return self._pending[-1]
+    def have(self, k: int) -> bool:
+        """Whether token ``k`` exists (tokenising further lines as needed)."""
+        items, text = self.items, self._text
+        while len(items) <= k:
+            if self._pos > len(text) or (self._pos == len(text) and self.lines):
+                return False
+            for _ in range(_TOKEN_CHUNK_LINES):
+                end = text.find("\n", self._pos)
+                if end < 0:
+                    end = len(text)
+                raw = text[self._pos:end].rstrip("\r")
+                self._pos = end + 1
+                if end == len(text) and not raw and self.lines:
+                    break                     # no empty last "line" after a final line break
+                self.lines.append(raw)
+                line = len(self.lines)
+                if "{" in raw or "}" in raw:
+                    raw = raw.replace("{", " { ").replace("}", " } ")
+                items.extend([(tok, line) for tok in raw.split()])
+                if self._pos > len(text):
+                    break
+        return True
 
-    def next(self) -> str | None:
-        tok = self.peek()
-        if tok is not None:
-            self._pending.pop()
-        return tok
-
-    def on_line(self) -> bool:
-        """Whether tokens are left on the current line."""
-        return bool(self._pending)
-
-    def take_line_words(self) -> list[str]:
-        """Consume the tokens left on the current line up to a brace."""
-        words = []
-        while self._pending and self._pending[-1] not in ("{", "}"):
-            words.append(self._pending.pop())
-        return words
+    def last_line(self) -> int:
+        return max(len(self.lines), 1)
 
 
 def _number(tok: str, path: str, line: int, what: str) -> float:
@@ -217,15 +208,22 @@ class _Block:
 
 def _parse_hierarchy(text: str, path: str, at_end: str) -> Skeleton:
     """Parse the HIERARCHY section; ``at_end`` completes "... before" in the unclosed message."""
-    toks = _HeaderTokens(text)
+    stream = _HeaderTokens(text)
+    toks = stream.items
+    have = stream.have   # only called past the end of what is tokenised: see the `<` tests
 
     def err(line: int, message: str) -> MotionFileError:
         return MotionFileError(path, max(line, 1), message)
 
-    first = toks.next()
-    if first != "HIERARCHY":
-        raise err(toks.line, "no HIERARCHY before MOTION" if first is None
-                  else f"expected HIERARCHY, found {first[:40]!r}")
+    def line_words(k: int, line: int) -> int:
+        """Index just past the tokens from ``k`` on that are on ``line``, up to a brace."""
+        while (k < len(toks) or have(k)) and toks[k][1] == line and toks[k][0] not in ("{", "}"):
+            k += 1
+        return k
+
+    if not have(0) or toks[0][0] != "HIERARCHY":
+        raise err(toks[0][1] if toks else stream.last_line(),
+                  f"expected HIERARCHY, found {toks[0][0][:40]!r}" if toks else "no HIERARCHY before MOTION")
     names: list[str] = []
     parents: list[int] = []
     offsets: list[tuple[float, float, float]] = []
@@ -233,8 +231,9 @@ def _parse_hierarchy(text: str, path: str, at_end: str) -> Skeleton:
     end_sites: dict[int, np.ndarray] = {}
     stack: list[_Block] = []
     seen_names: dict[str, int] = {}
-    while (tok := toks.next()) is not None:
-        line = toks.line
+    i = 1
+    while i < len(toks) or have(i):
+        tok, line = toks[i]
         if tok in ("ROOT", "JOINT"):
             if tok == "ROOT" and stack:
                 raise err(line, "ROOT inside another joint")
@@ -242,12 +241,13 @@ def _parse_hierarchy(text: str, path: str, at_end: str) -> Skeleton:
                 raise err(line, "JOINT outside any ROOT")
             if stack and stack[-1].end_site:
                 raise err(line, "JOINT inside an End Site")
-            words = toks.take_line_words()
+            k = line_words(i + 1, line)
+            words = [t for t, _ in toks[i + 1:k]]
             if not words:
                 raise err(line, f"{tok} without a name")
             name = " ".join(words)
             # Keep the name's own spacing ("Left  Arm", tabs) when the raw line agrees.
-            raw = _NAME_RE.search(toks.text)
+            raw = _NAME_RE.search(stream.lines[line - 1])
             if raw is not None and raw.group(1).split() == words:
                 name = raw.group(1).strip()
             if name in seen_names:
@@ -256,53 +256,58 @@ def _parse_hierarchy(text: str, path: str, at_end: str) -> Skeleton:
                 raise err(line, f"more than {MAX_JOINTS} joints")
             if len(stack) >= MAX_DEPTH:
                 raise err(line, f"joints nested deeper than {MAX_DEPTH} levels")
-            brace = toks.next()
-            if brace != "{":
-                raise err(toks.line if brace is not None else line,
-                          f"expected '{{' after {tok} {name}, found "
-                          + (repr(brace[:40]) if brace is not None else "the end of the header"))
+            if not (k < len(toks) or have(k)):
+                raise err(line, f"expected '{{' after {tok} {name}, found the end of the header")
+            if toks[k][0] != "{":
+                raise err(toks[k][1], f"expected '{{' after {tok} {name}, found {toks[k][0][:40]!r}")
             seen_names[name] = line
             parents.append(stack[-1].joint if stack else -1)
             names.append(name)
             offsets.append((0.0, 0.0, 0.0))
             channels.append(())
             stack.append(_Block(len(names) - 1, False, line))
+            i = k + 1
         elif tok == "End":
             if not stack or stack[-1].end_site:
                 raise err(line, "End Site outside a joint")
-            if toks.on_line() and toks.peek() == "Site":
-                toks.next()
+            k = i + 1
+            if (k < len(toks) or have(k)) and toks[k] == ("Site", line):
+                k += 1
             joint = stack[-1].joint
             if joint in end_sites:
                 raise err(line, f"second End Site in joint {names[joint]!r}")
-            brace = toks.next()
-            if brace != "{":
-                raise err(toks.line if brace is not None else line, "expected '{' after End Site")
+            if not (k < len(toks) or have(k)) or toks[k][0] != "{":
+                raise err(toks[k][1] if k < len(toks) else line, "expected '{' after End Site")
             end_sites[joint] = np.zeros(3)
             stack.append(_Block(joint, True, line))
+            i = k + 1
         elif tok == "OFFSET":
             if not stack:
                 raise err(line, "OFFSET outside a joint")
             block = stack[-1]
             if block.has_offset:
                 raise err(line, "second OFFSET in the same block")
-            xyz = []
-            while toks.on_line() and toks.peek() not in ("{", "}") and len(xyz) < 4:
-                xyz.append(_number(toks.next(), path, line, "OFFSET"))
-            if len(xyz) != 3:
-                raise err(line, f"OFFSET needs 3 numbers, found {len(xyz) if len(xyz) < 4 else 'more'}")
+            k = line_words(i + 1, line)
+            if k - i - 1 != 3:
+                found = k - i - 1
+                for t, _ in toks[i + 1:k]:
+                    _number(t, path, line, "OFFSET")      # a bad token is the better message
+                raise err(line, f"OFFSET needs 3 numbers, found {found}")
+            xyz = tuple(_number(t, path, line, "OFFSET") for t, _ in toks[i + 1:k])
             block.has_offset = True
             if block.end_site:
                 end_sites[block.joint] = np.array(xyz)
             else:
-                offsets[block.joint] = (xyz[0], xyz[1], xyz[2])
+                offsets[block.joint] = xyz
+            i = k
         elif tok == "CHANNELS":
             if not stack or stack[-1].end_site:
                 raise err(line, "CHANNELS outside a joint")
             block = stack[-1]
             if block.has_channels:
                 raise err(line, f"second CHANNELS line in joint {names[block.joint]!r}")
-            words = toks.take_line_words()
+            k = line_words(i + 1, line)
+            words = [t for t, _ in toks[i + 1:k]]
             if not words or not _COUNT_RE.fullmatch(words[0]):
                 raise err(line, "CHANNELS count " + (f"{words[0][:40]!r} is not an integer" if words
                                                      else "missing"))
@@ -319,6 +324,7 @@ def _parse_hierarchy(text: str, path: str, at_end: str) -> Skeleton:
                 raise err(line, f"CHANNELS {count} but {len(chans)} channel names follow")
             block.has_channels = True
             channels[block.joint] = tuple(chans)
+            i = k
         elif tok == "}":
             if not stack:
                 raise err(line, "unbalanced '}'")
@@ -326,6 +332,7 @@ def _parse_hierarchy(text: str, path: str, at_end: str) -> Skeleton:
             if not block.has_offset:
                 what = "End Site" if block.end_site else f"joint {names[block.joint]!r}"
                 raise err(block.line, f"{what} has no OFFSET")
+            i += 1
         elif tok == "HIERARCHY":
             raise err(line, "second HIERARCHY")
         else:
@@ -333,10 +340,10 @@ def _parse_hierarchy(text: str, path: str, at_end: str) -> Skeleton:
     if stack:
         block = stack[-1]
         what = "an End Site" if block.end_site else f"joint {names[block.joint]!r}"
-        raise err(toks.line, f"{at_end} inside {what} (opened at line {block.line}): "
-                             f"{len(stack)} '{{' not closed")
+        raise err(stream.last_line(), f"{at_end} inside {what} (opened at line {block.line}): "
+                                      f"{len(stack)} '{{' not closed")
     if not names:
-        raise err(toks.line, "HIERARCHY defines no joints")
+        raise err(stream.last_line(), "HIERARCHY defines no joints")
     return Skeleton(tuple(names), np.array(parents, dtype=np.int64), np.array(offsets),
                     tuple(channels), end_sites)
 
@@ -441,9 +448,17 @@ def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: st
             raise MotionFileError(path, line, "frame data after 'Frames: 0'" if frames == 0
                                   else "frame data, but the hierarchy defines no channels")
         return _FrameSink(skeleton, frames)
-    # Cheap checks before allocating anything: each frame needs a line, and only number
-    # bytes may appear (this also rules out nan/inf/hex tokens for the fast paths below).
-    if frames > body.count(b"\n") + 1 or body.translate(None, _FRAME_BYTES):
+    # Cheap checks before allocating anything. Each frame needs a line of at least
+    # 2 * n_channels bytes (values, separators, line break); a big allocation gets an exact
+    # line count first, so a huge 'Frames:' over a short block allocates nothing.
+    if (frames > (len(body) + 1) // (2 * n_channels)
+            or (frames * skeleton.n_joints > _EXACT_COUNT_ABOVE and frames > body.count(b"\n") + 1)):
+        _diagnose_frames(body, head, n_channels, path)
+    # What the fast paths would take that the strict per-line rules do not: pyarrow reads
+    # "0x10" as the integer 16, and nan/inf words would confuse the nan line markers
+    # below (nan, inf, infinity, nan(...) all hold an n). No valid frame block holds an x
+    # or an n, and four memchr scans cost far less than a full byte-class check.
+    if b"n" in body or b"N" in body or b"x" in body or b"X" in body:
         _diagnose_frames(body, head, n_channels, path)
     sink = _FrameSink(skeleton, frames)
     if _parse_frames_arrow(body, frames, n_channels, sink):
@@ -510,9 +525,10 @@ def _parse_frames_arrow(body: bytes, frames: int, n_channels: int, sink: _FrameS
 def _diagnose_frames(body: bytes, head: _MotionHeader, n_channels: int, path: str) -> None:
     """Slow path, only after a fast check failed: find and report the first bad line."""
     frames, body_line = head.frames, head.body_line
-    text = body.decode("utf-8", errors="replace")
     frame = 0
-    for k, raw in enumerate(text.split("\n")):
+    # Split bytes, not decoded text: bytes.split() knows only ASCII white space, as the C
+    # parsers of the fast paths do (str.split() would also split at e.g. U+0085 or \x1c).
+    for k, raw in enumerate(body.split(b"\n")):
         line = body_line + k
         toks = raw.split()
         if not toks:
@@ -521,7 +537,7 @@ def _diagnose_frames(body: bytes, head: _MotionHeader, n_channels: int, path: st
             raise MotionFileError(path, line, f"more frame lines than 'Frames: {frames}' "
                                               f"(line {head.frames_line}) says")
         for col, tok in enumerate(toks):
-            _number(tok, path, line, f"frame {frame}, value {col + 1}")
+            _number(tok.decode("utf-8", "replace"), path, line, f"frame {frame}, value {col + 1}")
         if len(toks) != n_channels:
             raise MotionFileError(path, line, f"frame {frame} has {len(toks)} values, "
                                               f"the hierarchy defines {n_channels} channels")
@@ -529,6 +545,7 @@ def _diagnose_frames(body: bytes, head: _MotionHeader, n_channels: int, path: st
     if frame < frames:
         raise MotionFileError(path, head.frames_line,
                               f"Frames: {frames} but only {frame} frame lines follow")
+    # Every line is well-formed for the strict per-line rules; the fast paths then read it.
 
 
 def channel_columns(skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
@@ -553,13 +570,31 @@ def channel_columns(skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
     return pos_cols, rot_cols
 
 
+def _wrap_degrees(angles: np.ndarray) -> np.ndarray:
+    return (angles + 180.0) % 360.0 - 180.0
+
+
 def local_to_channels(motion: Motion) -> np.ndarray:
     """The frame rows ``(F, C)`` in the file's channel order."""
-    pos_cols, rot_cols = channel_columns(motion.skeleton)
-    values = np.zeros((motion.n_frames, motion.skeleton.n_channels))
+    skeleton = motion.skeleton
+    pos_cols, rot_cols = channel_columns(skeleton)
+    values = np.zeros((motion.n_frames, skeleton.n_channels))
     jj, aa = np.nonzero(pos_cols >= 0)
     values[:, pos_cols[jj, aa]] = motion.translations[:, jj, aa]
     euler = motion.euler_angles()
+    # A joint with two rotation channels drops the third (padded) angle, so its rotation
+    # must come out of the Euler split with that angle at 0. scipy's split keeps the
+    # middle angle in [-90, 90]; when the channels' middle angle lay outside, the split
+    # is the other Tait-Bryan solution (a + 180, 180 - b, c + 180) of the same rotation,
+    # with c near +-180. Switch those frames back to the solution with c near 0.
+    two = [j for j in range(skeleton.n_joints) if len(skeleton.rotation_axes(j)) == 2]
+    if two:
+        e = euler[:, two]
+        flip = np.abs(e[..., 2]) > 90.0
+        e[..., 0] = np.where(flip, _wrap_degrees(e[..., 0] + 180.0), e[..., 0])
+        e[..., 1] = np.where(flip, _wrap_degrees(180.0 - e[..., 1]), e[..., 1])
+        e[..., 2] = np.where(flip, _wrap_degrees(e[..., 2] + 180.0), e[..., 2])
+        euler[:, two] = e
     jj, kk = np.nonzero(rot_cols >= 0)
     values[:, rot_cols[jj, kk]] = euler[:, jj, kk]
     return values

@@ -1,0 +1,453 @@
+"""Build-time retrieval tables: per-frame features, segments and inverted lists per feature set.
+
+:func:`build_retrieval_tables` is the hook :func:`workbench.database.build_database` calls
+for every new generation. For every registered feature set it writes::
+
+    segments/<set>.parquet   the set's segments table (workbench.segments.SEGMENT_COLUMNS
+                             plus one int8 column per feature), clips in clips-table order
+    index/<set>.npz          its inverted lists (workbench.index.InvertedIndex.save)
+    retrieval.json           per set: features, cardinalities, definition digest; timings
+
+How the work is shared:
+
+* Features are computed once per clip for the *union* of every set's features (one
+  :class:`~workbench.features.PoseContext` per clip, so facing direction, body units and
+  velocities are shared), from the slice ``canonical[analysis_start : analysis_start +
+  analysis_frames]`` of each clip with ``has_body``. Per clip, because body units (median
+  humerus length, ...), velocity windows and hysteresis states belong to one clip.
+* Every set is then a column subset of that matrix, segmented for all clips in one
+  vectorised pass (:func:`workbench.segments.segments_from_clips`).
+* Per-frame feature columns are cached in ``<db>/cache/features/<feature>-<digest>.npz``.
+  A column is keyed by the feature's definition digest (name, values, joints, the code of
+  its function and of the feature package, see :func:`feature_digest`) and, per clip, by a
+  digest of the clip's canonical positions and the analysis rate (which implies the file's
+  sha256, its body map, unit and frame rate). An unchanged rebuild reads the columns back
+  instead of recomputing them; a new or edited feature recomputes only its own column.
+
+Why cache at all: evaluating the 40-feature catalogue clip by clip over the shared corpus
+(609 clips, 56,749 analysis frames) takes about 1.6 s -- of which only ~0.1 s is arithmetic,
+the rest is per-call overhead on short clips -- as long as the whole unchanged rebuild
+otherwise takes (~1.5 s). Reading the cached columns takes ~0.05 s.
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+import inspect
+import io
+import json
+import os
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .body import ROLES
+from .features import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
+from .index import InvertedIndex
+from .segments import segments_from_clips
+
+__all__ = [
+    "FEATURE_CACHE_FORMAT",
+    "RETRIEVAL_FORMAT",
+    "ClipFeatures",
+    "build_retrieval_tables",
+    "clip_content_keys",
+    "compute_clip_features",
+    "feature_digest",
+    "feature_set_digest",
+    "index_for_set",
+    "segments_for_set",
+]
+
+FEATURE_CACHE_FORMAT = 1   # bump when the layout of cache/features/*.npz changes
+RETRIEVAL_FORMAT = 1       # bump when segments/, index/ or retrieval.json change meaning
+
+
+# ----------------------------------------------------------------------------------------
+# definition digests
+# ----------------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=None)
+def _file_digest(path: str, mtime_ns: int, size: int) -> str:
+    h = hashlib.blake2b(digest_size=16)
+    with open(path, "rb") as f:
+        h.update(f.read())
+    return h.hexdigest()
+
+
+def _digest_of_file(path: str) -> str:
+    st = os.stat(path)
+    return _file_digest(path, st.st_mtime_ns, st.st_size)
+
+
+def _package_digest() -> str:
+    """Digest of the feature package's source files (context, hysteresis, catalogue, ...)."""
+    pkg = Path(__file__).resolve().parent / "features"
+    return hashlib.blake2b("".join(_digest_of_file(str(p)) for p in sorted(pkg.glob("*.py"))).encode(),
+                           digest_size=16).hexdigest()
+
+
+def _code_fingerprint(code) -> str:
+    parts = [code.co_code.hex(), repr(code.co_names)]
+    for c in code.co_consts:
+        parts.append(_code_fingerprint(c) if inspect.iscode(c) else repr(c))
+    return "|".join(parts)
+
+
+def _function_fingerprint(fn) -> str | None:
+    """A string that changes when ``fn``'s behaviour can change; None if it cannot be pinned.
+
+    A partial is its function plus its bound arguments. A plain function is its code, its
+    defaults and the bytes of the file it was defined in (which holds the private helpers it
+    calls); a function without a source file on disk (defined in a notebook cell) cannot be
+    pinned, so its feature is never cached.
+    """
+    if isinstance(fn, functools.partial):
+        inner = _function_fingerprint(fn.func)
+        if inner is None:
+            return None
+        return f"partial({inner}, {fn.args!r}, {sorted(fn.keywords.items())!r})"
+    if not inspect.isfunction(fn):
+        return None
+    filename = fn.__code__.co_filename
+    if not os.path.isfile(filename):
+        return None
+    return "|".join([fn.__module__, fn.__qualname__, repr(fn.__defaults__),
+                     repr(sorted((fn.__kwdefaults__ or {}).items())), _code_fingerprint(fn.__code__),
+                     _digest_of_file(filename)])
+
+
+def feature_digest(name: str, registry: FeatureRegistry = DEFAULT_REGISTRY) -> str | None:
+    """Definition digest (32 hex characters) of one registered feature, or None when its
+    function cannot be pinned down (then its values are recomputed on every build).
+
+    Covers the feature's name, values, joints, its function (code, defaults, defining file,
+    bound partial arguments) and every source file of :mod:`workbench.features`."""
+    spec = registry.feature(name)
+    fp = _function_fingerprint(spec.fn)
+    if fp is None:
+        return None
+    text = json.dumps([FEATURE_CACHE_FORMAT, spec.name, list(spec.values), list(spec.joints), fp,
+                       _package_digest()])
+    return hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
+
+
+def feature_set_digest(fs: FeatureSet, registry: FeatureRegistry = DEFAULT_REGISTRY) -> str:
+    """Digest of a feature set's definition: its features (in order) and their digests.
+
+    Uncacheable features (see :func:`feature_digest`) contribute a fixed marker, so the
+    digest still tells two sets apart by their feature lists."""
+    parts = [fs.name, list(fs.features), list(fs.cardinalities),
+             [feature_digest(n, registry) or "unpinned" for n in fs.features]]
+    return hashlib.blake2b(json.dumps(parts).encode(), digest_size=16).hexdigest()
+
+
+# ----------------------------------------------------------------------------------------
+# per-clip features
+# ----------------------------------------------------------------------------------------
+def clip_content_keys(canonical: np.ndarray, starts: np.ndarray, lengths: np.ndarray,
+                      analysis_fps: float) -> np.ndarray:
+    """Cache key of each clip: blake2b-128 of its canonical positions and the analysis rate.
+
+    canonical : (N, len(ROLES), 3) float32; clip ``c`` at rows ``starts[c] .. starts[c] + lengths[c]``.
+    Returns (C,) str, 32 hex characters each.
+    """
+    keys = []
+    for a, n in zip(np.asarray(starts, np.int64), np.asarray(lengths, np.int64)):   # loop over clips: hashing
+        h = hashlib.blake2b(digest_size=16)
+        h.update(f"{float(analysis_fps)!r}|{int(n)}|".encode())
+        h.update(np.ascontiguousarray(canonical[a:a + n], dtype=np.float32).tobytes())
+        keys.append(h.hexdigest())
+    return np.array(keys, dtype=str)
+
+
+def compute_clip_features(
+    canonical: np.ndarray,
+    starts: np.ndarray,
+    lengths: np.ndarray,
+    analysis_fps: float,
+    feature_names: Sequence[str],
+    registry: FeatureRegistry = DEFAULT_REGISTRY,
+    out: np.ndarray | None = None,
+    out_rows: np.ndarray | None = None,
+) -> np.ndarray:
+    """Evaluate features clip by clip on slices of a canonical position array.
+
+    Parameters
+    ----------
+    canonical : (N, len(ROLES), 3) float32 canonical positions (Y-up, metres) at ``analysis_fps``.
+    starts, lengths : (C,) int first row and frame count of each clip in ``canonical``.
+    feature_names : (n,) registered feature names; evaluated together, one shared
+        :class:`~workbench.features.PoseContext` per clip.
+    out, out_rows : optional (M, n) int8 array to fill and (C,) first row of each clip in it
+        (default: a new (sum(lengths), n) array, clips back to back).
+
+    Returns
+    -------
+    (M, n) int8, clip ``c`` at rows ``out_rows[c] .. out_rows[c] + lengths[c]``.
+    """
+    names = tuple(feature_names)
+    starts = np.asarray(starts, dtype=np.int64)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    if out is None:
+        out = np.empty((int(lengths.sum()), len(names)), dtype=np.int8)
+        out_rows = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+    if not names:
+        return out
+    specs = [registry.feature(n) for n in names]
+    fs = FeatureSet(name="_build", features=names, joints=ROLES,
+                    cardinalities=tuple(s.cardinality for s in specs))
+    for a, n, r in zip(starts, lengths, out_rows):  # per clip: body units and hysteresis are per clip
+        if n:
+            out[r:r + n] = registry.compute_features(canonical[a:a + n], analysis_fps, fs)
+    return out
+
+
+class ClipFeatures:
+    """Per-frame values of a list of features for the clips with a body, back to back.
+
+    values : (M, n) int8, feature ``names[j]`` in column ``j``.
+    offsets : (C + 1,) int64; clip ``c`` (``clip_ids[c]``) at rows ``offsets[c] .. offsets[c+1]``.
+    computed, reused : feature-columns x clips computed now / read from the cache.
+    """
+
+    def __init__(self, names: Sequence[str], clip_ids: np.ndarray, offsets: np.ndarray,
+                 values: np.ndarray, computed: int = 0, reused: int = 0):
+        self.names = tuple(names)
+        self.clip_ids = clip_ids
+        self.offsets = offsets
+        self.values = values
+        self.computed = computed
+        self.reused = reused
+
+    def columns(self, names: Sequence[str]) -> np.ndarray:
+        """(M, len(names)) int8 columns of the given features."""
+        cols = [self.names.index(n) for n in names]
+        return self.values[:, cols]
+
+    def split(self, matrix: np.ndarray) -> list[np.ndarray]:
+        """Per-clip views of a (M, k) matrix laid out like :attr:`values`."""
+        return np.split(matrix, self.offsets[1:-1]) if self.clip_ids.size else []
+
+
+def _cache_path(cache_dir: Path, name: str, digest: str) -> Path:
+    safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
+    return cache_dir / f"{safe}-{digest}.npz"
+
+
+def _read_feature_cache(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if int(z["format"]) != FEATURE_CACHE_FORMAT:
+                return None
+            return z["keys"], z["offsets"], z["values"]
+    except Exception:       # unreadable, truncated or foreign: recompute that column
+        return None
+
+
+def _write_feature_cache(path: Path, keys: np.ndarray, offsets: np.ndarray, values: np.ndarray) -> None:
+    buf = io.BytesIO()
+    np.savez(buf, format=np.array(FEATURE_CACHE_FORMAT), keys=keys, offsets=offsets, values=values)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(buf.getvalue())
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _gather_rows(src_offsets: np.ndarray, src_index: np.ndarray) -> np.ndarray:
+    """Row indices of clips ``src_index`` (in that order) of a table laid out by ``src_offsets``."""
+    lo = src_offsets[src_index]
+    n = src_offsets[src_index + 1] - lo
+    # concatenated aranges lo[i] .. lo[i] + n[i] - 1, without a Python loop
+    return np.arange(int(n.sum()), dtype=np.int64) - np.repeat(np.cumsum(n) - n - lo, n)
+
+
+def clip_features(
+    clips: pd.DataFrame,
+    canonical: np.ndarray,
+    analysis_fps: float,
+    feature_names: Sequence[str],
+    cache_dir: str | os.PathLike[str] | None = None,
+    registry: FeatureRegistry = DEFAULT_REGISTRY,
+) -> ClipFeatures:
+    """Per-frame features of every clip with ``has_body``, through the per-feature cache.
+
+    clips : clips table (clip_id, analysis_start, analysis_frames, has_body).
+    canonical : (N, len(ROLES), 3) float32, the generation's canonical array.
+    cache_dir : folder of the feature cache (created); None: compute everything, cache nothing.
+    """
+    body = clips[clips["has_body"].astype(bool) & (clips["analysis_frames"] > 0)]
+    ids = body["clip_id"].astype(str).to_numpy()
+    starts = body["analysis_start"].to_numpy(np.int64)
+    lengths = body["analysis_frames"].to_numpy(np.int64)
+    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    names = tuple(dict.fromkeys(feature_names))
+    values = np.empty((int(offsets[-1]), len(names)), dtype=np.int8)
+    missing = np.ones((ids.size, len(names)), dtype=bool)      # clip x feature still to compute
+    digests = [feature_digest(n, registry) for n in names]
+    cache = Path(cache_dir) if cache_dir is not None else None
+    keys = np.zeros(0, dtype=str)
+    if cache is not None and ids.size:
+        cache.mkdir(parents=True, exist_ok=True)
+        keys = clip_content_keys(canonical, starts, lengths, analysis_fps)
+        for j, (name, dig) in enumerate(zip(names, digests)):   # loop over features
+            if dig is None:
+                continue
+            cached = _read_feature_cache(_cache_path(cache, name, dig))
+            if cached is None:
+                continue
+            c_keys, c_off, c_val = cached
+            # identical clips (same positions) share a key: look up each key's first entry
+            uniq, first = np.unique(c_keys, return_index=True)
+            where = pd.Index(uniq).get_indexer(pd.Index(keys))
+            hit = where >= 0
+            where = first[where]
+            if hit.any():
+                # a cached clip has the same length: its key digests the frame count
+                values[_gather_rows(offsets, np.flatnonzero(hit)), j] = c_val[_gather_rows(c_off, where[hit])]
+                missing[hit, j] = False
+    # clips grouped by which features they lack (normally: none, or all)
+    computed = int(missing.sum())
+    if missing.any():
+        patterns, group = np.unique(missing, axis=0, return_inverse=True)
+        for g, pattern in enumerate(patterns):            # loop over patterns: one or two
+            cols = np.flatnonzero(pattern)
+            if cols.size == 0:
+                continue
+            sel = np.flatnonzero(group.reshape(-1) == g)
+            block = compute_clip_features(canonical, starts[sel], lengths[sel], analysis_fps,
+                                          [names[j] for j in cols], registry)
+            values[np.ix_(_gather_rows(offsets, sel), cols)] = block
+        if cache is not None:
+            for j in np.flatnonzero(missing.any(axis=0)):
+                if digests[j] is not None:
+                    _write_feature_cache(_cache_path(cache, names[j], digests[j]), keys, offsets, values[:, j])
+    if cache is not None:
+        _prune_feature_cache(cache, names, digests)
+    return ClipFeatures(names, ids, offsets, values, computed=computed, reused=int(missing.size - computed))
+
+
+def _prune_feature_cache(cache: Path, names: Sequence[str], digests: Sequence[str | None]) -> None:
+    """Drop the cache files of these features whose digest is no longer current."""
+    current = {_cache_path(cache, n, d).name for n, d in zip(names, digests) if d is not None}
+    for n in names:
+        prefix = _cache_path(cache, n, "").name[:-len(".npz")]          # "<name>-"
+        for p in cache.glob(f"{prefix}*.npz"):
+            tail = p.name[len(prefix):-len(".npz")]
+            # exactly "<name>-<32 hex>": a longer feature name sharing the prefix is left alone
+            if p.name not in current and len(tail) == 32 and all(c in "0123456789abcdef" for c in tail):
+                p.unlink(missing_ok=True)
+
+
+# ----------------------------------------------------------------------------------------
+# segments and index per set
+# ----------------------------------------------------------------------------------------
+def segments_for_set(
+    fs: FeatureSet,
+    features: ClipFeatures,
+    clips: pd.DataFrame,
+    analysis_fps: float,
+) -> pd.DataFrame:
+    """Segments table of one feature set for every clip in ``features``, in one pass.
+
+    Columns :data:`workbench.segments.SEGMENT_COLUMNS` plus one int8 column per feature;
+    frames inclusive, at the analysis rate and (``*_native``) at the clip's own rate."""
+    info = clips.drop_duplicates("clip_id").set_index(clips.drop_duplicates("clip_id")["clip_id"].astype(str))
+    ids = features.clip_ids
+    native_fps = info["fps"].reindex(ids).to_numpy(np.float64)
+    native_frames = info["frames"].reindex(ids).to_numpy(np.int64)
+    per_clip = features.split(features.columns(fs.features))
+    return segments_from_clips(ids, fs.name, per_clip, fs.cardinalities, fs.features,
+                               analysis_fps, native_fps, native_frames)
+
+
+def index_for_set(fs: FeatureSet, segments: pd.DataFrame, clip_ids: Sequence[str]) -> InvertedIndex:
+    """Inverted lists of a set's segments table; ``clip_ids`` fixes the clip order (clips
+    without segments hold no positions)."""
+    return InvertedIndex.from_segments(segments, fs.cardinalities, feature_set=fs.name,
+                                       feature_names=fs.features, clip_ids=clip_ids)
+
+
+def _atomic_parquet(df: pd.DataFrame, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        df.to_parquet(tmp, index=False)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def build_retrieval_tables(
+    gen_dir: str | os.PathLike[str],
+    clips: pd.DataFrame,
+    canonical: np.ndarray,
+    analysis_fps: float,
+    feature_sets: Sequence[str] | None = None,
+    cache_dir: str | os.PathLike[str] | None | bool = True,
+    registry: FeatureRegistry = DEFAULT_REGISTRY,
+) -> dict[str, Any]:
+    """Write ``segments/<set>.parquet``, ``index/<set>.npz`` and ``retrieval.json`` into a generation.
+
+    Parameters
+    ----------
+    gen_dir : the generation folder being built.
+    clips : the clips table (clip_id, fps, frames, analysis_start, analysis_frames, has_body).
+    canonical : (N, len(ROLES), 3) float32, every clip's canonical positions.
+    analysis_fps : frame rate of ``canonical``.
+    feature_sets : set names (default: every registered set).
+    cache_dir : folder of the per-feature cache; ``True`` (default) means
+        ``<gen_dir>/../cache/features`` when ``<gen_dir>/../cache`` exists (a database
+        folder), ``None``/``False`` disables caching.
+    registry : where the features and sets are registered.
+
+    Returns
+    -------
+    The report also written to ``retrieval.json``: per set its features, cardinalities,
+    digest, segment count; seconds spent; feature columns computed / reused.
+    """
+    t0 = time.perf_counter()
+    gen = Path(gen_dir)
+    names = list(feature_sets) if feature_sets is not None else registry.feature_sets()
+    sets = [registry.feature_set(n) for n in names]
+    if cache_dir is True:
+        parent_cache = gen.parent / "cache"
+        cache = parent_cache / "features" if parent_cache.is_dir() else None
+    elif cache_dir is None or cache_dir is False:
+        cache = None
+    else:
+        cache = Path(cache_dir)
+    union = list(dict.fromkeys(f for fs in sets for f in fs.features))
+    feats = clip_features(clips, canonical, analysis_fps, union, cache, registry)
+    t_feat = time.perf_counter()
+    (gen / "segments").mkdir(parents=True, exist_ok=True)
+    (gen / "index").mkdir(parents=True, exist_ok=True)
+    clip_ids = clips["clip_id"].astype(str).tolist()
+    report_sets: dict[str, Any] = {}
+    for fs in sets:   # loop over feature sets: a handful
+        seg = segments_for_set(fs, feats, clips, analysis_fps)
+        _atomic_parquet(seg, gen / "segments" / f"{fs.name}.parquet")
+        index_for_set(fs, seg, clip_ids).save(gen / "index" / f"{fs.name}.npz")
+        report_sets[fs.name] = {"features": list(fs.features), "cardinalities": list(fs.cardinalities),
+                                "digest": feature_set_digest(fs, registry), "segments": int(len(seg))}
+    report = {
+        "format": RETRIEVAL_FORMAT,
+        "analysis_fps": float(analysis_fps),
+        "sets": report_sets,
+        "frames": int(feats.offsets[-1]),
+        "feature_columns_computed": feats.computed,
+        "feature_columns_reused": feats.reused,
+        "seconds_features": round(t_feat - t0, 4),
+        "seconds_total": round(time.perf_counter() - t0, 4),
+    }
+    (gen / "retrieval.json").write_text(json.dumps(report, indent=1))
+    return report
