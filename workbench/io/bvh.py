@@ -413,29 +413,33 @@ class _FrameSink:
 
     def __init__(self, skeleton: Skeleton, frames: int):
         n = skeleton.n_joints
-        self.translations = np.empty((frames, n, 3))
-        self.translations[:] = skeleton.offsets
-        self.euler = np.zeros((frames, n, 3))
+        # Channel-major storage: each channel's frames are contiguous, so filling a column
+        # is a contiguous copy; the (F, J, 3) arrays are transposed views of it.
+        trans_cm = np.empty((n, 3, frames))
+        trans_cm[:] = skeleton.offsets[:, :, None]
+        euler_cm = np.zeros((n, 3, frames))
+        self.translations = trans_cm.transpose(2, 0, 1)
+        self.euler = euler_cm.transpose(2, 0, 1)
         pos_cols, rot_cols = channel_columns(skeleton)
-        flat_t = self.translations.reshape(frames, n * 3)
-        flat_e = self.euler.reshape(frames, n * 3)
-        self.targets: list[tuple[np.ndarray, int]] = [None] * skeleton.n_channels  # type: ignore[list-item]
+        rows_t = trans_cm.reshape(n * 3, frames)
+        rows_e = euler_cm.reshape(n * 3, frames)
+        self.targets: list[np.ndarray] = [None] * skeleton.n_channels  # type: ignore[list-item]
         for (j, a) in zip(*np.nonzero(pos_cols >= 0)):
-            self.targets[pos_cols[j, a]] = (flat_t, 3 * j + a)
+            self.targets[pos_cols[j, a]] = rows_t[3 * j + a]
         for (j, k) in zip(*np.nonzero(rot_cols >= 0)):
-            self.targets[rot_cols[j, k]] = (flat_e, 3 * j + k)
+            self.targets[rot_cols[j, k]] = rows_e[3 * j + k]
 
     def fill(self, values: np.ndarray) -> None:
-        """Copy frame rows ``(F, C)`` into place, one column at a time (strided copies)."""
-        for c, (dest, d) in enumerate(self.targets):
-            dest[:, d] = values[:, c]
+        """Copy frame rows ``(F, C)`` into place, one channel at a time."""
+        for c, dest in enumerate(self.targets):
+            dest[:] = values[:, c]
 
 
 def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: str) -> _FrameSink:
     """Read the frame block into a :class:`_FrameSink`, or raise a MotionFileError naming the line."""
     frames, body_line = head.frames, head.body_line
     n_channels = skeleton.n_channels
-    body = data[head.body_start:]
+    start = head.body_start
     if frames * max(skeleton.n_joints, 1) > MAX_FRAME_JOINTS:
         raise MotionFileError(path, head.frames_line,
                               f"Frames: {frames} x {skeleton.n_joints} joints is more than this "
@@ -443,6 +447,7 @@ def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: st
     if frames == 0 or n_channels == 0:
         # Nothing to read: any frame data is an error (a channel-less skeleton's frames are
         # empty lines, or none at all).
+        body = data[start:]
         if body.strip():
             line = body_line + body.count(b"\n", 0, len(body) - len(body.lstrip()))
             raise MotionFileError(path, line, "frame data after 'Frames: 0'" if frames == 0
@@ -451,18 +456,22 @@ def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: st
     # Cheap checks before allocating anything. Each frame needs a line of at least
     # 2 * n_channels bytes (values, separators, line break); a big allocation gets an exact
     # line count first, so a huge 'Frames:' over a short block allocates nothing.
-    if (frames > (len(body) + 1) // (2 * n_channels)
-            or (frames * skeleton.n_joints > _EXACT_COUNT_ABOVE and frames > body.count(b"\n") + 1)):
-        _diagnose_frames(body, head, n_channels, path)
-    # What the fast paths would take that the strict per-line rules do not: pyarrow reads
-    # "0x10" as the integer 16, and nan/inf words would confuse the nan line markers
-    # below (nan, inf, infinity, nan(...) all hold an n). No valid frame block holds an x
-    # or an n, and four memchr scans cost far less than a full byte-class check.
+    n_body = len(data) - start
+    if (frames > (n_body + 1) // (2 * n_channels)
+            or (frames * skeleton.n_joints > _EXACT_COUNT_ABOVE and frames > data.count(b"\n", start) + 1)):
+        _diagnose_frames(data[start:], head, n_channels, path)
+    sink = _FrameSink(skeleton, frames)
+    # Fast path on a zero-copy view of the block. Its float64 columns refuse hex ("0x10")
+    # and its finiteness check refuses nan/inf, so nothing the strict rules reject gets in.
+    if _parse_frames_arrow(data, start, frames, n_channels, sink):
+        return sink
+    body = data[start:]
+    # What the nan-marker path would take that the strict per-line rules do not: nan/inf
+    # words would confuse its markers (nan, inf, infinity, nan(...) all hold an n) and
+    # fromstring may read hex. No valid frame block holds an x or an n, and four memchr
+    # scans cost far less than a full byte-class check.
     if b"n" in body or b"N" in body or b"x" in body or b"X" in body:
         _diagnose_frames(body, head, n_channels, path)
-    sink = _FrameSink(skeleton, frames)
-    if _parse_frames_arrow(body, frames, n_channels, sink):
-        return sink
     # One nan marker per line break: values and line structure from one vectorised parse.
     marked = body.replace(b"\n", b" nan ") + b" nan"
     try:
@@ -486,7 +495,7 @@ def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: st
     raise MotionFileError(path, body_line, "frame data could not be read")  # pragma: no cover
 
 
-def _parse_frames_arrow(body: bytes, frames: int, n_channels: int, sink: _FrameSink) -> bool:
+def _parse_frames_arrow(data: bytes, start: int, frames: int, n_channels: int, sink: _FrameSink) -> bool:
     """Fast path: pyarrow's multithreaded CSV reader with a space delimiter.
 
     Returns False (and the caller falls back) unless the block is regular: every row has
@@ -494,12 +503,20 @@ def _parse_frames_arrow(body: bytes, frames: int, n_channels: int, sink: _FrameS
     karate files write two spaces) appear as columns that are empty on every row; a row
     with a different layout makes pyarrow raise or leaves a partly empty column.
     """
+    # Declare every field of the first line float64: pyarrow then skips type inference,
+    # which halves its time; an empty field (doubled separator) reads as null.
+    eol = data.find(b"\n", start, start + (1 << 16))
+    first_line = data[start:eol if eol >= 0 else start + (1 << 16)]
+    n_fields = first_line.rstrip(b"\r").count(b" ") + 1
     try:
         table = pa_csv.read_csv(
-            pa.py_buffer(body),
+            pa.py_buffer(memoryview(data)[start:]),
             read_options=pa_csv.ReadOptions(autogenerate_column_names=True, use_threads=True),
             parse_options=pa_csv.ParseOptions(delimiter=" ", quote_char=False),
-            convert_options=pa_csv.ConvertOptions(quoted_strings_can_be_null=False))
+            convert_options=pa_csv.ConvertOptions(
+                column_types={f"f{k}": pa.float64() for k in range(n_fields)},
+                null_values=[""],             # only an empty field is missing; "nan" stays NaN
+                quoted_strings_can_be_null=False))
     except (pa.ArrowInvalid, pa.ArrowTypeError):
         return False
     if table.num_rows != frames:
@@ -513,11 +530,11 @@ def _parse_frames_arrow(body: bytes, frames: int, n_channels: int, sink: _FrameS
         columns.append(col)
     if len(columns) != n_channels:
         return False
-    for col, (dest, d) in zip(columns, sink.targets):
+    for col, dest in zip(columns, sink.targets):
         row = 0
         for chunk in col.chunks:
             n = len(chunk)
-            dest[row:row + n, d] = chunk.to_numpy(zero_copy_only=False)
+            dest[row:row + n] = chunk.to_numpy(zero_copy_only=False)
             row += n
     return bool(np.isfinite(sink.translations).all() and np.isfinite(sink.euler).all())
 
