@@ -50,6 +50,7 @@ import numpy as np
 import pandas as pd
 
 from .body import ANALYSIS_FPS, ROLES, BodyMap, canonical_positions
+from .durable import atomic_write_bytes, fsync_dir, sha256_file
 from .errors import MotionFileError
 from .io import load_motion
 from .io.manifest import FileEntry, Manifest, SourceSpec, default_manifest_path, load_manifest
@@ -84,39 +85,6 @@ class BuildError(DatabaseError):
 # ----------------------------------------------------------------------------------------
 # small durable-file helpers
 # ----------------------------------------------------------------------------------------
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass            # some filesystems cannot fsync a folder; the files themselves were
-    finally:
-        os.close(fd)
-
-
-def atomic_write_bytes(path: Path, data: bytes, durable: bool = True) -> None:
-    """Write ``data`` to ``path`` via a temp file in the same folder and rename it, so
-    ``path`` never holds a partial file. ``durable``: fsync the file before the rename and
-    the folder after it; otherwise the caller fsyncs later (see :func:`_fsync_files`)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            if durable:
-                f.flush()
-                os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    if durable:
-        _fsync_dir(path.parent)
-
-
 def _fsync_files(paths: Iterable[Path]) -> None:
     """fsync files written earlier without it, then their folders. Done once per build
     before the commit, the kernel has meanwhile written most of the data back, so this
@@ -127,15 +95,7 @@ def _fsync_files(paths: Iterable[Path]) -> None:
             os.fsync(f.fileno())
         folders.add(p.parent)
     for folder in folders:
-        _fsync_dir(folder)
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+        fsync_dir(folder)
 
 
 # ----------------------------------------------------------------------------------------
@@ -437,10 +397,10 @@ def _commit_generation(db_dir: Path, report: BuildReport, clips: pd.DataFrame, c
                 with open(p, "rb") as f:
                     os.fsync(f.fileno())
             else:
-                _fsync_dir(p)
-        _fsync_dir(tmp)
+                fsync_dir(p)
+        fsync_dir(tmp)
         os.replace(tmp, db_dir / gen)
-        _fsync_dir(db_dir)
+        fsync_dir(db_dir)
         atomic_write_bytes(db_dir / "CURRENT", gen.encode())
     finally:
         if tmp.exists():

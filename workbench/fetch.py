@@ -38,6 +38,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Iterable, Sequence
 
+from .durable import fsync_dir, sha256_file
 from .io.manifest import FileEntry, Manifest, ManifestError, default_manifest_path, load_manifest
 
 STATE_FILE = ".fetch-state.json"
@@ -119,28 +120,6 @@ class FetchError(Exception):
 
 
 # ------------------------------------------------------------------------------- helpers
-
-def sha256_file(path: str | PathLike[str]) -> str:
-    """Hex sha256 of a file, read in 1 MiB blocks."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(_BLOCK), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass  # some filesystems cannot fsync a directory; the data file itself was synced
-    finally:
-        os.close(fd)
-
 
 def _fsync_file(path: Path) -> None:
     with open(path, "rb+") as fh:
@@ -245,7 +224,7 @@ def _install(tmp: Path, job: _Job) -> os.stat_result:
             os.replace(local, job.target)
         finally:
             _unlink_quietly(local)
-    _fsync_dir(job.target.parent)
+    fsync_dir(job.target.parent)
     return job.target.stat()
 
 

@@ -35,13 +35,14 @@ done by :func:`search_reference`.
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
+
+from .durable import atomic_open
 import pandas as pd
 
 from workbench.segments import (
@@ -280,7 +281,7 @@ class InvertedIndex:
     # ---- persistence ----------------------------------------------------------------
 
     def save(self, path: str | os.PathLike) -> Path:
-        """Write the index to ``path`` (npz, no pickles) atomically: temp file, fsync, os.replace."""
+        """Write the index to ``path`` (npz, no pickles) atomically (:func:`workbench.durable.atomic_open`)."""
         path = Path(path)
         arrays = {
             "format_version": np.array(INDEX_FORMAT_VERSION, dtype=np.int64),
@@ -294,26 +295,8 @@ class InvertedIndex:
             "list_offsets": self.list_offsets,
             "list_positions": self.list_positions,
         }
-        fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez(f, **arrays)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp_name, path)
-        except BaseException:
-            Path(tmp_name).unlink(missing_ok=True)
-            raise
-        try:  # make the rename durable too (POSIX); not possible on every platform
-            dir_fd = os.open(path.parent, os.O_RDONLY)
-        except OSError:
-            return path
-        try:
-            os.fsync(dir_fd)
-        except OSError:
-            pass
-        finally:
-            os.close(dir_fd)
+        with atomic_open(path) as f:
+            np.savez(f, **arrays)
         return path
 
     @classmethod

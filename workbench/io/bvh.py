@@ -17,7 +17,6 @@ strict rules (decimal numbers only, finite, one per channel on every line).
 from __future__ import annotations
 
 import codecs
-import os
 import re
 import warnings
 from os import PathLike
@@ -27,6 +26,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pa_csv
 
+from ..durable import atomic_open
 from ..errors import MotionFileError
 from ..motion import POSITION_CHANNELS, ROTATION_CHANNELS, Motion, Skeleton
 
@@ -696,16 +696,8 @@ def write_bvh(motion: Motion, path: str | PathLike[str]) -> None:
     if not np.isfinite(values).all():
         frame, col = np.argwhere(~np.isfinite(values))[0]
         raise ValueError(f"frame {frame}, channel {col + 1}: {values[frame, col]} cannot be written")
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "w", newline="\n") as f:
-            f.write(header)
-            f.write(f"MOTION\nFrames: {motion.n_frames}\nFrame Time: {_frame_time_text(motion.fps)}\n")
-            if values.size:
-                np.savetxt(f, values, fmt=_VALUE_FMT, delimiter=" ")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_open(path, "w", newline="\n") as f:
+        f.write(header)
+        f.write(f"MOTION\nFrames: {motion.n_frames}\nFrame Time: {_frame_time_text(motion.fps)}\n")
+        if values.size:
+            np.savetxt(f, values, fmt=_VALUE_FMT, delimiter=" ")
