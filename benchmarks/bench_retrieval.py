@@ -5,11 +5,13 @@ in memory from the shared corpus: every clip with a body is repeated ``ceil(fram
 times, each copy a clip of its own with independent Gaussian noise (sigma 2 mm) on every
 coordinate. On it:
 
-* feature extraction + segmentation, frames/s on one core, the way a database build does it
-  (:func:`workbench.retrieval_build.compute_clip_features` clip by clip, then one
-  :func:`workbench.segments.segments_from_clips` pass), for the thesis's Table 1 features
-  (``table1``) and for the whole catalogue (40 features); also on the same frames cut into
-  one-minute takes (1800 frames), which shows how much of the time is per-clip overhead;
+* feature extraction + segmentation, frames/s on one core, the way a database build does it:
+  :func:`workbench.retrieval_build.compute_clip_features` (clips batched, ~65k frames per
+  ``compute_features(..., clip_starts=...)`` call, each clip's values equal to computing it
+  alone), then one :func:`workbench.segments.segments_from_clips` pass; for the thesis's
+  Table 1 features (``table1``), for ``legs`` and for the whole catalogue (40 features).
+  References: the same frames cut into one-minute takes (1800 frames), and one call per
+  clip (as builds did before batching; on the first ``--per-clip-frames`` frames);
 * index build: the inverted lists of the exact segments and of the fuzzy (smoothed) ones;
 * query latency: ``--queries`` random fuzzy queries of 3-8 segments cut from random clips,
   :func:`workbench.index.search` on the fuzzy index (median, p99), and with the hits table.
@@ -20,8 +22,8 @@ segments each): ``db.search`` (query to hits table) against
 precomputed for both, as the index is); ``speedup_vs_dtw`` is the ratio of the medians.
 
 Usage: ``python benchmarks/bench_retrieval.py [--frames 1000000] [--runs 3] [--queries 200]
-[--dtw-queries 20] [--db DB] [--json]``. Without ``--db`` the corpus database is built in a
-temporary folder from ``../shared/mocap``.
+[--dtw-queries 20] [--per-clip-frames 100000] [--db DB] [--json]``. Without ``--db`` the
+corpus database is built in a temporary folder from ``../shared/mocap``.
 Targets: table1 >= 1,000,000 frames/s, catalogue >= 200,000 frames/s; median query < 1 ms,
 p99 < 10 ms; >= 1000x faster than subsequence DTW.
 """
@@ -54,7 +56,7 @@ from workbench.retrieval import (  # noqa: E402
     smooth_segments,
 )
 from workbench.evaluate import dtw_search, facing_trajectory  # noqa: E402
-from workbench.retrieval_build import ClipFeatures, compute_clip_features  # noqa: E402
+from workbench.retrieval_build import BATCH_FRAMES, ClipFeatures, compute_clip_features  # noqa: E402
 from workbench.segments import segments_from_clips  # noqa: E402
 
 TARGETS = {"feature_fps_table1": 1_000_000, "feature_fps_catalogue": 200_000, "query_median_ms": 1.0,
@@ -109,12 +111,14 @@ def synthetic_database(db: wb.MotionDatabase, frames: int, seed: int) -> tuple[n
 
 
 def features_and_segments(canonical: np.ndarray, clips: pd.DataFrame, name: str,
-                          starts: np.ndarray | None = None, lengths: np.ndarray | None = None) -> pd.DataFrame:
-    """What a build does for one set: features clip by clip, then one segmentation pass."""
+                          starts: np.ndarray | None = None, lengths: np.ndarray | None = None,
+                          batch_frames: int = BATCH_FRAMES) -> pd.DataFrame:
+    """What a build does for one set: features of all clips, batched, then one segmentation
+    pass. ``batch_frames=1`` makes every clip a call of its own (the pre-batching build)."""
     fs = feature_set(name)
     s = clips["analysis_start"].to_numpy(np.int64) if starts is None else starts
     n = clips["analysis_frames"].to_numpy(np.int64) if lengths is None else lengths
-    values = compute_clip_features(canonical, s, n, 30.0, fs.features)
+    values = compute_clip_features(canonical, s, n, 30.0, fs.features, batch_frames=batch_frames)
     feats = ClipFeatures(fs.features, np.arange(s.size).astype(str), np.concatenate([[0], np.cumsum(n)]), values)
     return segments_from_clips(feats.clip_ids, name, feats.split(values), fs.cardinalities, fs.features, 30.0, 30.0)
 
@@ -214,6 +218,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--dtw-queries", type=int, default=20, help="queries timed against DTW on the corpus")
     parser.add_argument("--dtw-synthetic-queries", type=int, default=3,
                         help="queries timed against DTW on the synthetic database (each DTW takes seconds)")
+    parser.add_argument("--per-clip-frames", type=int, default=100_000,
+                        help="frames (whole clips from the start) timed one call per clip, as a reference")
     parser.add_argument("--db", default=None, help="an existing database of the shared corpus (default: build one)")
     parser.add_argument("--seed", type=int, default=7)
     args = parser.parse_args(argv)
@@ -232,6 +238,10 @@ def main(argv: list[str] | None = None) -> dict:
         tables: dict[str, pd.DataFrame] = {}
         takes = np.arange(0, n_frames, TAKE_FRAMES, dtype=np.int64)
         take_len = np.minimum(TAKE_FRAMES, n_frames - takes)
+        all_starts = clips["analysis_start"].to_numpy(np.int64)
+        all_lengths = clips["analysis_frames"].to_numpy(np.int64)
+        head = max(1, int(np.searchsorted(all_starts, args.per_clip_frames)))
+        head_frames = int(all_lengths[:head].sum())
         for name, runs in (("table1", args.runs), ("legs", args.runs), ("catalogue", args.catalogue_runs)):
             seconds = []
             for _ in range(max(runs, 1)):
@@ -240,8 +250,12 @@ def main(argv: list[str] | None = None) -> dict:
             fps[name] = n_frames / common.median(seconds)
             _, t_long = common.timed(lambda: features_and_segments(canonical, clips, name, takes, take_len))
             fps[name + "_takes"] = n_frames / t_long
-            print(f"  features+segments {name}: {fps[name]:,.0f} frames/s per clip, "
-                  f"{fps[name + '_takes']:,.0f} in 1-minute takes", file=sys.stderr)
+            _, t_one = common.timed(lambda: features_and_segments(canonical, clips, name, all_starts[:head],
+                                                                  all_lengths[:head], batch_frames=1))
+            fps[name + "_per_clip"] = head_frames / t_one
+            print(f"  features+segments {name}: {fps[name]:,.0f} frames/s batched, "
+                  f"{fps[name + '_takes']:,.0f} in 1-minute takes, "
+                  f"{fps[name + '_per_clip']:,.0f} one call per clip", file=sys.stderr)
 
         # --- index build ----------------------------------------------------------------------
         label_clips = clips.assign(clip_id=np.arange(len(clips)).astype(str))
@@ -276,6 +290,10 @@ def main(argv: list[str] | None = None) -> dict:
         "feature_fps_legs": fps["legs"],
         "feature_fps_table1_takes": fps["table1_takes"],
         "feature_fps_catalogue_takes": fps["catalogue_takes"],
+        "feature_fps_table1_per_clip": fps["table1_per_clip"],
+        "feature_fps_catalogue_per_clip": fps["catalogue_per_clip"],
+        "feature_fps_legs_per_clip": fps["legs_per_clip"],
+        "feature_batch_frames": BATCH_FRAMES,
         "index_build_s": build["table1"]["exact_s"] + build["table1"]["fuzzy_s"],
         "index_build_exact_s": build["table1"]["exact_s"],
         "index_build_fuzzy_s": build["table1"]["fuzzy_s"],
@@ -305,11 +323,14 @@ def main(argv: list[str] | None = None) -> dict:
         return "yes" if ok else "NO"
 
     rows = [
-        ["features+segments table1 (frames/s, per clip)", fps["table1"], TARGETS["feature_fps_table1"], verdict("feature_fps_table1")],
+        ["features+segments table1 (frames/s, database clips, batched)", fps["table1"], TARGETS["feature_fps_table1"], verdict("feature_fps_table1")],
         ["  same, in 1-minute takes", fps["table1_takes"], "-", "-"],
-        ["features+segments catalogue (frames/s, per clip)", fps["catalogue"], TARGETS["feature_fps_catalogue"], verdict("feature_fps_catalogue")],
+        [f"  same, one call per clip (first {head_frames:,} frames)", fps["table1_per_clip"], "-", "-"],
+        ["features+segments catalogue (frames/s, database clips, batched)", fps["catalogue"], TARGETS["feature_fps_catalogue"], verdict("feature_fps_catalogue")],
         ["  same, in 1-minute takes", fps["catalogue_takes"], "-", "-"],
-        ["features+segments legs (frames/s, per clip)", fps["legs"], "-", "-"],
+        [f"  same, one call per clip (first {head_frames:,} frames)", fps["catalogue_per_clip"], "-", "-"],
+        ["features+segments legs (frames/s, database clips, batched)", fps["legs"], "-", "-"],
+        [f"  same, one call per clip (first {head_frames:,} frames)", fps["legs_per_clip"], "-", "-"],
         [f"index build table1, exact + fuzzy (s, {build['table1']['segments']:,} segments)", figures["index_build_s"], "-", "-"],
         ["query table1, fuzzy, median (ms)", figures["query_median_ms"], TARGETS["query_median_ms"], verdict("query_median_ms")],
         ["query table1, fuzzy, p99 (ms)", figures["query_p99_ms"], TARGETS["query_p99_ms"], verdict("query_p99_ms")],

@@ -10,11 +10,14 @@ for every new generation. For every registered feature set it writes::
 
 How the work is shared:
 
-* Features are computed once per clip for the *union* of every set's features (one
-  :class:`~workbench.features.PoseContext` per clip, so facing direction, body units and
-  velocities are shared), from the slice ``canonical[analysis_start : analysis_start +
-  analysis_frames]`` of each clip with ``has_body``. Per clip, because body units (median
-  humerus length, ...), velocity windows and hysteresis states belong to one clip.
+* Features are computed once for the *union* of every set's features, for the clips with
+  ``has_body`` (rows ``analysis_start : analysis_start + analysis_frames`` of
+  ``canonical``), batched: clips are stacked into calls of about :data:`BATCH_FRAMES`
+  frames and each call evaluates every feature over all its clips at once
+  (``compute_features(..., clip_starts=...)``, one shared
+  :class:`~workbench.features.PoseContext` per call). Body units (median humerus length,
+  ...), velocity windows and hysteresis states still belong to one clip -- the batched
+  features keep them per clip, so the values equal a clip-by-clip evaluation bit for bit.
 * Every set is then a column subset of that matrix, segmented for all clips in one
   vectorised pass (:func:`workbench.segments.segments_from_clips`).
 * Per-frame feature columns are cached in ``<db>/cache/features/<feature>-<digest>.npz``.
@@ -24,10 +27,13 @@ How the work is shared:
   sha256, its body map, unit and frame rate). An unchanged rebuild reads the columns back
   instead of recomputing them; a new or edited feature recomputes only its own column.
 
-Why cache at all: evaluating the 40-feature catalogue clip by clip over the shared corpus
-(609 clips, 56,749 analysis frames) takes about 1.6 s -- of which only ~0.1 s is arithmetic,
-the rest is per-call overhead on short clips -- as long as the whole unchanged rebuild
-otherwise takes (~1.5 s). Reading the cached columns takes ~0.05 s.
+Why cache at all: clip by clip, evaluating the 40-feature catalogue over the shared corpus
+(609 clips, 56,749 analysis frames) took about 0.8-1.6 s, nearly all per-call overhead on
+short clips. Batched it takes ~0.08 s, and a 1M-frame database (10,962 clips) ~1.1 s. A
+warm cache reads the corpus in ~0.06 s (1M frames: ~0.85 s, 0.4 s of it hashing the
+positions), so for the built-in features it now saves little; it still pays for features
+that cannot be batched (a user function without ``clip_starts`` runs clip by clip) and for
+expensive user features.
 """
 from __future__ import annotations
 
@@ -51,6 +57,7 @@ from .index import InvertedIndex
 from .segments import segments_from_clips
 
 __all__ = [
+    "BATCH_FRAMES",
     "FEATURE_CACHE_FORMAT",
     "RETRIEVAL_FORMAT",
     "ClipFeatures",
@@ -164,6 +171,35 @@ def clip_content_keys(canonical: np.ndarray, starts: np.ndarray, lengths: np.nda
     return np.array(keys, dtype=str)
 
 
+#: Frames per batched feature call. Measured on the retrieval benchmark's 1M-frame database
+#: (10,962 clips, one core): table1 4.7M frames/s at 65,536 frames per call against 3.1M
+#: for one call over everything (each (frames,) temporary then outgrows the L2 cache) and
+#: 0.3M clip by clip; the catalogue 0.97M against 0.73M. It also bounds the memory of the
+#: context (a transposed copy of the positions) to ~15 MB.
+BATCH_FRAMES = 65_536
+
+
+def _ranges(lo: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Concatenated ``arange(lo[i], lo[i] + n[i])``, without a Python loop."""
+    return np.arange(int(n.sum()), dtype=np.int64) - np.repeat(np.cumsum(n) - n - lo, n)
+
+
+def _back_to_back(lo: np.ndarray, n: np.ndarray) -> bool:
+    """Whether the row ranges ``lo[i] .. lo[i] + n[i]`` follow each other without gaps."""
+    return bool(np.array_equal(lo[1:], lo[:-1] + n[:-1]))
+
+
+def _batches(lengths: np.ndarray, max_frames: int) -> list[tuple[int, int]]:
+    """(first, stop) clip ranges of consecutive clips holding about ``max_frames`` frames
+    each: a batch takes the clips that start within its ``max_frames`` window, so a long
+    clip may run over (and a clip longer than the window fills a batch of its own)."""
+    first_frame = np.cumsum(lengths) - lengths
+    batch = first_frame // max_frames
+    cuts = np.flatnonzero(np.diff(batch)) + 1
+    bounds = np.concatenate([[0], cuts, [lengths.size]]).astype(np.int64)
+    return list(zip(bounds[:-1].tolist(), bounds[1:].tolist()))
+
+
 def compute_clip_features(
     canonical: np.ndarray,
     starts: np.ndarray,
@@ -173,17 +209,26 @@ def compute_clip_features(
     registry: FeatureRegistry = DEFAULT_REGISTRY,
     out: np.ndarray | None = None,
     out_rows: np.ndarray | None = None,
+    batch_frames: int = BATCH_FRAMES,
 ) -> np.ndarray:
-    """Evaluate features clip by clip on slices of a canonical position array.
+    """Evaluate features for many clips, batched, each clip exactly as if computed alone.
+
+    Clips are stacked into batches of about ``batch_frames`` frames and every batch is one
+    :meth:`~workbench.features.FeatureRegistry.compute_features` call with ``clip_starts``,
+    which keeps body units (per-clip medians), velocity windows and hysteresis states per
+    clip; a batch of clips that lie back to back in ``canonical`` is a view, others are
+    gathered.
 
     Parameters
     ----------
     canonical : (N, len(ROLES), 3) float32 canonical positions (Y-up, metres) at ``analysis_fps``.
-    starts, lengths : (C,) int first row and frame count of each clip in ``canonical``.
+    starts, lengths : (C,) int first row and frame count of each clip in ``canonical``
+        (clips of 0 frames are skipped).
     feature_names : (n,) registered feature names; evaluated together, one shared
-        :class:`~workbench.features.PoseContext` per clip.
+        :class:`~workbench.features.PoseContext` per batch.
     out, out_rows : optional (M, n) int8 array to fill and (C,) first row of each clip in it
         (default: a new (sum(lengths), n) array, clips back to back).
+    batch_frames : frames per batched call (see :data:`BATCH_FRAMES`).
 
     Returns
     -------
@@ -195,14 +240,28 @@ def compute_clip_features(
     if out is None:
         out = np.empty((int(lengths.sum()), len(names)), dtype=np.int8)
         out_rows = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+    out_rows = np.asarray(out_rows, dtype=np.int64)
     if not names:
         return out
+    if batch_frames < 1:
+        raise ValueError(f"batch_frames: expected a positive number of frames, got {batch_frames!r}")
     specs = [registry.feature(n) for n in names]
     fs = FeatureSet(name="_build", features=names, joints=ROLES,
                     cardinalities=tuple(s.cardinality for s in specs))
-    for a, n, r in zip(starts, lengths, out_rows):  # per clip: body units and hysteresis are per clip
-        if n:
-            out[r:r + n] = registry.compute_features(canonical[a:a + n], analysis_fps, fs)
+    keep = lengths > 0
+    starts, lengths, out_rows = starts[keep], lengths[keep], out_rows[keep]
+    for a, b in _batches(lengths, batch_frames):    # loop over batches: ~16 per million frames
+        lo, n = starts[a:b], lengths[a:b]
+        if _back_to_back(lo, n):
+            pos = canonical[lo[0]:lo[-1] + n[-1]]
+        else:
+            pos = canonical[_ranges(lo, n)]
+        block = registry.compute_features(pos, analysis_fps, fs, clip_starts=np.cumsum(n) - n)
+        rows = out_rows[a:b]
+        if _back_to_back(rows, n):
+            out[rows[0]:rows[-1] + n[-1]] = block
+        else:
+            out[_ranges(rows, n)] = block
     return out
 
 
@@ -266,9 +325,7 @@ def _write_feature_cache(path: Path, keys: np.ndarray, offsets: np.ndarray, valu
 def _gather_rows(src_offsets: np.ndarray, src_index: np.ndarray) -> np.ndarray:
     """Row indices of clips ``src_index`` (in that order) of a table laid out by ``src_offsets``."""
     lo = src_offsets[src_index]
-    n = src_offsets[src_index + 1] - lo
-    # concatenated aranges lo[i] .. lo[i] + n[i] - 1, without a Python loop
-    return np.arange(int(n.sum()), dtype=np.int64) - np.repeat(np.cumsum(n) - n - lo, n)
+    return _ranges(lo, src_offsets[src_index + 1] - lo)
 
 
 def clip_features(
@@ -306,6 +363,10 @@ def clip_features(
             if cached is None:
                 continue
             c_keys, c_off, c_val = cached
+            if np.array_equal(c_off, offsets) and np.array_equal(c_keys, keys):
+                values[:, j] = c_val            # unchanged rebuild: the column as stored
+                missing[:, j] = False
+                continue
             # identical clips (same positions) share a key: look up each key's first entry
             uniq, first = np.unique(c_keys, return_index=True)
             where = pd.Index(uniq).get_indexer(pd.Index(keys))

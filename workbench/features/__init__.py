@@ -10,11 +10,17 @@ Y-up, metres, roles in ``workbench.body.ROLES`` order, and the frame rate ``fps`
   ``feature_set``, ``compute_features``;
 - :mod:`.hysteresis` -- the vectorised two-threshold helper every feature uses;
 - :mod:`.context` -- body units (humerus length, shoulder width, hip width) and the
-  per-call :class:`PoseContext` that shares facing direction, units and velocities.
+  per-call :class:`PoseContext` that shares facing direction, units and velocities;
+- :mod:`.clips` -- the layout of many clips stacked in one array (``clip_starts``) and
+  its vectorised per-clip helpers (medians, edge frames).
+
+Every function takes an optional ``clip_starts`` (first row of each clip): a whole
+database is evaluated in one call, each clip exactly as if computed alone.
 """
 from __future__ import annotations
 
 from . import catalogue
+from .clips import check_clip_starts, clip_medians
 from .catalogue import *  # noqa: F403 -- one public function per feature
 from .catalogue import __all__ as _catalogue_all
 from .context import (
@@ -48,6 +54,8 @@ __all__ = [
     "PoseContext",
     "catalogue",
     "centred_velocity",
+    "check_clip_starts",
+    "clip_medians",
     "compute_features",
     "feature",
     "feature_names",

@@ -8,8 +8,8 @@ combined by hysteresis. Thesis Table 1 (chapter 3.1.1) defines F1..F4, and the t
 "diversified" ternary form (1 moving forward, 0 moving backward, 2 still) is used for the
 ``*_forward_motion`` features.
 
-Every feature has the signature ``feature(pos, fps=30.0, *, <thresholds>, ctx=None) -> (F,)
-int8``:
+Every feature has the signature ``feature(pos, fps=30.0, *, <thresholds>, clip_starts=None,
+ctx=None) -> (F,) int8``:
 
 - ``pos``: (F, len(ROLES), 3) float32/float64, Y-up, metres, roles in ``ROLES`` order;
 - ``fps``: frame rate of ``pos`` (velocities are per second);
@@ -18,8 +18,13 @@ int8``:
   in degrees); a feature switches ON past ``on`` and OFF only past ``off`` (see
   :func:`.hysteresis.hysteresis`, whose midpoint rule also sets the state of a clip that
   starts inside the band);
-- ``ctx``: an optional :class:`PoseContext` of the same ``pos`` to share work between
-  features (``compute_features`` passes one).
+- ``clip_starts``: (C,) int first row of each clip when ``pos`` stacks many clips (first
+  0, strictly increasing; see :mod:`.clips`). Each clip is evaluated exactly as if alone:
+  its own body units (medians over its frames), velocity windows clipped at its ends, the
+  hysteresis state restarted at its first frame (midpoint rule), its own floor level. One
+  call over a whole database replaces thousands of per-clip calls;
+- ``ctx``: an optional :class:`PoseContext` of the same ``pos`` (and clips) to share work
+  between features (``compute_features`` passes one).
 
 "In front", "sideways" and "forward" are measured in the body's own frame (facing from
 hips and shoulders, see :attr:`PoseContext.forward`), heights along world Y, so every
@@ -104,19 +109,22 @@ def _cos_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
         return _dot(u, v) / np.sqrt(_dot(u, u) * _dot(v, v))
 
 
-def _angle_hysteresis(cos: np.ndarray, on_deg: float, off_deg: float) -> np.ndarray:
-    """Hysteresis on an angle given by its cosine, without arccos.
+def _angle_hysteresis(cos: np.ndarray, on_deg: float, off_deg: float, clip_starts: np.ndarray) -> np.ndarray:
+    """Hysteresis on an angle given by its cosine, without arccos, per clip.
 
     The cosine falls as the angle grows, so ``angle <= on`` is ``cos >= cos(on)`` and
     :func:`hysteresis` picks the orientation from the transformed thresholds. The initial
-    state follows the midpoint rule in *degrees* (the first frame against
-    ``(on + off) / 2``), not in cosine."""
+    state of each clip follows the midpoint rule in *degrees* (the clip's first frame
+    against ``(on + off) / 2``), not in cosine."""
     initial = None
     if cos.shape[0]:
         cos_mid = np.cos(np.radians(0.5 * (on_deg + off_deg)))
         # ON below the band: angle0 <= mid  <=>  cos0 >= cos(mid); ON above: the reverse.
-        initial = int(bool(cos[0] >= cos_mid)) if on_deg <= off_deg else int(bool(cos[0] <= cos_mid))
-    return hysteresis(cos, float(np.cos(np.radians(on_deg))), float(np.cos(np.radians(off_deg))), initial)
+        # (cos_mid is a float64 scalar, so the comparison runs in float64 for float32 cos.)
+        first = cos[clip_starts]
+        initial = (first >= cos_mid) if on_deg <= off_deg else (first <= cos_mid)
+    return hysteresis(cos, float(np.cos(np.radians(on_deg))), float(np.cos(np.radians(off_deg))), initial,
+                      clip_starts)
 
 
 def _height_above_floor(ctx: PoseContext, role: str) -> np.ndarray:
@@ -130,93 +138,94 @@ def _height_above_floor(ctx: PoseContext, role: str) -> np.ndarray:
 def _foot_in_front(ctx: PoseContext, side: str, on: float, off: float) -> np.ndarray:
     other = _SIDE[side]
     d = _plane_distance(ctx, f"{other}_ankle", f"{other}_hip", "root", f"{side}_ankle")
-    hl = ctx.humerus_length
-    return hysteresis(d, on * hl, off * hl)
+    hl = ctx.unit("humerus_length")
+    return hysteresis(d, on * hl, off * hl, clip_starts=ctx.clip_starts)
 
 
 def _elbow_bent(ctx: PoseContext, side: str, on: float, off: float) -> np.ndarray:
     cos = _cos_between(ctx.rel(f"{side}_shoulder", f"{side}_elbow"), ctx.rel(f"{side}_wrist", f"{side}_elbow"))
-    return _angle_hysteresis(cos, on, off)
+    return _angle_hysteresis(cos, on, off, ctx.clip_starts)
 
 
 def _forward_motion(ctx: PoseContext, role: str, unit: float, on: float, off: float, window: int) -> np.ndarray:
-    return ternary_hysteresis(ctx.forward_velocity(role, window), on * unit, off * unit)
+    return ternary_hysteresis(ctx.forward_velocity(role, window), on * unit, off * unit, ctx.clip_starts)
 
 
 def _hand_in_front(ctx: PoseContext, side: str, on: float, off: float) -> np.ndarray:
     d = _plane_distance(ctx, "neck", "l_hip", "r_hip", f"{side}_wrist")
-    hl = ctx.humerus_length
-    return hysteresis(d, on * hl, off * hl)
+    hl = ctx.unit("humerus_length")
+    return hysteresis(d, on * hl, off * hl, clip_starts=ctx.clip_starts)
 
 
 def _hand_above_neck(ctx: PoseContext, side: str, on: float, off: float) -> np.ndarray:
     h = _dot(ctx.rel(f"{side}_wrist", "neck"), ctx.spine_up)
-    hl = ctx.humerus_length
-    return hysteresis(h, on * hl, off * hl)
+    hl = ctx.unit("humerus_length")
+    return hysteresis(h, on * hl, off * hl, clip_starts=ctx.clip_starts)
 
 
 def _hand_raised(ctx: PoseContext, side: str, on: float, off: float) -> np.ndarray:
     h = ctx.p(f"{side}_wrist")[1] - ctx.p("head")[1]
-    hl = ctx.humerus_length
-    return hysteresis(h, on * hl, off * hl)
+    hl = ctx.unit("humerus_length")
+    return hysteresis(h, on * hl, off * hl, clip_starts=ctx.clip_starts)
 
 
 def _hand_low(ctx: PoseContext, side: str, on: float, off: float) -> np.ndarray:
-    hl = ctx.humerus_length
-    return hysteresis(_height_above_floor(ctx, f"{side}_wrist"), on * hl, off * hl)
+    hl = ctx.unit("humerus_length")
+    return hysteresis(_height_above_floor(ctx, f"{side}_wrist"), on * hl, off * hl, clip_starts=ctx.clip_starts)
 
 
 def _hand_sideways(ctx: PoseContext, side: str, on: float, off: float) -> np.ndarray:
     out = _dot(ctx.rel(f"{side}_wrist", f"{side}_shoulder"), ctx.shoulder_axis)
     if side == "r":
         out = -out
-    hl = ctx.humerus_length
-    return hysteresis(out, on * hl, off * hl)
+    hl = ctx.unit("humerus_length")
+    return hysteresis(out, on * hl, off * hl, clip_starts=ctx.clip_starts)
 
 
 def _speed_fast(ctx: PoseContext, role: str, on: float, off: float, window: int) -> np.ndarray:
-    hl = ctx.humerus_length
-    return hysteresis(ctx.speed(role, window), on * hl, off * hl)
+    hl = ctx.unit("humerus_length")
+    return hysteresis(ctx.speed(role, window), on * hl, off * hl, clip_starts=ctx.clip_starts)
 
 
 def _humerus_abducted(ctx: PoseContext, side: str, on: float, off: float) -> np.ndarray:
     cos = _cos_between(ctx.rel(f"{side}_elbow", f"{side}_shoulder"), ctx.rel("root", "neck"))
-    return _angle_hysteresis(cos, on, off)
+    return _angle_hysteresis(cos, on, off, ctx.clip_starts)
 
 
 def _knee_bent(ctx: PoseContext, side: str, on: float, off: float) -> np.ndarray:
     cos = _cos_between(ctx.rel(f"{side}_hip", f"{side}_knee"), ctx.rel(f"{side}_ankle", f"{side}_knee"))
-    return _angle_hysteresis(cos, on, off)
+    return _angle_hysteresis(cos, on, off, ctx.clip_starts)
 
 
 def _femur_abducted(ctx: PoseContext, side: str, on: float, off: float) -> np.ndarray:
     cos = _cos_between(ctx.rel(f"{side}_knee", f"{side}_hip"), ctx.rel("root", "neck"))
-    return _angle_hysteresis(cos, on, off)
+    return _angle_hysteresis(cos, on, off, ctx.clip_starts)
 
 
 def _foot_raised(ctx: PoseContext, side: str, on: float, off: float) -> np.ndarray:
-    hl = ctx.humerus_length
-    return hysteresis(_height_above_floor(ctx, f"{side}_ankle"), on * hl, off * hl)
+    hl = ctx.unit("humerus_length")
+    return hysteresis(_height_above_floor(ctx, f"{side}_ankle"), on * hl, off * hl, clip_starts=ctx.clip_starts)
 
 
 def _foot_sideways(ctx: PoseContext, side: str, on: float, off: float) -> np.ndarray:
     out = _dot(ctx.rel(f"{side}_ankle", f"{side}_hip"), ctx.hip_axis)
     if side == "r":
         out = -out
-    hw = ctx.hip_width
-    return hysteresis(out, on * hw, off * hw)
+    hw = ctx.unit("hip_width")
+    return hysteresis(out, on * hw, off * hw, clip_starts=ctx.clip_starts)
 
 
 def _hands_distance_rate(ctx: PoseContext, window: int) -> np.ndarray:
     """(F,) rate of change of the wrist-to-wrist distance, m/s (positive = moving apart)."""
     d = ctx.rel("l_wrist", "r_wrist")
-    return centred_velocity(np.sqrt(_dot(d, d)), ctx.fps, window)
+    return centred_velocity(np.sqrt(_dot(d, d)), ctx.fps, window, ctx.clip_starts)
 
 
 # ----------------------------------------------------------------------------------------
 # Table 1 of the thesis
 # ----------------------------------------------------------------------------------------
 def F1(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.1, off: float = 0.0,
+       clip_starts: np.ndarray | None = None,
        ctx: PoseContext | None = None) -> np.ndarray:
     """F1, right foot in front: 1 in front, 0 behind (thesis Table 1).
 
@@ -233,10 +242,11 @@ def F1(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.1, off: floa
     pos (F, len(ROLES), 3) metres, Y-up -> (F,) int8 in {0, 1}.
     """
     _check_band("F1", on, off, on_above=True)
-    return _foot_in_front(as_context(pos, fps, ctx), "r", on, off)
+    return _foot_in_front(as_context(pos, fps, ctx, clip_starts), "r", on, off)
 
 
 def F2(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.1, off: float = 0.0,
+       clip_starts: np.ndarray | None = None,
        ctx: PoseContext | None = None) -> np.ndarray:
     """F2, left foot in front: 1 in front, 0 behind (thesis Table 1).
 
@@ -248,10 +258,11 @@ def F2(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.1, off: floa
     pos (F, len(ROLES), 3) metres, Y-up -> (F,) int8 in {0, 1}.
     """
     _check_band("F2", on, off, on_above=True)
-    return _foot_in_front(as_context(pos, fps, ctx), "l", on, off)
+    return _foot_in_front(as_context(pos, fps, ctx, clip_starts), "l", on, off)
 
 
 def F3(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 110.0, off: float = 120.0,
+       clip_starts: np.ndarray | None = None,
        ctx: PoseContext | None = None) -> np.ndarray:
     """F3, right elbow bent: 1 bent, 0 stretched (thesis Table 1).
 
@@ -267,10 +278,11 @@ def F3(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 110.0, off: fl
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("F3", on, off, on_above=False)
-    return _elbow_bent(as_context(pos, fps, ctx), "r", on, off)
+    return _elbow_bent(as_context(pos, fps, ctx, clip_starts), "r", on, off)
 
 
 def F4(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 110.0, off: float = 120.0,
+       clip_starts: np.ndarray | None = None,
        ctx: PoseContext | None = None) -> np.ndarray:
     """F4, left elbow bent: 1 bent, 0 stretched (thesis Table 1).
 
@@ -281,7 +293,7 @@ def F4(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 110.0, off: fl
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("F4", on, off, on_above=False)
-    return _elbow_bent(as_context(pos, fps, ctx), "l", on, off)
+    return _elbow_bent(as_context(pos, fps, ctx, clip_starts), "l", on, off)
 
 
 # ----------------------------------------------------------------------------------------
@@ -289,6 +301,7 @@ def F4(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 110.0, off: fl
 # ----------------------------------------------------------------------------------------
 def right_hand_forward_motion(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1.8,
                               off: float = 1.3, window: int = 5,
+                              clip_starts: np.ndarray | None = None,
                               ctx: PoseContext | None = None) -> np.ndarray:
     """Right hand moving forward (1), backward (0) or still (2) -- thesis 3.1.1 ternary form.
 
@@ -300,12 +313,13 @@ def right_hand_forward_motion(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on:
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1, 2}.
     """
-    ctx = as_context(pos, fps, ctx)
-    return _forward_motion(ctx, "r_wrist", ctx.humerus_length, on, off, window)
+    ctx = as_context(pos, fps, ctx, clip_starts)
+    return _forward_motion(ctx, "r_wrist", ctx.unit("humerus_length"), on, off, window)
 
 
 def left_hand_forward_motion(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1.8,
                              off: float = 1.3, window: int = 5,
+                             clip_starts: np.ndarray | None = None,
                              ctx: PoseContext | None = None) -> np.ndarray:
     """Left hand moving forward (1), backward (0) or still (2) -- thesis 3.1.1 ternary form.
 
@@ -314,12 +328,13 @@ def left_hand_forward_motion(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: 
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1, 2}.
     """
-    ctx = as_context(pos, fps, ctx)
-    return _forward_motion(ctx, "l_wrist", ctx.humerus_length, on, off, window)
+    ctx = as_context(pos, fps, ctx, clip_starts)
+    return _forward_motion(ctx, "l_wrist", ctx.unit("humerus_length"), on, off, window)
 
 
 def right_foot_forward_motion(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 3.0,
                               off: float = 2.0, window: int = 5,
+                              clip_starts: np.ndarray | None = None,
                               ctx: PoseContext | None = None) -> np.ndarray:
     """Right foot moving forward (1), backward (0) or still (2) -- thesis 3.1.1 ternary form.
 
@@ -332,12 +347,13 @@ def right_foot_forward_motion(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on:
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1, 2}.
     """
-    ctx = as_context(pos, fps, ctx)
-    return _forward_motion(ctx, "r_ankle", ctx.hip_width, on, off, window)
+    ctx = as_context(pos, fps, ctx, clip_starts)
+    return _forward_motion(ctx, "r_ankle", ctx.unit("hip_width"), on, off, window)
 
 
 def left_foot_forward_motion(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 3.0,
                              off: float = 2.0, window: int = 5,
+                             clip_starts: np.ndarray | None = None,
                              ctx: PoseContext | None = None) -> np.ndarray:
     """Left foot moving forward (1), backward (0) or still (2) -- thesis 3.1.1 ternary form.
 
@@ -346,15 +362,16 @@ def left_foot_forward_motion(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: 
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1, 2}.
     """
-    ctx = as_context(pos, fps, ctx)
-    return _forward_motion(ctx, "l_ankle", ctx.hip_width, on, off, window)
+    ctx = as_context(pos, fps, ctx, clip_starts)
+    return _forward_motion(ctx, "l_ankle", ctx.unit("hip_width"), on, off, window)
 
 
 # ----------------------------------------------------------------------------------------
 # Müller's relational families: hands
 # ----------------------------------------------------------------------------------------
 def right_hand_in_front(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.2,
-                        off: float = 0.0, ctx: PoseContext | None = None) -> np.ndarray:
+                        off: float = 0.0, clip_starts: np.ndarray | None = None,
+                        ctx: PoseContext | None = None) -> np.ndarray:
     """Right hand in front of the body (1) or not (0).
 
     Signed distance of the right wrist from the torso plane through the neck and both hip
@@ -364,11 +381,12 @@ def right_hand_in_front(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("right_hand_in_front", on, off, on_above=True)
-    return _hand_in_front(as_context(pos, fps, ctx), "r", on, off)
+    return _hand_in_front(as_context(pos, fps, ctx, clip_starts), "r", on, off)
 
 
 def left_hand_in_front(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.2,
-                       off: float = 0.0, ctx: PoseContext | None = None) -> np.ndarray:
+                       off: float = 0.0, clip_starts: np.ndarray | None = None,
+                       ctx: PoseContext | None = None) -> np.ndarray:
     """Left hand in front of the body (1) or not (0).
 
     Mirror of :func:`right_hand_in_front` (Müller, Röder & Clausen 2005); hl thresholds
@@ -377,11 +395,12 @@ def left_hand_in_front(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("left_hand_in_front", on, off, on_above=True)
-    return _hand_in_front(as_context(pos, fps, ctx), "l", on, off)
+    return _hand_in_front(as_context(pos, fps, ctx, clip_starts), "l", on, off)
 
 
 def right_hand_above_neck(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.2,
-                          off: float = 0.0, ctx: PoseContext | None = None) -> np.ndarray:
+                          off: float = 0.0, clip_starts: np.ndarray | None = None,
+                          ctx: PoseContext | None = None) -> np.ndarray:
     """Right hand above the neck (1) or not (0), measured along the body's own up axis.
 
     Height of the right wrist over the plane through the neck whose normal is the spine
@@ -392,22 +411,24 @@ def right_hand_above_neck(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: flo
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("right_hand_above_neck", on, off, on_above=True)
-    return _hand_above_neck(as_context(pos, fps, ctx), "r", on, off)
+    return _hand_above_neck(as_context(pos, fps, ctx, clip_starts), "r", on, off)
 
 
 def left_hand_above_neck(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.2,
-                         off: float = 0.0, ctx: PoseContext | None = None) -> np.ndarray:
+                         off: float = 0.0, clip_starts: np.ndarray | None = None,
+                         ctx: PoseContext | None = None) -> np.ndarray:
     """Left hand above the neck (1) or not (0); mirror of :func:`right_hand_above_neck`
     (Müller, Röder & Clausen 2005), hl thresholds 0.2 / 0.
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("left_hand_above_neck", on, off, on_above=True)
-    return _hand_above_neck(as_context(pos, fps, ctx), "l", on, off)
+    return _hand_above_neck(as_context(pos, fps, ctx, clip_starts), "l", on, off)
 
 
 def right_hand_raised(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.2,
-                      off: float = 0.0, ctx: PoseContext | None = None) -> np.ndarray:
+                      off: float = 0.0, clip_starts: np.ndarray | None = None,
+                      ctx: PoseContext | None = None) -> np.ndarray:
     """Right hand raised above the head (1) or not (0), in world vertical.
 
     Height (world Y) of the right wrist above the head joint, in humerus lengths: ON at
@@ -418,22 +439,24 @@ def right_hand_raised(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float =
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("right_hand_raised", on, off, on_above=True)
-    return _hand_raised(as_context(pos, fps, ctx), "r", on, off)
+    return _hand_raised(as_context(pos, fps, ctx, clip_starts), "r", on, off)
 
 
 def left_hand_raised(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.2,
-                     off: float = 0.0, ctx: PoseContext | None = None) -> np.ndarray:
+                     off: float = 0.0, clip_starts: np.ndarray | None = None,
+                     ctx: PoseContext | None = None) -> np.ndarray:
     """Left hand raised above the head (1) or not (0); mirror of :func:`right_hand_raised`
     (after Müller, Röder & Clausen 2005), hl thresholds 0.2 / 0.
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("left_hand_raised", on, off, on_above=True)
-    return _hand_raised(as_context(pos, fps, ctx), "l", on, off)
+    return _hand_raised(as_context(pos, fps, ctx, clip_starts), "l", on, off)
 
 
 def right_hand_low(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1.2,
-                   off: float = 1.4, ctx: PoseContext | None = None) -> np.ndarray:
+                   off: float = 1.4, clip_starts: np.ndarray | None = None,
+                   ctx: PoseContext | None = None) -> np.ndarray:
     """Right hand low, near the floor (1) or not (0).
 
     Height of the right wrist above the lowest body point of the frame, in humerus lengths:
@@ -443,22 +466,24 @@ def right_hand_low(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1.
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("right_hand_low", on, off, on_above=False)
-    return _hand_low(as_context(pos, fps, ctx), "r", on, off)
+    return _hand_low(as_context(pos, fps, ctx, clip_starts), "r", on, off)
 
 
 def left_hand_low(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1.2,
-                  off: float = 1.4, ctx: PoseContext | None = None) -> np.ndarray:
+                  off: float = 1.4, clip_starts: np.ndarray | None = None,
+                  ctx: PoseContext | None = None) -> np.ndarray:
     """Left hand low, near the floor (1) or not (0); mirror of :func:`right_hand_low`
     (Müller, Röder & Clausen 2005), hl thresholds 1.2 / 1.4.
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("left_hand_low", on, off, on_above=False)
-    return _hand_low(as_context(pos, fps, ctx), "l", on, off)
+    return _hand_low(as_context(pos, fps, ctx, clip_starts), "l", on, off)
 
 
 def right_hand_sideways(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1.2,
-                        off: float = 1.0, ctx: PoseContext | None = None) -> np.ndarray:
+                        off: float = 1.0, clip_starts: np.ndarray | None = None,
+                        ctx: PoseContext | None = None) -> np.ndarray:
     """Right hand out to the right side (1) or not (0).
 
     Offset of the right wrist from the right shoulder joint along the shoulder axis,
@@ -469,21 +494,23 @@ def right_hand_sideways(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("right_hand_sideways", on, off, on_above=True)
-    return _hand_sideways(as_context(pos, fps, ctx), "r", on, off)
+    return _hand_sideways(as_context(pos, fps, ctx, clip_starts), "r", on, off)
 
 
 def left_hand_sideways(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1.2,
-                       off: float = 1.0, ctx: PoseContext | None = None) -> np.ndarray:
+                       off: float = 1.0, clip_starts: np.ndarray | None = None,
+                       ctx: PoseContext | None = None) -> np.ndarray:
     """Left hand out to the left side (1) or not (0); mirror of :func:`right_hand_sideways`
     (after Müller, Röder & Clausen 2005), hl thresholds 1.2 / 1.0.
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("left_hand_sideways", on, off, on_above=True)
-    return _hand_sideways(as_context(pos, fps, ctx), "l", on, off)
+    return _hand_sideways(as_context(pos, fps, ctx, clip_starts), "l", on, off)
 
 
 def hands_apart(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 2.5, off: float = 2.0,
+                clip_starts: np.ndarray | None = None,
                 ctx: PoseContext | None = None) -> np.ndarray:
     """Hands far apart sideways (1) or not (0).
 
@@ -494,14 +521,15 @@ def hands_apart(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 2.5, 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("hands_apart", on, off, on_above=True)
-    ctx = as_context(pos, fps, ctx)
+    ctx = as_context(pos, fps, ctx, clip_starts)
     spread = _dot(ctx.rel("l_wrist", "r_wrist"), ctx.shoulder_axis)
-    sw = ctx.shoulder_width
-    return hysteresis(spread, on * sw, off * sw)
+    sw = ctx.unit("shoulder_width")
+    return hysteresis(spread, on * sw, off * sw, clip_starts=ctx.clip_starts)
 
 
 def hands_approaching(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1.4,
                       off: float = 1.2, window: int = 5,
+                      clip_starts: np.ndarray | None = None,
                       ctx: PoseContext | None = None) -> np.ndarray:
     """Hands approaching each other (1) or not (0).
 
@@ -512,13 +540,14 @@ def hands_approaching(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float =
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("hands_approaching", on, off, on_above=True)
-    ctx = as_context(pos, fps, ctx)
-    hl = ctx.humerus_length
-    return hysteresis(-_hands_distance_rate(ctx, window), on * hl, off * hl)
+    ctx = as_context(pos, fps, ctx, clip_starts)
+    hl = ctx.unit("humerus_length")
+    return hysteresis(-_hands_distance_rate(ctx, window), on * hl, off * hl, clip_starts=ctx.clip_starts)
 
 
 def hands_moving_apart(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1.4,
                        off: float = 1.2, window: int = 5,
+                       clip_starts: np.ndarray | None = None,
                        ctx: PoseContext | None = None) -> np.ndarray:
     """Hands moving apart (1) or not (0).
 
@@ -529,13 +558,14 @@ def hands_moving_apart(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("hands_moving_apart", on, off, on_above=True)
-    ctx = as_context(pos, fps, ctx)
-    hl = ctx.humerus_length
-    return hysteresis(_hands_distance_rate(ctx, window), on * hl, off * hl)
+    ctx = as_context(pos, fps, ctx, clip_starts)
+    hl = ctx.unit("humerus_length")
+    return hysteresis(_hands_distance_rate(ctx, window), on * hl, off * hl, clip_starts=ctx.clip_starts)
 
 
 def right_hand_fast(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 2.5, off: float = 2.0,
-                    window: int = 5, ctx: PoseContext | None = None) -> np.ndarray:
+                    window: int = 5, clip_starts: np.ndarray | None = None,
+                    ctx: PoseContext | None = None) -> np.ndarray:
     """Right hand fast (1) or not (0).
 
     Speed of the right wrist over a centred ``window``, in humerus lengths per second: ON
@@ -545,22 +575,24 @@ def right_hand_fast(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 2
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("right_hand_fast", on, off, on_above=True)
-    return _speed_fast(as_context(pos, fps, ctx), "r_wrist", on, off, window)
+    return _speed_fast(as_context(pos, fps, ctx, clip_starts), "r_wrist", on, off, window)
 
 
 def left_hand_fast(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 2.5, off: float = 2.0,
-                   window: int = 5, ctx: PoseContext | None = None) -> np.ndarray:
+                   window: int = 5, clip_starts: np.ndarray | None = None,
+                   ctx: PoseContext | None = None) -> np.ndarray:
     """Left hand fast (1) or not (0); mirror of :func:`right_hand_fast` (Müller, Röder &
     Clausen 2005), hl/s thresholds 2.5 / 2.0.
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("left_hand_fast", on, off, on_above=True)
-    return _speed_fast(as_context(pos, fps, ctx), "l_wrist", on, off, window)
+    return _speed_fast(as_context(pos, fps, ctx, clip_starts), "l_wrist", on, off, window)
 
 
 def right_humerus_abducted(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 30.0,
-                           off: float = 25.0, ctx: PoseContext | None = None) -> np.ndarray:
+                           off: float = 25.0, clip_starts: np.ndarray | None = None,
+                           ctx: PoseContext | None = None) -> np.ndarray:
     """Right upper arm lifted away from the trunk (1) or hanging (0).
 
     Angle between the right humerus (shoulder -> elbow) and the trunk's downward direction
@@ -571,25 +603,27 @@ def right_humerus_abducted(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: fl
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("right_humerus_abducted", on, off, on_above=True)
-    return _humerus_abducted(as_context(pos, fps, ctx), "r", on, off)
+    return _humerus_abducted(as_context(pos, fps, ctx, clip_starts), "r", on, off)
 
 
 def left_humerus_abducted(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 30.0,
-                          off: float = 25.0, ctx: PoseContext | None = None) -> np.ndarray:
+                          off: float = 25.0, clip_starts: np.ndarray | None = None,
+                          ctx: PoseContext | None = None) -> np.ndarray:
     """Left upper arm lifted away from the trunk (1) or hanging (0); mirror of
     :func:`right_humerus_abducted` (Müller, Röder & Clausen 2005), degrees 30 / 25.
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("left_humerus_abducted", on, off, on_above=True)
-    return _humerus_abducted(as_context(pos, fps, ctx), "l", on, off)
+    return _humerus_abducted(as_context(pos, fps, ctx, clip_starts), "l", on, off)
 
 
 # ----------------------------------------------------------------------------------------
 # Müller's relational families: legs
 # ----------------------------------------------------------------------------------------
 def right_knee_bent(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 110.0,
-                    off: float = 120.0, ctx: PoseContext | None = None) -> np.ndarray:
+                    off: float = 120.0, clip_starts: np.ndarray | None = None,
+                    ctx: PoseContext | None = None) -> np.ndarray:
     """Right knee bent (1) or stretched (0).
 
     Angle at the right knee between thigh (knee -> hip) and shank (knee -> ankle), 180 =
@@ -599,22 +633,24 @@ def right_knee_bent(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("right_knee_bent", on, off, on_above=False)
-    return _knee_bent(as_context(pos, fps, ctx), "r", on, off)
+    return _knee_bent(as_context(pos, fps, ctx, clip_starts), "r", on, off)
 
 
 def left_knee_bent(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 110.0,
-                   off: float = 120.0, ctx: PoseContext | None = None) -> np.ndarray:
+                   off: float = 120.0, clip_starts: np.ndarray | None = None,
+                   ctx: PoseContext | None = None) -> np.ndarray:
     """Left knee bent (1) or stretched (0); mirror of :func:`right_knee_bent` (Müller,
     Röder & Clausen 2005), degrees 110 / 120.
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("left_knee_bent", on, off, on_above=False)
-    return _knee_bent(as_context(pos, fps, ctx), "l", on, off)
+    return _knee_bent(as_context(pos, fps, ctx, clip_starts), "l", on, off)
 
 
 def right_femur_abducted(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 50.0,
-                         off: float = 45.0, ctx: PoseContext | None = None) -> np.ndarray:
+                         off: float = 45.0, clip_starts: np.ndarray | None = None,
+                         ctx: PoseContext | None = None) -> np.ndarray:
     """Right thigh lifted away from the trunk line (1) or not (0).
 
     Angle between the right femur (hip -> knee) and the trunk's downward direction (neck ->
@@ -624,22 +660,24 @@ def right_femur_abducted(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: floa
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("right_femur_abducted", on, off, on_above=True)
-    return _femur_abducted(as_context(pos, fps, ctx), "r", on, off)
+    return _femur_abducted(as_context(pos, fps, ctx, clip_starts), "r", on, off)
 
 
 def left_femur_abducted(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 50.0,
-                        off: float = 45.0, ctx: PoseContext | None = None) -> np.ndarray:
+                        off: float = 45.0, clip_starts: np.ndarray | None = None,
+                        ctx: PoseContext | None = None) -> np.ndarray:
     """Left thigh lifted away from the trunk line (1) or not (0); mirror of
     :func:`right_femur_abducted` (Müller, Röder & Clausen 2005), degrees 50 / 45.
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("left_femur_abducted", on, off, on_above=True)
-    return _femur_abducted(as_context(pos, fps, ctx), "l", on, off)
+    return _femur_abducted(as_context(pos, fps, ctx, clip_starts), "l", on, off)
 
 
 def right_foot_raised(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1.2,
-                      off: float = 1.0, ctx: PoseContext | None = None) -> np.ndarray:
+                      off: float = 1.0, clip_starts: np.ndarray | None = None,
+                      ctx: PoseContext | None = None) -> np.ndarray:
     """Right foot raised (1) or not (0).
 
     Height of the right ankle above the lowest body point of the frame, in humerus lengths:
@@ -650,22 +688,24 @@ def right_foot_raised(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float =
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("right_foot_raised", on, off, on_above=True)
-    return _foot_raised(as_context(pos, fps, ctx), "r", on, off)
+    return _foot_raised(as_context(pos, fps, ctx, clip_starts), "r", on, off)
 
 
 def left_foot_raised(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1.2,
-                     off: float = 1.0, ctx: PoseContext | None = None) -> np.ndarray:
+                     off: float = 1.0, clip_starts: np.ndarray | None = None,
+                     ctx: PoseContext | None = None) -> np.ndarray:
     """Left foot raised (1) or not (0); mirror of :func:`right_foot_raised` (Müller, Röder
     & Clausen 2005), hl thresholds 1.2 / 1.0.
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("left_foot_raised", on, off, on_above=True)
-    return _foot_raised(as_context(pos, fps, ctx), "l", on, off)
+    return _foot_raised(as_context(pos, fps, ctx, clip_starts), "l", on, off)
 
 
 def right_foot_sideways(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1.0,
-                        off: float = 0.75, ctx: PoseContext | None = None) -> np.ndarray:
+                        off: float = 0.75, clip_starts: np.ndarray | None = None,
+                        ctx: PoseContext | None = None) -> np.ndarray:
     """Right foot out to the right side (1) or not (0).
 
     Offset of the right ankle from the right hip joint along the hip axis, positive away
@@ -676,21 +716,23 @@ def right_foot_sideways(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("right_foot_sideways", on, off, on_above=True)
-    return _foot_sideways(as_context(pos, fps, ctx), "r", on, off)
+    return _foot_sideways(as_context(pos, fps, ctx, clip_starts), "r", on, off)
 
 
 def left_foot_sideways(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 1.0,
-                       off: float = 0.75, ctx: PoseContext | None = None) -> np.ndarray:
+                       off: float = 0.75, clip_starts: np.ndarray | None = None,
+                       ctx: PoseContext | None = None) -> np.ndarray:
     """Left foot out to the left side (1) or not (0); mirror of :func:`right_foot_sideways`
     (after Müller, Röder & Clausen 2005), hw thresholds 1.0 / 0.75.
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("left_foot_sideways", on, off, on_above=True)
-    return _foot_sideways(as_context(pos, fps, ctx), "l", on, off)
+    return _foot_sideways(as_context(pos, fps, ctx, clip_starts), "l", on, off)
 
 
 def feet_apart(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 2.1, off: float = 1.8,
+               clip_starts: np.ndarray | None = None,
                ctx: PoseContext | None = None) -> np.ndarray:
     """Feet far apart sideways (1) or not (0).
 
@@ -701,13 +743,14 @@ def feet_apart(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 2.1, o
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("feet_apart", on, off, on_above=True)
-    ctx = as_context(pos, fps, ctx)
+    ctx = as_context(pos, fps, ctx, clip_starts)
     spread = _dot(ctx.rel("l_ankle", "r_ankle"), ctx.hip_axis)
-    hw = ctx.hip_width
-    return hysteresis(spread, on * hw, off * hw)
+    hw = ctx.unit("hip_width")
+    return hysteresis(spread, on * hw, off * hw, clip_starts=ctx.clip_starts)
 
 
 def feet_crossed(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.1, off: float = 0.0,
+                 clip_starts: np.ndarray | None = None,
                  ctx: PoseContext | None = None) -> np.ndarray:
     """Feet crossed over (1) or not (0).
 
@@ -718,14 +761,15 @@ def feet_crossed(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.1,
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("feet_crossed", on, off, on_above=True)
-    ctx = as_context(pos, fps, ctx)
+    ctx = as_context(pos, fps, ctx, clip_starts)
     crossing = _dot(ctx.rel("r_ankle", "l_ankle"), ctx.hip_axis)
-    hw = ctx.hip_width
-    return hysteresis(crossing, on * hw, off * hw)
+    hw = ctx.unit("hip_width")
+    return hysteresis(crossing, on * hw, off * hw, clip_starts=ctx.clip_starts)
 
 
 def right_foot_fast(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 2.5, off: float = 2.0,
-                    window: int = 5, ctx: PoseContext | None = None) -> np.ndarray:
+                    window: int = 5, clip_starts: np.ndarray | None = None,
+                    ctx: PoseContext | None = None) -> np.ndarray:
     """Right foot fast (1) or not (0).
 
     Speed of the right ankle over a centred ``window``, in humerus lengths per second: ON
@@ -735,25 +779,27 @@ def right_foot_fast(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 2
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("right_foot_fast", on, off, on_above=True)
-    return _speed_fast(as_context(pos, fps, ctx), "r_ankle", on, off, window)
+    return _speed_fast(as_context(pos, fps, ctx, clip_starts), "r_ankle", on, off, window)
 
 
 def left_foot_fast(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 2.5, off: float = 2.0,
-                   window: int = 5, ctx: PoseContext | None = None) -> np.ndarray:
+                   window: int = 5, clip_starts: np.ndarray | None = None,
+                   ctx: PoseContext | None = None) -> np.ndarray:
     """Left foot fast (1) or not (0); mirror of :func:`right_foot_fast` (Müller, Röder &
     Clausen 2005), hl/s thresholds 2.5 / 2.0.
 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("left_foot_fast", on, off, on_above=True)
-    return _speed_fast(as_context(pos, fps, ctx), "l_ankle", on, off, window)
+    return _speed_fast(as_context(pos, fps, ctx, clip_starts), "l_ankle", on, off, window)
 
 
 # ----------------------------------------------------------------------------------------
 # Müller's relational families: whole body
 # ----------------------------------------------------------------------------------------
 def root_fast(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 2.3, off: float = 2.0,
-              window: int = 5, ctx: PoseContext | None = None) -> np.ndarray:
+              window: int = 5, clip_starts: np.ndarray | None = None,
+              ctx: PoseContext | None = None) -> np.ndarray:
     """Root (pelvis) moving fast (1) or not (0).
 
     Speed of the root over a centred ``window``, in humerus lengths per second: ON at
@@ -763,11 +809,12 @@ def root_fast(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 2.3, of
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("root_fast", on, off, on_above=True)
-    return _speed_fast(as_context(pos, fps, ctx), "root", on, off, window)
+    return _speed_fast(as_context(pos, fps, ctx, clip_starts), "root", on, off, window)
 
 
 def root_slow(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.5, off: float = 1.0,
-              window: int = 5, ctx: PoseContext | None = None) -> np.ndarray:
+              window: int = 5, clip_starts: np.ndarray | None = None,
+              ctx: PoseContext | None = None) -> np.ndarray:
     """Root (pelvis) nearly at rest (1) or moving (0).
 
     Speed of the root over a centred ``window``, in humerus lengths per second: ON at
@@ -778,13 +825,14 @@ def root_slow(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 0.5, of
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("root_slow", on, off, on_above=False)
-    ctx = as_context(pos, fps, ctx)
-    hl = ctx.humerus_length
-    return hysteresis(ctx.speed("root", window), on * hl, off * hl)
+    ctx = as_context(pos, fps, ctx, clip_starts)
+    hl = ctx.unit("humerus_length")
+    return hysteresis(ctx.speed("root", window), on * hl, off * hl, clip_starts=ctx.clip_starts)
 
 
 def spine_horizontal(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 70.0,
-                     off: float = 60.0, ctx: PoseContext | None = None) -> np.ndarray:
+                     off: float = 60.0, clip_starts: np.ndarray | None = None,
+                     ctx: PoseContext | None = None) -> np.ndarray:
     """Trunk near horizontal (1) or upright (0).
 
     Angle between the trunk (root -> neck) and world up, degrees: ON at ``>= on`` (70),
@@ -794,11 +842,11 @@ def spine_horizontal(pos: np.ndarray, fps: float = ANALYSIS_FPS, *, on: float = 
     pos (F, len(ROLES), 3) metres -> (F,) int8 in {0, 1}.
     """
     _check_band("spine_horizontal", on, off, on_above=True)
-    ctx = as_context(pos, fps, ctx)
+    ctx = as_context(pos, fps, ctx, clip_starts)
     trunk = ctx.rel("neck", "root")
     with np.errstate(invalid="ignore", divide="ignore"):
         cos_up = trunk[1] / np.sqrt(_dot(trunk, trunk))
-    return _angle_hysteresis(cos_up, on, off)
+    return _angle_hysteresis(cos_up, on, off, ctx.clip_starts)
 
 
 # ----------------------------------------------------------------------------------------

@@ -10,6 +10,13 @@ Layout: the positions are copied once into ``coords`` of shape (len(ROLES), 3, f
 that every coordinate of every role is one contiguous (frames,) row -- numpy arithmetic on
 contiguous rows is an order of magnitude faster than on the strided ``pos[:, j, k]`` views.
 
+Batches of clips: ``PoseContext(pos, fps, clip_starts)`` describes many clips stacked
+along the frame axis (clip ``c`` from row ``clip_starts[c]``, see :mod:`.clips`). Per-frame
+quantities (facing, axes, floor level) need nothing special; the per-clip ones are computed
+per clip in one vectorised pass -- body units as per-clip medians, velocity windows clipped
+at every clip's ends -- so that every clip's values equal those of a context of that clip
+alone, bit for bit.
+
 Body units (Müller, Röder and Clausen 2005, "Efficient content-based retrieval of motion
 capture data", SIGGRAPH 2005, section 3: thresholds are given relative to the actor's size,
 e.g. in humerus lengths) are medians over frames of one bone length or joint distance, so a
@@ -22,6 +29,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..body import ANALYSIS_FPS, ROLE_INDEX, ROLES
+from .clips import check_clip_starts, clip_lengths, clip_medians, edge_frames
 
 __all__ = [
     "PoseContext",
@@ -86,9 +94,17 @@ def _distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _median(values: np.ndarray) -> float:
     """Median over frames ignoring NaN; NaN for an empty clip (no warning)."""
-    if values.size == 0:
+    nan = np.isnan(values)
+    if nan.all():                       # also the empty clip; np.nanmedian would warn
         return float("nan")
-    return float(np.nanmedian(values)) if np.isnan(values).any() else float(np.median(values))
+    return float(np.nanmedian(values)) if nan.any() else float(np.median(values))
+
+
+def _clip_median(values: np.ndarray, clip_starts: np.ndarray) -> np.ndarray:
+    """(C,) float64 median of each clip's values (one clip: :func:`_median`, a partition)."""
+    if clip_starts.size == 1:
+        return np.array([_median(values)])
+    return clip_medians(values, clip_starts)
 
 
 def _role_rows(pos: np.ndarray, role: str) -> np.ndarray:
@@ -96,54 +112,67 @@ def _role_rows(pos: np.ndarray, role: str) -> np.ndarray:
     return pos[:, ROLE_INDEX[role], :].T
 
 
-def _humerus_length(rows) -> float:
+def _humerus_values(rows) -> np.ndarray:
     left = _distance(rows("l_shoulder"), rows("l_elbow"))
     right = _distance(rows("r_shoulder"), rows("r_elbow"))
-    return _median(0.5 * (left + right))
+    return 0.5 * (left + right)
 
 
-def _femur_length(rows) -> float:
+def _femur_values(rows) -> np.ndarray:
     left = _distance(rows("l_hip"), rows("l_knee"))
     right = _distance(rows("r_hip"), rows("r_knee"))
-    return _median(0.5 * (left + right))
+    return 0.5 * (left + right)
 
 
-def _shoulder_width(rows) -> float:
-    return _median(_distance(rows("l_shoulder"), rows("r_shoulder")))
+def _shoulder_values(rows) -> np.ndarray:
+    return _distance(rows("l_shoulder"), rows("r_shoulder"))
 
 
-def _hip_width(rows) -> float:
-    return _median(_distance(rows("l_hip"), rows("r_hip")))
+def _hip_values(rows) -> np.ndarray:
+    return _distance(rows("l_hip"), rows("r_hip"))
 
 
-def humerus_length(pos: np.ndarray) -> float:
+_UNIT_VALUES = {"humerus_length": _humerus_values, "femur_length": _femur_values,
+                "shoulder_width": _shoulder_values, "hip_width": _hip_values}
+
+
+def _body_unit(pos: np.ndarray, kind: str, clip_starts: np.ndarray | None) -> float | np.ndarray:
+    pos = check_positions(pos)
+    starts = check_clip_starts(clip_starts, pos.shape[0])
+    values = _UNIT_VALUES[kind](lambda r: _role_rows(pos, r))
+    if clip_starts is None:
+        return _median(values)
+    return _clip_median(values, starts) if starts.size else np.zeros(0)
+
+
+def humerus_length(pos: np.ndarray, clip_starts: np.ndarray | None = None) -> float | np.ndarray:
     """Humerus length (shoulder joint to elbow), metres: median over frames of the mean of
     the left and right upper-arm lengths. ``pos``: (F, len(ROLES), 3), metres.
 
-    The unit "hl" of Müller, Röder and Clausen (2005) for distances and speeds."""
-    pos = check_positions(pos)
-    return _humerus_length(lambda r: _role_rows(pos, r))
+    The unit "hl" of Müller, Röder and Clausen (2005) for distances and speeds. With
+    ``clip_starts`` (C,) (clips stacked, see :mod:`.clips`): (C,) float64, one per clip."""
+    return _body_unit(pos, "humerus_length", clip_starts)
 
 
-def femur_length(pos: np.ndarray) -> float:
+def femur_length(pos: np.ndarray, clip_starts: np.ndarray | None = None) -> float | np.ndarray:
     """Femur length (hip joint to knee), metres: median over frames of the mean of the left
-    and right thigh lengths. ``pos``: (F, len(ROLES), 3), metres."""
-    pos = check_positions(pos)
-    return _femur_length(lambda r: _role_rows(pos, r))
+    and right thigh lengths. ``pos``: (F, len(ROLES), 3), metres. With ``clip_starts``:
+    (C,) float64, one per clip."""
+    return _body_unit(pos, "femur_length", clip_starts)
 
 
-def shoulder_width(pos: np.ndarray) -> float:
+def shoulder_width(pos: np.ndarray, clip_starts: np.ndarray | None = None) -> float | np.ndarray:
     """Shoulder width (left to right shoulder joint), metres, median over frames.
-    ``pos``: (F, len(ROLES), 3), metres. The unit "sw" of Müller et al. (2005)."""
-    pos = check_positions(pos)
-    return _shoulder_width(lambda r: _role_rows(pos, r))
+    ``pos``: (F, len(ROLES), 3), metres. The unit "sw" of Müller et al. (2005). With
+    ``clip_starts``: (C,) float64, one per clip."""
+    return _body_unit(pos, "shoulder_width", clip_starts)
 
 
-def hip_width(pos: np.ndarray) -> float:
+def hip_width(pos: np.ndarray, clip_starts: np.ndarray | None = None) -> float | np.ndarray:
     """Hip width (left to right hip joint), metres, median over frames.
-    ``pos``: (F, len(ROLES), 3), metres. The unit "hw" of Müller et al. (2005)."""
-    pos = check_positions(pos)
-    return _hip_width(lambda r: _role_rows(pos, r))
+    ``pos``: (F, len(ROLES), 3), metres. The unit "hw" of Müller et al. (2005). With
+    ``clip_starts``: (C,) float64, one per clip."""
+    return _body_unit(pos, "hip_width", clip_starts)
 
 
 def _unit_horizontal(x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -164,26 +193,32 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v * inv
 
 
-def centred_velocity(x: np.ndarray, fps: float, window: int = 5) -> np.ndarray:
+def centred_velocity(x: np.ndarray, fps: float, window: int = 5,
+                     clip_starts: np.ndarray | None = None) -> np.ndarray:
     """Average velocity over a centred window, along the last axis (frames).
 
     ``v[t] = (x[t + h] - x[t - h]) * fps / (2 h)`` with ``h = window // 2``; near the ends
-    the window is clipped to the clip (one-sided), a one-frame clip has velocity 0.
+    of a clip the window is clipped to the clip (one-sided), a one-frame clip has velocity 0.
 
     Parameters
     ----------
     x : (..., F) float array, e.g. (3, F) coordinates in metres.
     fps : frame rate, frames per second.
     window : odd number of frames >= 3 (5 frames = 1/6 s at 30 fps).
+    clip_starts : (C,) int first frame of each clip when several clips are stacked along
+        the last axis (first 0, strictly increasing); no window crosses a clip boundary.
+        None: one clip.
 
     Returns
     -------
-    (..., F) array of the same dtype, units of ``x`` per second.
+    (..., F) array of the same dtype, units of ``x`` per second; each clip equal to the
+    velocity of its slice alone.
     """
     if window < 3 or window % 2 == 0:
         raise ValueError(f"window: expected an odd number of frames >= 3, got {window!r}")
     n = x.shape[-1]
     h = window // 2
+    starts = check_clip_starts(clip_starts, n)
     v = np.empty_like(x)
     if n < 2:
         v[...] = 0.0
@@ -191,13 +226,24 @@ def centred_velocity(x: np.ndarray, fps: float, window: int = 5) -> np.ndarray:
     if n > 2 * h:
         np.subtract(x[..., 2 * h:], x[..., :-2 * h], out=v[..., h:n - h])
         v[..., h:n - h] *= fps / (2 * h)
-        edge = np.r_[0:h, n - h:n]
+    if starts.size == 1:
+        edge = np.r_[0:h, n - h:n] if n > 2 * h else np.arange(n)
+        lo = np.maximum(edge - h, 0)
+        hi = np.minimum(edge + h, n - 1)
     else:
-        edge = np.arange(n)
-    lo = np.maximum(edge - h, 0)
-    hi = np.minimum(edge + h, n - 1)
-    scale = (fps / (hi - lo)).astype(x.dtype)
+        # Frames whose window would reach past their clip, windows clipped to the clip.
+        edge = edge_frames(starts, n, h)
+        clip = np.searchsorted(starts, edge, side="right") - 1
+        first = starts[clip]
+        last = first + clip_lengths(starts, n)[clip] - 1
+        lo = np.maximum(edge - h, first)
+        hi = np.minimum(edge + h, last)
+    width = hi - lo
+    single = width == 0                       # one-frame clips: velocity 0
+    scale = (fps / np.maximum(width, 1)).astype(x.dtype)
     v[..., edge] = (x[..., hi] - x[..., lo]) * scale
+    if single.any():
+        v[..., edge[single]] = 0.0
     return v
 
 
@@ -208,16 +254,27 @@ class PoseContext:
     ----------
     pos : (F, len(ROLES), 3) float32 or float64, Y-up, metres, roles in ``ROLES`` order.
     fps : frame rate of ``pos`` (frames per second).
+    clip_starts : (C,) int first row of each clip when ``pos`` stacks several clips (first
+        0, strictly increasing, see :mod:`.clips`); None: ``pos`` is one clip.
 
     All rows returned are contiguous (F,) or (3, F) arrays in the dtype of ``pos``
     (float32 stays float32; anything else becomes float64). Do not modify them.
+    Per-clip quantities come in two forms: ``humerus_lengths`` etc. are (C,) float64 (one
+    per clip), :meth:`unit` gives a float for a one-clip context and the (C,) array
+    otherwise (the form :func:`.hysteresis.hysteresis` thresholds take), and
+    ``humerus_length`` etc. a float for one clip and a per-frame (F,) float64 array (each
+    frame its clip's value) for several, so that ``x / ctx.humerus_length`` works on both.
     """
 
-    def __init__(self, pos: np.ndarray, fps: float = ANALYSIS_FPS):
+    def __init__(self, pos: np.ndarray, fps: float = ANALYSIS_FPS, clip_starts: np.ndarray | None = None):
         self.pos = check_positions(pos, fps)
         self.fps = float(fps)
         self.n_frames = int(self.pos.shape[0])
         self.dtype = self.pos.dtype
+        self.clip_starts = check_clip_starts(clip_starts, self.n_frames)
+        self.clip_starts.setflags(write=False)
+        self.n_clips = int(self.clip_starts.size)
+        self.clip_lengths = clip_lengths(self.clip_starts, self.n_frames)
         self.coords = _transpose_roles(self.pos)
         self._memo: dict = {}
 
@@ -225,6 +282,15 @@ class PoseContext:
         if key not in self._memo:
             self._memo[key] = compute()
         return self._memo[key]
+
+    def per_frame(self, per_clip: np.ndarray) -> np.ndarray:
+        """(F,) the value of each frame's clip, from (C,) values (one per clip)."""
+        return np.repeat(np.asarray(per_clip), self.clip_lengths)
+
+    def same_clips(self, clip_starts: np.ndarray | None) -> bool:
+        """Whether ``clip_starts`` (None: one clip) describes this context's clips."""
+        starts = check_clip_starts(clip_starts, self.n_frames)
+        return bool(np.array_equal(starts, self.clip_starts))
 
     # --- positions -----------------------------------------------------------------
     def p(self, role: str) -> np.ndarray:
@@ -281,31 +347,76 @@ class PoseContext:
         return self._cached("spine_up", lambda: _unit(self.rel("neck", "chest")))
 
     # --- body units ----------------------------------------------------------------
-    @property
-    def humerus_length(self) -> float:
-        """Humerus length, metres (see :func:`humerus_length`)."""
-        return self._cached("humerus_length", lambda: _humerus_length(self.p))
+    def _clip_unit(self, kind: str) -> np.ndarray:
+        def compute():
+            arr = _clip_median(_UNIT_VALUES[kind](self.p), self.clip_starts) if self.n_clips else np.zeros(0)
+            arr.setflags(write=False)
+            return arr
+        return self._cached(("clip_unit", kind), compute)
+
+    def unit(self, kind: str) -> float | np.ndarray:
+        """A body unit per clip: ``kind`` one of "humerus_length", "femur_length",
+        "shoulder_width", "hip_width"; metres. A float for a one-clip context (NaN for an
+        empty one), else (C,) float64, one per clip."""
+        if kind not in _UNIT_VALUES:
+            raise ValueError(f"unknown body unit {kind!r}; units are {sorted(_UNIT_VALUES)}")
+        if self.n_clips <= 1:
+            values = self._clip_unit(kind)
+            return float(values[0]) if values.size else float("nan")
+        return self._clip_unit(kind)
+
+    def _frame_unit(self, kind: str) -> float | np.ndarray:
+        if self.n_clips <= 1:
+            return self.unit(kind)
+        return self._cached(("frame_unit", kind), lambda: self.per_frame(self._clip_unit(kind)))
 
     @property
-    def femur_length(self) -> float:
-        """Femur length, metres (see :func:`femur_length`)."""
-        return self._cached("femur_length", lambda: _femur_length(self.p))
+    def humerus_length(self) -> float | np.ndarray:
+        """Humerus length, metres (see :func:`humerus_length`): a float for one clip, (F,)
+        per frame for several."""
+        return self._frame_unit("humerus_length")
 
     @property
-    def shoulder_width(self) -> float:
-        """Shoulder width, metres (see :func:`shoulder_width`)."""
-        return self._cached("shoulder_width", lambda: _shoulder_width(self.p))
+    def femur_length(self) -> float | np.ndarray:
+        """Femur length, metres (see :func:`femur_length`): float for one clip, (F,) for several."""
+        return self._frame_unit("femur_length")
 
     @property
-    def hip_width(self) -> float:
-        """Hip width, metres (see :func:`hip_width`)."""
-        return self._cached("hip_width", lambda: _hip_width(self.p))
+    def shoulder_width(self) -> float | np.ndarray:
+        """Shoulder width, metres (see :func:`shoulder_width`): float for one clip, (F,) for several."""
+        return self._frame_unit("shoulder_width")
+
+    @property
+    def hip_width(self) -> float | np.ndarray:
+        """Hip width, metres (see :func:`hip_width`): float for one clip, (F,) for several."""
+        return self._frame_unit("hip_width")
+
+    @property
+    def humerus_lengths(self) -> np.ndarray:
+        """(C,) float64 humerus length of each clip, metres."""
+        return self._clip_unit("humerus_length")
+
+    @property
+    def femur_lengths(self) -> np.ndarray:
+        """(C,) float64 femur length of each clip, metres."""
+        return self._clip_unit("femur_length")
+
+    @property
+    def shoulder_widths(self) -> np.ndarray:
+        """(C,) float64 shoulder width of each clip, metres."""
+        return self._clip_unit("shoulder_width")
+
+    @property
+    def hip_widths(self) -> np.ndarray:
+        """(C,) float64 hip width of each clip, metres."""
+        return self._clip_unit("hip_width")
 
     # --- motion --------------------------------------------------------------------
     def velocity(self, role: str, window: int = 5) -> np.ndarray:
-        """(3, F) velocity of a role, m/s, averaged over a centred window of frames."""
+        """(3, F) velocity of a role, m/s, averaged over a centred window of frames
+        (clipped at each clip's ends, see :func:`centred_velocity`)."""
         return self._cached(("velocity", role, window),
-                            lambda: centred_velocity(self.p(role), self.fps, window))
+                            lambda: centred_velocity(self.p(role), self.fps, window, self.clip_starts))
 
     def speed(self, role: str, window: int = 5) -> np.ndarray:
         """(F,) speed of a role, m/s, over a centred window of frames."""
@@ -326,14 +437,18 @@ class PoseContext:
         return self._cached(("forward_velocity", role, window), compute)
 
 
-def as_context(pos: np.ndarray, fps: float, ctx: PoseContext | None) -> PoseContext:
-    """The context a feature works on: ``ctx`` if given (it must describe ``pos``), else a new one."""
+def as_context(pos: np.ndarray, fps: float, ctx: PoseContext | None,
+               clip_starts: np.ndarray | None = None) -> PoseContext:
+    """The context a feature works on: ``ctx`` if given (it must describe ``pos`` and, when
+    ``clip_starts`` is given, the same clips), else a new one of ``pos`` and ``clip_starts``."""
     if ctx is None:
-        return PoseContext(pos, fps)
+        return PoseContext(pos, fps, clip_starts)
     n = np.shape(pos)[0] if pos is not None else ctx.n_frames
     if n != ctx.n_frames or float(fps) != ctx.fps:
         raise ValueError(
             f"ctx describes {ctx.n_frames} frames at {ctx.fps} fps, but pos has {n} frames at {fps} fps")
+    if clip_starts is not None and not ctx.same_clips(clip_starts):
+        raise ValueError(f"ctx describes {ctx.n_clips} clip(s) starting at other rows than clip_starts")
     return ctx
 
 

@@ -6,6 +6,14 @@ that also accepts a keyword ``ctx`` receives the call's shared :class:`PoseConte
 quantities several features need (facing direction, body units, velocities) are computed
 once per :func:`compute_features` call.
 
+Many clips at once: ``compute_features(pos, fps, set, clip_starts)`` evaluates clips
+stacked along the frame axis (clip ``c`` from row ``clip_starts[c]``) with every clip's
+result exactly that of computing it alone. A function that accepts a keyword
+``clip_starts`` (every built-in feature does) is called once for all clips and must keep
+per-clip semantics itself (the helpers of :mod:`.clips`, :mod:`.hysteresis` and the
+context's per-clip body units and velocities do); any other function -- a per-frame
+test needs nothing more, but the registry cannot know that -- is called clip by clip.
+
 A *feature set* is a named, ordered list of features plus the joint roles it covers (a
 partial figure in the thesis's sense, e.g. ``legs = [F1, F2]`` over hips, knees, ankles and
 toes). Segmenting and indexing work on one feature set at a time.
@@ -38,6 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..body import ANALYSIS_FPS, ROLES
+from .clips import check_clip_starts
 from .context import PoseContext, check_positions, roles_exist
 
 __all__ = [
@@ -57,13 +66,17 @@ __all__ = [
 FeatureFunction = Callable[..., np.ndarray]
 
 
-def _accepts_ctx(fn: FeatureFunction) -> bool:
+def _accepts_keyword(fn: FeatureFunction, name: str) -> bool:
     try:
         params = inspect.signature(fn).parameters
     except (TypeError, ValueError):  # builtins without a signature
         return False
-    return "ctx" in params and params["ctx"].kind in (
+    return name in params and params[name].kind in (
         inspect.Parameter.KEYWORD_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+
+
+def _accepts_ctx(fn: FeatureFunction) -> bool:
+    return _accepts_keyword(fn, "ctx")
 
 
 def _check_values(values: Sequence[int], name: str) -> tuple[int, ...]:
@@ -91,10 +104,12 @@ class FeatureSpec:
     """One registered feature.
 
     name : unique name ("F1" .. "F4" for the thesis's Table 1, snake_case otherwise).
-    fn : ``fn(pos, fps[, ctx=...]) -> (F,)`` integer array.
+    fn : ``fn(pos, fps[, clip_starts=...][, ctx=...]) -> (F,)`` integer array.
     joints : roles whose positions the feature reads (``workbench.body.ROLES`` names).
     values : the values it takes, ``(0, 1)`` for boolean, ``(0, 1, 2)`` for ternary.
     description : one line, shown in tables and the feature browser.
+    uses_context : ``fn`` takes the shared :class:`PoseContext` as keyword ``ctx``.
+    batched : ``fn`` takes ``clip_starts`` and evaluates stacked clips in one call.
     """
 
     name: str
@@ -103,6 +118,7 @@ class FeatureSpec:
     values: tuple[int, ...] = (0, 1)
     description: str = ""
     uses_context: bool = field(default=False, repr=False)
+    batched: bool = field(default=False, repr=False)
 
     @property
     def cardinality(self) -> int:
@@ -165,7 +181,8 @@ class FeatureRegistry:
         Parameters
         ----------
         name : unique feature name.
-        fn : ``fn(pos, fps) -> (F,)`` integers (may take a keyword ``ctx``, see module doc).
+        fn : ``fn(pos, fps) -> (F,)`` integers (may take keywords ``ctx`` and
+            ``clip_starts``, see module doc).
         joints : roles the feature reads.
         values : ``(0, 1)`` (boolean, default) or ``(0, 1, ..., k-1)``.
         description : one line.
@@ -186,7 +203,8 @@ class FeatureRegistry:
                 raise ValueError(f"feature {name!r} is already registered; pass replace=True to replace it")
             self._features[name] = FeatureSpec(
                 name=name, fn=func, joints=joints, values=vals,
-                description=str(description), uses_context=_accepts_ctx(func))
+                description=str(description), uses_context=_accepts_ctx(func),
+                batched=_accepts_keyword(func, "clip_starts"))
             return func
 
         return decorate if fn is None else decorate(fn)
@@ -262,14 +280,18 @@ class FeatureRegistry:
         pos: np.ndarray,
         fps: float = ANALYSIS_FPS,
         feature_set: str | FeatureSet = "table1",
+        clip_starts: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Evaluate a feature set on canonical positions.
+        """Evaluate a feature set on canonical positions of one clip or many stacked clips.
 
         Parameters
         ----------
         pos : (F, len(ROLES), 3) float32 or float64, Y-up, metres, roles in ``ROLES`` order.
         fps : frame rate of ``pos`` (frames per second; the analysis rate is 30).
         feature_set : a registered set name or a :class:`FeatureSet`.
+        clip_starts : (C,) int first row of each clip when ``pos`` is the concatenation of
+            several clips (first 0, strictly increasing, every clip >= 1 frame); None: one
+            clip. Rows of clip ``c`` equal ``compute_features`` of that clip alone.
 
         Returns
         -------
@@ -280,14 +302,36 @@ class FeatureRegistry:
         specs = [self.feature(n) for n in fs.features]
         pos = check_positions(pos, fps)
         n = pos.shape[0]
+        starts = check_clip_starts(clip_starts, n)
         out = np.empty((n, len(specs)), dtype=np.int8)
         if n == 0:
             return out
-        ctx = PoseContext(pos, fps) if any(s.uses_context for s in specs) else None
-        for j, spec in enumerate(specs):
-            col = spec.fn(pos, fps, ctx=ctx) if spec.uses_context else spec.fn(pos, fps)
-            out[:, j] = _checked_column(col, spec, n)
+        one_clip = starts.size == 1
+        whole = [j for j, s in enumerate(specs) if one_clip or s.batched]
+        ctx = PoseContext(pos, fps, starts) if any(specs[j].uses_context for j in whole) else None
+        for j in whole:
+            out[:, j] = self._evaluate(specs[j], pos, fps, None if one_clip else starts, ctx)
+        rest = [j for j in range(len(specs)) if j not in whole]
+        if rest:
+            # Features that cannot take clip_starts: clip by clip, one context per clip.
+            bounds = np.append(starts, n)
+            needs_ctx = any(specs[j].uses_context for j in rest)
+            for a, b in zip(bounds[:-1], bounds[1:]):       # loop over clips: fallback only
+                clip = pos[a:b]
+                clip_ctx = PoseContext(clip, fps) if needs_ctx else None
+                for j in rest:
+                    out[a:b, j] = self._evaluate(specs[j], clip, fps, None, clip_ctx)
         return out
+
+    @staticmethod
+    def _evaluate(spec: FeatureSpec, pos: np.ndarray, fps: float, starts: np.ndarray | None,
+                  ctx: PoseContext | None) -> np.ndarray:
+        kwargs: dict = {}
+        if spec.uses_context:
+            kwargs["ctx"] = ctx
+        if spec.batched and starts is not None:
+            kwargs["clip_starts"] = starts
+        return _checked_column(spec.fn(pos, fps, **kwargs), spec, pos.shape[0])
 
 
 def _checked_column(col, spec: FeatureSpec, n: int) -> np.ndarray:
@@ -348,8 +392,10 @@ def feature_set(name: str | FeatureSet) -> FeatureSet:
 
 
 def compute_features(pos: np.ndarray, fps: float = ANALYSIS_FPS,
-                     feature_set: str | FeatureSet = "table1") -> np.ndarray:
+                     feature_set: str | FeatureSet = "table1",
+                     clip_starts: np.ndarray | None = None) -> np.ndarray:
     """Evaluate a feature set of the default registry: (F, n_features) int8.
 
-    See :meth:`FeatureRegistry.compute_features`."""
-    return DEFAULT_REGISTRY.compute_features(pos, fps, feature_set)
+    ``clip_starts`` (C,): first row of each clip when ``pos`` stacks several clips, each
+    evaluated as if alone. See :meth:`FeatureRegistry.compute_features`."""
+    return DEFAULT_REGISTRY.compute_features(pos, fps, feature_set, clip_starts)
