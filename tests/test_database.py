@@ -375,11 +375,14 @@ def test_broken_files_are_skipped_with_their_reason(tmp_path, mocap_dir):
     amc.mkdir()
     shutil.copyfile(mocap_dir / "cmu_asfamc/07_05.amc", amc / "lonely_01.amc")   # unlisted, no lonely.asf
     shutil.copyfile(mocap_dir / "cmu_asfamc/09_06.amc", amc / "09_06.amc")       # listed, its 09.asf absent
+    # a readable file whose skeleton has no size: every OFFSET zero (features would divide by 0)
+    text = (mocap_dir / "cmu_bfa_m21/content_walk.bvh").read_text()
+    (bfa / "broken_pointlike.bvh").write_text(re.sub(r"OFFSET [^\n]*", "OFFSET 0 0 0", text))
 
     report = build_database(data, db_dir, progress=False)
 
     reasons = {s["file"]: s["reason"] for s in report.skipped}
-    assert len(report.skipped) == len(reasons) == 7
+    assert len(report.skipped) == len(reasons) == 8
     expected = {
         "cmu_bfa_m21/broken_truncated.bvh": r"broken_truncated\.bvh:\d+: frame \d+ has \d+ values, the hierarchy defines 66",
         "cmu_bfa_m21/broken_empty.bvh": r"broken_empty\.bvh: empty file",
@@ -388,6 +391,7 @@ def test_broken_files_are_skipped_with_their_reason(tmp_path, mocap_dir):
         "cmu_bfa_m21/content_kick.bvh": r"^cmu_bfa_m21/content_kick\.bvh: sha256 [0-9a-f]{12}\.\.\. differs from the manifest's",
         "cmu_asfamc/lonely_01.amc": r"lonely_01\.amc: no skeleton file lonely\.asf beside the AMC",
         "cmu_asfamc/09_06.amc": r"^cmu_asfamc/09_06\.amc: its skeleton cmu_asfamc/09\.asf \(from the manifest\) is not in the data folder",
+        "cmu_bfa_m21/broken_pointlike.bvh": r"^cmu_bfa_m21/broken_pointlike\.bvh: cannot compute features: humerus is 0 cm",
     }
     assert set(reasons) == set(expected)
     for file, pattern in expected.items():

@@ -134,3 +134,27 @@ def analysis_to_native(frames: np.ndarray, analysis_fps: float, native_fps: floa
     """Map analysis-rate frame indices to the nearest native frame index (clipped)."""
     native = np.rint(np.asarray(frames, dtype=np.float64) * (native_fps / analysis_fps)).astype(np.int64)
     return np.clip(native, 0, max(n_native - 1, 0))
+
+
+# Body lengths every feature's units depend on, and the least a real body has (metres).
+_UNIT_BONES = {"humerus": ("l_shoulder", "l_elbow"), "femur": ("l_hip", "l_knee"),
+               "hip width": ("l_hip", "r_hip"), "shoulder width": ("l_shoulder", "r_shoulder")}
+MIN_BODY_LENGTH_M = 0.02
+
+
+def body_problem(canonical: np.ndarray) -> str | None:
+    """Why canonical positions ``(F, R, 3)`` cannot carry features, or None if they can.
+
+    Features measure thresholds in body units (humerus length, hip width, ...); a skeleton
+    whose mapped joints coincide (zero offsets, a wrong role mapping, a unit off by 100x)
+    would divide by zero there, so the database build skips such a file with this reason.
+    """
+    if canonical.shape[0] == 0:
+        return "no frames at the analysis rate"
+    if not np.isfinite(canonical).all():
+        return "non-finite joint positions"
+    for name, (a, b) in _UNIT_BONES.items():
+        length = float(np.median(np.linalg.norm(canonical[:, ROLE_INDEX[a]] - canonical[:, ROLE_INDEX[b]], axis=-1)))
+        if length < MIN_BODY_LENGTH_M:
+            return f"{name} is {length * 100:.2g} cm: mapped joints coincide or the unit is wrong"
+    return None

@@ -49,7 +49,7 @@ except ImportError:          # pragma: no cover
 import numpy as np
 import pandas as pd
 
-from .body import ANALYSIS_FPS, ROLES, BodyMap, canonical_positions
+from .body import ANALYSIS_FPS, ROLES, BodyMap, body_problem, canonical_positions
 from .durable import atomic_write_bytes, fsync_dir, sha256_file
 from .errors import MotionFileError
 from .io import load_motion
@@ -523,6 +523,9 @@ def _read_and_cache(path: Path, rel: str, recipe: dict[str, Any], asf: Path | No
     if spec is not None:
         body = recipe["body"]
         canonical = canonical_positions(motion, body_map_for(spec, body["unit"]), fps=recipe["analysis_fps"])
+        problem = body_problem(canonical)
+        if problem is not None:
+            raise MotionFileError(rel, None, f"cannot compute features: {problem}")
     meta = {"cache_format": CACHE_FORMAT, "path": rel, "sha256": sha, "fps": motion.fps,
             "frames": motion.n_frames, "joints": motion.n_joints, "analysis_fps": recipe["analysis_fps"],
             "analysis_frames": 0 if canonical is None else int(canonical.shape[0])}
