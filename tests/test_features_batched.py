@@ -19,18 +19,10 @@ from workbench.body import ROLE_INDEX, ROLES
 from workbench.features import registry as registry_module
 from workbench.features.clips import check_clip_starts, clip_medians, edge_frames
 from workbench.features.context import PoseContext, centred_velocity
-from workbench.features.synthetic import synthetic_walk
+from workbench.features.synthetic import T_POSE, synthetic_walk
 from workbench.retrieval_build import compute_clip_features
 
 FPS = 30.0
-T_POSE = {
-    "root": (0.0, 1.00, 0.0), "spine": (0.0, 1.10, 0.0), "chest": (0.0, 1.30, 0.0),
-    "neck": (0.0, 1.50, 0.0), "head": (0.0, 1.65, 0.0),
-    "l_shoulder": (0.2, 1.45, 0.0), "l_elbow": (0.5, 1.45, 0.0), "l_wrist": (0.75, 1.45, 0.0),
-    "r_shoulder": (-0.2, 1.45, 0.0), "r_elbow": (-0.5, 1.45, 0.0), "r_wrist": (-0.75, 1.45, 0.0),
-    "l_hip": (0.1, 0.95, 0.0), "l_knee": (0.1, 0.50, 0.0), "l_ankle": (0.1, 0.08, 0.0), "l_toes": (0.1, 0.0, 0.15),
-    "r_hip": (-0.1, 0.95, 0.0), "r_knee": (-0.1, 0.50, 0.0), "r_ankle": (-0.1, 0.08, 0.0), "r_toes": (-0.1, 0.0, 0.15),
-}
 
 
 def t_pose(n_frames: int = 1, scale: float = 1.0) -> np.ndarray:

@@ -40,7 +40,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import inspect
-import io
 import json
 import os
 import time
@@ -52,6 +51,7 @@ import numpy as np
 import pandas as pd
 
 from .body import ROLES
+from .durable import atomic_open
 from .features import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
 from .index import InvertedIndex
 from .segments import segments_from_clips
@@ -308,18 +308,8 @@ def _read_feature_cache(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def _write_feature_cache(path: Path, keys: np.ndarray, offsets: np.ndarray, values: np.ndarray) -> None:
-    buf = io.BytesIO()
-    np.savez(buf, format=np.array(FEATURE_CACHE_FORMAT), keys=keys, offsets=offsets, values=values)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(buf.getvalue())
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_open(path) as f:
+        np.savez(f, format=np.array(FEATURE_CACHE_FORMAT), keys=keys, offsets=offsets, values=values)
 
 
 def _gather_rows(src_offsets: np.ndarray, src_index: np.ndarray) -> np.ndarray:
@@ -439,13 +429,9 @@ def index_for_set(fs: FeatureSet, segments: pd.DataFrame, clip_ids: Sequence[str
 
 
 def _atomic_parquet(df: pd.DataFrame, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        df.to_parquet(tmp, index=False)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    # Not fsynced here: the build fsyncs the whole generation once before it commits it.
+    with atomic_open(path, durable=False) as f:
+        df.to_parquet(f, index=False)
 
 
 def build_retrieval_tables(

@@ -20,6 +20,18 @@ _FEMUR, _TIBIA, _HUMERUS, _FOREARM = 0.45, 0.42, 0.30, 0.26
 _HIP_HALF, _SHOULDER_HALF = 0.09, 0.19
 
 
+# A standing T-pose facing +Z, in metres (Y-up): humerus 0.30 m, hip width 0.20 m. Unit
+# tests build exact poses from it.
+T_POSE = {
+    "root": (0.0, 1.00, 0.0), "spine": (0.0, 1.10, 0.0), "chest": (0.0, 1.30, 0.0),
+    "neck": (0.0, 1.50, 0.0), "head": (0.0, 1.65, 0.0),
+    "l_shoulder": (0.2, 1.45, 0.0), "l_elbow": (0.5, 1.45, 0.0), "l_wrist": (0.75, 1.45, 0.0),
+    "r_shoulder": (-0.2, 1.45, 0.0), "r_elbow": (-0.5, 1.45, 0.0), "r_wrist": (-0.75, 1.45, 0.0),
+    "l_hip": (0.1, 0.95, 0.0), "l_knee": (0.1, 0.50, 0.0), "l_ankle": (0.1, 0.08, 0.0), "l_toes": (0.1, 0.0, 0.15),
+    "r_hip": (-0.1, 0.95, 0.0), "r_knee": (-0.1, 0.50, 0.0), "r_ankle": (-0.1, 0.08, 0.0), "r_toes": (-0.1, 0.0, 0.15),
+}
+
+
 def synthetic_walk(
     n_frames: int,
     fps: float = ANALYSIS_FPS,
