@@ -8,7 +8,7 @@ source.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
@@ -62,7 +62,6 @@ class BodyMap:
     unit_to_metres: float = 0.01
     rest_fix_euler_deg: tuple[str, tuple[float, float, float]] | None = None
     name: str = ""
-    extra: Mapping[str, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         unknown = set(self.roles) - set(ROLES)
@@ -128,12 +127,6 @@ def resample_positions(positions: np.ndarray, fps_in: float, fps_out: float) -> 
     i0 = np.minimum(np.floor(pos).astype(np.int64), n - 2)
     alpha = (pos - i0).reshape((-1,) + (1,) * (positions.ndim - 1))
     return positions[i0] * (1 - alpha) + positions[i0 + 1] * alpha
-
-
-def analysis_to_native(frames: np.ndarray, analysis_fps: float, native_fps: float, n_native: int) -> np.ndarray:
-    """Map analysis-rate frame indices to the nearest native frame index (clipped)."""
-    native = np.rint(np.asarray(frames, dtype=np.float64) * (native_fps / analysis_fps)).astype(np.int64)
-    return np.clip(native, 0, max(n_native - 1, 0))
 
 
 # Body lengths every feature's units depend on, and the least a real body has (metres).

@@ -29,7 +29,6 @@ working), older ones and cache entries neither of them uses are removed.
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import os
 import re
@@ -50,7 +49,7 @@ import numpy as np
 import pandas as pd
 
 from .body import ANALYSIS_FPS, ROLES, BodyMap, body_problem, canonical_positions
-from .durable import atomic_write_bytes, fsync_dir, sha256_file
+from .durable import atomic_open, atomic_write_bytes, fsync_dir, sha256_file
 from .errors import MotionFileError
 from .io import load_motion
 from .io.manifest import FileEntry, Manifest, SourceSpec, default_manifest_path, load_manifest
@@ -130,9 +129,9 @@ def _write_cache(path: Path, motion: Motion, canonical: np.ndarray | None, meta:
     }
     if canonical is not None:
         arrays["canonical"] = canonical.astype(np.float32)
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    atomic_write_bytes(path, buf.getvalue(), durable=False)
+    # not fsynced here: the build fsyncs every new entry once, before a generation uses it
+    with atomic_open(path, durable=False) as f:
+        np.savez(f, **arrays)
 
 
 def _read_cache_entry(path: Path) -> tuple[dict, np.ndarray | None] | None:
@@ -389,7 +388,10 @@ def _commit_generation(db_dir: Path, report: BuildReport, clips: pd.DataFrame, c
         (tmp / "meta.json").write_text(json.dumps({
             "format": DB_FORMAT, "analysis_fps": analysis_fps, "roles": list(ROLES),
             "manifest": man.path, "data_dir": str(data_dir.resolve())}))
-        _build_retrieval(tmp, clips, canonical, analysis_fps)
+        # segments and inverted lists per feature set, beside the clips table
+        from .retrieval_build import build_retrieval_tables
+
+        build_retrieval_tables(tmp, clips, canonical, analysis_fps)
         report.seconds = round(time.perf_counter() - t0, 3)
         (tmp / "build_report.json").write_text(json.dumps(report.to_json(), indent=1))
         for p in sorted(tmp.rglob("*"), reverse=True):   # files before the folders holding them
@@ -531,13 +533,6 @@ def _read_and_cache(path: Path, rel: str, recipe: dict[str, Any], asf: Path | No
             "analysis_frames": 0 if canonical is None else int(canonical.shape[0])}
     _write_cache(cache_path, motion, canonical, meta)
     return meta, canonical
-
-
-def _build_retrieval(gen_dir: Path, clips: pd.DataFrame, canonical: np.ndarray, analysis_fps: float) -> None:
-    """Segments and inverted lists per feature set (see :mod:`workbench.retrieval_build`)."""
-    from .retrieval_build import build_retrieval_tables
-
-    build_retrieval_tables(gen_dir, clips, canonical, analysis_fps)
 
 
 # ----------------------------------------------------------------------------------------

@@ -572,6 +572,21 @@ def native_to_analysis(start: int, end: int, native_fps: float, analysis_fps: fl
     return max(a, 0), min(max(b, a), n_analysis - 1)
 
 
+def _excerpt(db: "MotionDatabase", clip_id: str, start_frame: int | None, end_frame: int | None,
+             n_analysis: int) -> tuple[int, int, int, int]:
+    """Native frames ``(s, e)`` of an excerpt (default: the whole clip; checked) and the
+    analysis frames ``(a, b)`` covering them, all inclusive."""
+    row = db.clip(clip_id)
+    n_native = int(row["frames"])
+    s = 0 if start_frame is None else int(start_frame)
+    e = n_native - 1 if end_frame is None else int(end_frame)
+    if not 0 <= s <= e < n_native:
+        raise ValueError(f"clip {clip_id!r}: frames {s}..{e} outside its native frames 0..{n_native - 1} "
+                         "(or start after end)")
+    a, b = native_to_analysis(s, e, float(row["fps"]), db.analysis_fps, n_analysis)
+    return s, e, a, b
+
+
 def query_from_clip(
     db: "MotionDatabase",
     clip_id: str,
@@ -589,15 +604,8 @@ def query_from_clip(
     ``start_frame`` .. ``end_frame`` are the clip's NATIVE frames, inclusive (as in hits
     tables; default: the whole clip). The excerpt's features are the clip's own stored ones
     (computed on the whole clip, so body units and hysteresis states match the database)."""
-    row = db.clip(clip_id)
     values = clip_feature_values(db, clip_id, feature_set, registry)
-    n_native = int(row["frames"])
-    s = 0 if start_frame is None else int(start_frame)
-    e = n_native - 1 if end_frame is None else int(end_frame)
-    if not 0 <= s <= e < n_native:
-        raise ValueError(f"clip {clip_id!r}: frames {s}..{e} outside its native frames 0..{n_native - 1} "
-                         "(or start after end)")
-    a, b = native_to_analysis(s, e, float(row["fps"]), db.analysis_fps, values.shape[0])
+    s, e, a, b = _excerpt(db, clip_id, start_frame, end_frame, values.shape[0])
     return query_from_values(values[a:b + 1], feature_set, fuzzy, mask=mask, min_frames=min_frames,
                              analysis_fps=db.analysis_fps, clip_id=clip_id,
                              description=f"{clip_id} frames {s}..{e}", registry=registry)
@@ -799,14 +807,8 @@ def dtw_search_database(
     from .evaluate import dtw_search, facing_trajectory
 
     fs = _resolve_set(feature_set, registry)
-    row = db.clip(clip_id)
     pos = db.canonical(clip_id)
-    n_native = int(row["frames"])
-    s = 0 if start_frame is None else int(start_frame)
-    e = n_native - 1 if end_frame is None else int(end_frame)
-    if not 0 <= s <= e < n_native:
-        raise ValueError(f"clip {clip_id!r}: frames {s}..{e} outside its native frames 0..{n_native - 1}")
-    a, b = native_to_analysis(s, e, float(row["fps"]), db.analysis_fps, pos.shape[0])
+    _, _, a, b = _excerpt(db, clip_id, start_frame, end_frame, pos.shape[0])
     query = facing_trajectory(pos[a:b + 1], [ROLE_INDEX[r] for r in fs.joints])
     trajectories, ids = database_trajectories(db, fs.joints)
     if exclude_clip:
