@@ -22,7 +22,7 @@ segments each): ``db.search`` (query to hits table) against
 precomputed for both, as the index is); ``speedup_vs_dtw`` is the ratio of the medians.
 
 Usage: ``python benchmarks/bench_retrieval.py [--frames 1000000] [--runs 3] [--queries 200]
-[--dtw-queries 20] [--per-clip-frames 100000] [--db DB] [--json]``. Without ``--db`` the
+[--dtw-queries 200] [--per-clip-frames 100000] [--db DB] [--json]``. Without ``--db`` the
 corpus database is built in a temporary folder from ``../shared/mocap``.
 Targets: table1 >= 1,000,000 frames/s, catalogue >= 200,000 frames/s; median query < 1 ms,
 p99 < 10 ms; >= 1000x faster than subsequence DTW.
@@ -110,6 +110,12 @@ def synthetic_database(db: wb.MotionDatabase, frames: int, seed: int) -> tuple[n
     return canonical, clips
 
 
+def synthetic_ids(n: int) -> np.ndarray:
+    """Clip ids of the synthetic database: zero-padded, so their sorted order is the clips'
+    order, as a database build lays out its index (hits then need no sort)."""
+    return np.array([f"{i:06d}" for i in range(n)])
+
+
 def features_and_segments(canonical: np.ndarray, clips: pd.DataFrame, name: str,
                           starts: np.ndarray | None = None, lengths: np.ndarray | None = None,
                           batch_frames: int = BATCH_FRAMES) -> pd.DataFrame:
@@ -119,7 +125,7 @@ def features_and_segments(canonical: np.ndarray, clips: pd.DataFrame, name: str,
     s = clips["analysis_start"].to_numpy(np.int64) if starts is None else starts
     n = clips["analysis_frames"].to_numpy(np.int64) if lengths is None else lengths
     values = compute_clip_features(canonical, s, n, 30.0, fs.features, batch_frames=batch_frames)
-    feats = ClipFeatures(fs.features, np.arange(s.size).astype(str), np.concatenate([[0], np.cumsum(n)]), values)
+    feats = ClipFeatures(fs.features, synthetic_ids(s.size), np.concatenate([[0], np.cumsum(n)]), values)
     return segments_from_clips(feats.clip_ids, name, feats.split(values), fs.cardinalities, fs.features, 30.0, 30.0)
 
 
@@ -215,7 +221,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--frames", type=int, default=1_000_000, help="analysis frames of the synthetic database")
     parser.add_argument("--catalogue-runs", type=int, default=1, help="timed runs of the 40-feature catalogue")
     parser.add_argument("--queries", type=int, default=200, help="random fuzzy queries on the synthetic index")
-    parser.add_argument("--dtw-queries", type=int, default=20, help="queries timed against DTW on the corpus")
+    parser.add_argument("--dtw-queries", type=int, default=200,
+                        help="random excerpts timed against DTW on the corpus (as many as the latency queries)")
     parser.add_argument("--dtw-synthetic-queries", type=int, default=3,
                         help="queries timed against DTW on the synthetic database (each DTW takes seconds)")
     parser.add_argument("--per-clip-frames", type=int, default=100_000,
@@ -258,7 +265,7 @@ def main(argv: list[str] | None = None) -> dict:
                   f"{fps[name + '_per_clip']:,.0f} one call per clip", file=sys.stderr)
 
         # --- index build ----------------------------------------------------------------------
-        label_clips = clips.assign(clip_id=np.arange(len(clips)).astype(str))
+        label_clips = clips.assign(clip_id=synthetic_ids(len(clips)))
         ids = label_clips["clip_id"].tolist()
         build: dict[str, dict[str, float]] = {}
         indexes: dict[str, tuple[InvertedIndex, pd.DataFrame]] = {}

@@ -178,7 +178,7 @@ def random_query(rng: np.random.Generator, card: list[int], length: int) -> Quer
 
 
 @settings(max_examples=80, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.sampled_from([[2, 2], [2, 2, 2], [3, 2], [2, 2, 2, 2]]),
+@given(st.integers(0, 2**32 - 1), st.sampled_from([[2, 2], [2, 2, 2], [3, 2], [2, 2, 2, 2], [3] * 12]),
        st.integers(1, 12), st.integers(1, 6))
 def test_fast_search_equals_literal_intersection(seed: int, card: list[int], n_clips: int, length: int) -> None:
     rng = np.random.default_rng(seed)
@@ -201,6 +201,31 @@ def test_fast_search_equals_literal_intersection(seed: int, card: list[int], n_c
         assert np.all(index.seg_clip[fast.positions] == index.seg_clip[last])
         for l, allowed in enumerate(query.sets):
             assert np.all(np.isin(index.seg_code[fast.positions + l], allowed))
+
+
+def test_code_rank_lookup_dense_and_sparse_agree() -> None:
+    rng = np.random.default_rng(11)
+    small = random_database(rng, 10, 30, [3, 2, 2])            # dense code -> rank table
+    big = random_database(rng, 10, 30, [3] * 12)               # 531,441 codes: binary search
+    for index in (small, big):
+        size = int(np.prod(index.cardinalities))
+        codes = np.concatenate([index.list_codes, rng.integers(0, size, 200)])
+        ranks = index.ranks_of(codes)
+        known = np.isin(codes, index.list_codes)
+        assert np.array_equal(ranks >= 0, known)
+        assert np.array_equal(index.list_codes[ranks[known]], codes[known])
+    assert small._code_rank is not None and big._code_rank is None
+
+
+def test_search_never_hands_out_the_index_arrays() -> None:
+    rng = np.random.default_rng(5)
+    index = random_database(rng, 8, 30, [2, 2])
+    q = Query.from_vectors([(1, 0)], [2, 2])                   # one set: the inverted list itself
+    first = search(index, q).positions
+    expected = first.copy()
+    first[:] = -1
+    assert np.array_equal(search(index, q).positions, expected)
+    assert np.array_equal(index.postings((1, 0)), expected)
 
 
 def test_excerpt_query_finds_itself() -> None:

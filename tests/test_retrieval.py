@@ -305,6 +305,39 @@ def test_search_equals_the_general_hits_table(walk_db) -> None:
     assert general["clip_id"].tolist() == ["walk_a"] * 3 + ["walk_b"]   # walk_b: (0,1)(1,1)(1,0) is no hit
 
 
+def test_hit_mapper_sorts_when_the_index_is_not_in_id_order(walk_db) -> None:
+    """A database index lists clips in id order, so its hits need no sort; an index laid
+    out otherwise (an older generation, a hand-made one) gives the same table, sorted."""
+    from workbench.index import InvertedIndex
+    from workbench.retrieval import HitMapper
+
+    assert list(walk_db.index("legs").clip_ids) == sorted(walk_db.clips["clip_id"])
+    seg = walk_db.segments("legs")
+    shuffled = InvertedIndex.from_segments(seg, [2, 2], feature_set="legs", clip_ids=["walk_b", "stand", "walk_a"])
+    mapper = HitMapper(shuffled, seg, walk_db.clips)
+    assert not mapper.position_order_is_table_order
+    for q in (Query.from_vectors([(0, 1), (1, 0)], [2, 2], feature_set="legs"),
+              Query.from_vectors([[(1, 0), (0, 1)]], [2, 2], feature_set="legs")):
+        hits = search(shuffled, q)
+        general = hits_table(hits, seg, walk_db.clips)
+        assert len(general) > 1 and general["clip_id"].nunique() > 1
+        pd.testing.assert_frame_equal(mapper.frame(hits.positions, len(q)), general, check_dtype=False)
+        pd.testing.assert_frame_equal(mapper.frame(hits.positions, len(q), max_hits=2), general.head(2), check_dtype=False)
+        pd.testing.assert_frame_equal(walk_db.search(q), general, check_dtype=False)
+
+
+def test_hits_frame_without_the_block_constructor(walk_db, monkeypatch) -> None:
+    """On a pandas without pandas.api.internals the plain constructor gives the same table."""
+    import workbench.retrieval as retrieval
+
+    q = walk_db.query_from_clip("walk_a", "legs", 3, 53)
+    fast = walk_db.search(q)
+    monkeypatch.setattr(retrieval, "_frame_from_blocks", None)
+    plain = walk_db.search(q)
+    assert len(plain) > 2
+    pd.testing.assert_frame_equal(fast, plain)
+
+
 def test_every_excerpt_finds_its_own_place(walk_db) -> None:
     """A fuzzy query cut anywhere from a clip hits that clip over the excerpt (both sides smooth alike)."""
     for clip_id, step in (("walk_b", 13), ("walk_a", 7)):

@@ -87,6 +87,22 @@ def test_punch_query_finds_the_boxing_takes(db) -> None:
     assert table.set_index("level").loc["hits", "precision"] > 0.5
 
 
+@pytest.mark.parametrize("clip_id, frames, feature_set", [(WALK, WALK_FRAMES, "legs"), (PUNCH, PUNCH_FRAMES, "arms")])
+def test_search_table_equals_the_general_join(db, clip_id, frames, feature_set) -> None:
+    """db.search's gathers (HitMapper) give the rows hits_table's joins give, in its order."""
+    from workbench.index import hits_table, search
+    from workbench.retrieval import database_index
+
+    q = db.query_from_clip(clip_id, feature_set, *frames)
+    index, table = database_index(db, feature_set, q.features, q.min_frames)
+    assert list(index.clip_ids) == sorted(index.clip_ids)      # laid out in hits-table order
+    general = hits_table(search(index, q), table, db.clips)
+    fast = db.search(q)
+    assert len(fast) > 10
+    columns = ["clip_id", "action_class", "style", "source", "start_frame", "end_frame", "duration_s"]
+    pd.testing.assert_frame_equal(fast[columns], general[columns], check_dtype=False)
+
+
 @pytest.mark.parametrize("clip_id, frames, feature_set, target", [
     (WALK, WALK_FRAMES, "legs", "walk"),
     (PUNCH, PUNCH_FRAMES, "arms", "shadowbox"),

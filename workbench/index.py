@@ -78,6 +78,10 @@ HITS_COLUMNS: tuple[str, ...] = (
 # index
 # --------------------------------------------------------------------------------------
 
+# code spaces up to this size get a dense code -> rank table (int32, 1 MiB at most)
+_DENSE_CODES = 1 << 18
+
+
 class InvertedIndex:
     """Inverted lists over the segments of one feature set; numpy arrays only.
 
@@ -131,6 +135,9 @@ class InvertedIndex:
         pos = np.arange(n_seg, dtype=np.int64)
         self.seg_no = (pos - self.clip_offsets[:-1][self.seg_clip]).astype(small)
         self.seg_left = (self.clip_offsets[1:][self.seg_clip] - 1 - pos).astype(small)
+        self.list_counts = counts
+        self._code_rank: np.ndarray | None = None             # made by ranks_of on first use
+        self.card_list = self.cardinalities.tolist()           # for a cheap per-query check
 
     def _validate(self, source: str) -> None:
         n_seg = self.seg_code.size
@@ -340,6 +347,21 @@ class InvertedIndex:
     def __repr__(self) -> str:
         return (f"InvertedIndex(feature_set={self.feature_set!r}, features={list(self.feature_names)}, "
                 f"clips={self.n_clips}, segments={self.n_segments}, lists={self.list_codes.size})")
+
+    def ranks_of(self, codes: np.ndarray) -> np.ndarray:
+        """Rank ``u`` in ``list_codes`` of each code (N,) int64; -1 where the index lacks it."""
+        # a dense code -> rank table when the code space is small (one gather per query),
+        # else binary search over list_codes
+        if self._code_rank is None and int(np.prod(self.cardinalities)) <= _DENSE_CODES:
+            table = np.full(int(np.prod(self.cardinalities)), -1, dtype=np.int32)
+            table[self.list_codes] = np.arange(self.list_codes.size, dtype=np.int32)
+            self._code_rank = table
+        if self._code_rank is not None:
+            return self._code_rank[codes].astype(np.int64)
+        if self.list_codes.size == 0:
+            return np.full(codes.shape, -1, dtype=np.int64)
+        r = np.minimum(np.searchsorted(self.list_codes, codes), self.list_codes.size - 1)
+        return np.where(self.list_codes[r] == codes, r, -1)
 
     def postings(self, vector: Sequence[int] | int) -> np.ndarray:
         """Inverted list ``L(v)``: (K,) int64 ascending global positions (0-based).
@@ -578,6 +600,16 @@ class Query:
 
     # ---- access ---------------------------------------------------------------------
 
+    def flat_codes(self) -> tuple[np.ndarray, np.ndarray]:
+        """All codes of all sets, concatenated (N,) int64, and the set of each (N,) int64
+        (cached: what :func:`search_positions` reads on every call)."""
+        cached = getattr(self, "_flat", None)
+        if cached is None or cached[0] is not self.sets:
+            codes = np.concatenate(self.sets)
+            set_of = np.repeat(np.arange(len(self.sets), dtype=np.int64), [s.size for s in self.sets])
+            cached = self._flat = (self.sets, codes, set_of)
+        return cached[1], cached[2]
+
     def __len__(self) -> int:
         return len(self.sets)
 
@@ -654,48 +686,77 @@ def _make_hits(index: InvertedIndex, positions: np.ndarray, length: int) -> Hits
 def search(index: InvertedIndex, query: Query) -> Hits:
     """All hits of ``query`` in ``index`` (thesis 3.1.2), fast path.
 
-    Equivalent to ``∩_l (L(V_l) − l + 1)`` per clip: the set with the shortest inverted list
-    ``L(V_d)`` gives the candidates ``k = p − d``; candidates whose ``k .. k+L−1`` leave the
-    clip are dropped; each other set ``V_l`` is then tested with a boolean table over the
-    index's codes at position ``k + l`` (sets tested in order of increasing list length).
-    Cost ~ |L(V_d)| · L gathers, independent of the database size otherwise.
+    Equivalent to ``∩_l (L(V_l) − l + 1)`` per clip (:func:`search_reference`); see
+    :func:`search_positions` for how. Returns a :class:`Hits`."""
+    return _make_hits(index, search_positions(index, query), len(query))
+
+
+def search_positions(index: InvertedIndex, query: Query) -> np.ndarray:
+    """Ascending global positions (H,) int64 of the first segment of every hit.
+
+    The set with the shortest inverted list ``L(V_d)`` gives the candidates ``k = p − d``;
+    candidates whose ``k .. k+L−1`` leave the clip are dropped; the other sets are then
+    tested one by one, in order of increasing list length, on the code rank at ``k + l``
+    (against the set's one rank, or a boolean table (L, U) of allowed ranks when a set
+    holds several vectors). (A single (K, L) window gather was
+    measured slower: numpy's 2-D gathers and row reductions cost more than the shrinking
+    candidate arrays save.) Cost ~ |L(V_d)| · L gathers and ~3 numpy calls per set,
+    independent of the database size otherwise.
     """
-    _check_compatible(index, query)
+    if query.cardinalities.tolist() != index.card_list or (
+            query.feature_set and index.feature_set and query.feature_set != index.feature_set):
+        _check_compatible(index, query)                      # raises, naming the mismatch
     L = len(query)
-    n_codes = index.list_codes.size
-    if n_codes == 0:
-        return _make_hits(index, np.zeros(0, np.int64), L)
-    ranks = []
-    for s in query.sets:
-        # ranks u of the set's codes that occur in the index (absent codes have empty lists)
-        r = np.minimum(np.searchsorted(index.list_codes, s), n_codes - 1)
-        ranks.append(r[index.list_codes[r] == s])
-    sizes = np.array([int((index.list_offsets[r + 1] - index.list_offsets[r]).sum()) for r in ranks])
-    if np.any(sizes == 0):
-        return _make_hits(index, np.zeros(0, np.int64), L)
-    order = np.argsort(sizes, kind="stable")
-    d = int(order[0])
-    rd = ranks[d]
-    lo, hi = index.list_offsets[rd], index.list_offsets[rd + 1]
-    if rd.size == 1:
-        cand = index.list_positions[lo[0]:hi[0]]
+    if index.list_codes.size == 0:
+        return np.zeros(0, np.int64)
+    codes, set_of = query.flat_codes()
+    ranks = index.ranks_of(codes)                            # -1: code absent from the index
+    if ranks.min() < 0:
+        present = ranks >= 0
+        ranks, set_of = ranks[present], set_of[present]
+    sizes = np.bincount(set_of, weights=index.list_counts[ranks], minlength=L)
+    d = int(np.argmin(sizes))                                # the first of the shortest lists
+    if sizes[d] == 0:
+        return np.zeros(0, np.int64)
+    if ranks.size == L:                                      # one code per set: rank d is set d's
+        rd = ranks[d:d + 1]
+        u = int(rd[0])
+        cand = index.list_positions[index.list_offsets[u]:index.list_offsets[u + 1]]
     else:
+        rd = ranks[set_of == d]
+        lo, hi = index.list_offsets[rd].tolist(), index.list_offsets[rd + 1].tolist()
         cand = np.concatenate([index.list_positions[a:b] for a, b in zip(lo, hi)])
     # keep only candidates whose whole window k .. k+L-1 lies in the candidate's clip
-    if d > 0:
+    if d > 0 and d < L - 1:
+        cand = cand[(index.seg_no[cand] >= d) & (index.seg_left[cand] >= L - 1 - d)]
+    elif d > 0:
         cand = cand[index.seg_no[cand] >= d]
-    if d < L - 1:
+    elif d < L - 1:
         cand = cand[index.seg_left[cand] >= L - 1 - d]
-    k = cand - d
-    for l in order[1:]:
-        if k.size == 0:
-            break
-        allowed = np.zeros(n_codes, dtype=bool)
-        allowed[ranks[l]] = True
-        k = k[allowed[index.seg_rank[k + int(l)]]]
+    k = cand - d if d else cand
+    if L > 1 and k.size:
+        seg_rank = index.seg_rank
+        # sets in order of increasing list length, each test shrinking the candidates the
+        # next one gathers; seg_rank[l:][k] is the rank at k + l without forming k + l
+        order = np.argsort(sizes, kind="stable")[1:].tolist()
+        if ranks.size == L:                                  # one rank per set: compare
+            wanted = ranks.tolist()
+            for l in order:
+                k = k[seg_rank[l:][k] == wanted[l]]
+                if k.size == 0:
+                    break
+        else:                                                # sets of ranks: a table (L, U)
+            allowed = np.zeros((L, index.list_codes.size), dtype=bool)
+            allowed[set_of, ranks] = True
+            for l in order:
+                k = k[allowed[l][seg_rank[l:][k]]]
+                if k.size == 0:
+                    break
     if rd.size > 1:
         k = np.sort(k)
-    return _make_hits(index, k, L)
+    elif np.may_share_memory(k, index.list_positions):     # L == 1: never hand out the index's own list
+        k = k.copy()
+    return k
 
 
 def search_reference(index: InvertedIndex, query: Query) -> Hits:

@@ -54,9 +54,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+try:  # pandas >= 3: a DataFrame from ready-made column blocks, without per-column inference
+    from pandas.api.internals import create_dataframe_from_blocks as _frame_from_blocks
+except ImportError:  # pragma: no cover - older pandas: the plain constructor
+    _frame_from_blocks = None
+
 from .body import ANALYSIS_FPS, ROLE_INDEX, ROLES, BodyMap, canonical_positions, resample_positions
 from .features import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
-from .index import InvertedIndex, Query, search
+from .index import HITS_COLUMNS, InvertedIndex, Query, search_positions
 from .motion import Motion
 from .segments import decode_codes, encode_vectors, run_lengths, validate_cardinalities
 
@@ -543,7 +548,8 @@ def database_index(
     else:
         table = smooth_segments(seg, fs.features, fs.cardinalities, min_frames, feats)
         card = [fs.cardinalities[fs.features.index(f)] for f in feats]
-        index = InvertedIndex.from_segments(table, card, feature_set=fs.name, feature_names=feats, clip_ids=clip_ids)
+        index = InvertedIndex.from_segments(table, card, feature_set=fs.name, feature_names=feats,
+                                            clip_ids=sorted(clip_ids))   # in hits-table order, as index_for_set
     db._indexes[key] = (index, table)
     return index, table
 
@@ -651,26 +657,30 @@ def search_database(
         raise ValueError("feature_set: the query names no feature set; pass feature_set=")
     if feature_set is not None and query.feature_set and feature_set != query.feature_set:
         raise ValueError(f"feature_set={feature_set!r}, but the query was built for {query.feature_set!r}")
-    fs = _resolve_set(name, registry)
     if isinstance(query, RetrievalQuery):
         if abs(query.analysis_fps - db.analysis_fps) > 1e-9:
             raise ValueError(f"query computed at {query.analysis_fps} fps, database analysed at {db.analysis_fps} fps")
-        feats: tuple[str, ...] = query.features
-        mf = query.min_frames if min_frames is None else int(min_frames)
+        key = (name, query.features, query.min_frames if min_frames is None else int(min_frames))
     else:
-        if query.feature_names is not None and tuple(query.feature_names) != tuple(fs.features):
-            raise ValueError(f"query features {query.feature_names} differ from set {fs.name!r}'s {fs.features}")
-        feats = tuple(fs.features)
-        mf = 0 if min_frames is None else int(min_frames)
-    index, _ = database_index(db, fs, feats, mf, registry)
-    mapper = _hit_mapper(db, (fs.name, feats, mf))
-    hits = search(index, query)
+        key = None
+    # the index and its hit mapper, memoised on db under the same key database_index uses
+    # (this lookup is most of what a repeated query costs besides the search itself)
+    mapper = db._indexes.get(("hit_mapper",) + key) if key is not None else None
+    if mapper is None:
+        fs = _resolve_set(name, registry)
+        if key is None:
+            if query.feature_names is not None and tuple(query.feature_names) != tuple(fs.features):
+                raise ValueError(f"query features {query.feature_names} differ from set {fs.name!r}'s {fs.features}")
+            key = (fs.name, tuple(fs.features), 0 if min_frames is None else int(min_frames))
+        database_index(db, fs, key[1], key[2], registry)
+        mapper = _hit_mapper(db, key)
+    positions = search_positions(mapper.index, query)
     if exclude_clip is True:
         exclude_clip = getattr(query, "clip_id", None)
     drop: set[str] = set()
     if exclude_clip is not None and exclude_clip is not False:
         drop = {exclude_clip} if isinstance(exclude_clip, str) else {str(c) for c in exclude_clip}
-    return mapper.frame(hits.positions, len(query), drop, max_hits, min_duration_s, max_duration_s)
+    return _hits_frame(mapper, positions, len(query), drop, max_hits, min_duration_s, max_duration_s, ascending=True)
 
 
 class HitMapper:
@@ -678,9 +688,10 @@ class HitMapper:
 
     Equivalent to :func:`workbench.index.hits_table` (plus exclusion, filters and the
     stored segment numbers of a smoothed table's ``first_seg``/``last_seg``), without its
-    table joins: on the corpus a fuzzy query then answers in about a millisecond instead of
-    ~10 ms. Built once per (index, segments table) pair: position ``p`` of the index is row
-    ``row[p]`` of the table.
+    table joins. Built once per (index, segments table) pair: position ``p`` of the index
+    is row ``row[p]`` of the table. Everything a query needs is laid out here so that a
+    hits table costs a few gathers and one DataFrame assembled from ready blocks (tens of
+    microseconds; the plain ``pd.DataFrame`` constructor alone takes ~150 us).
 
     index : the :class:`~workbench.index.InvertedIndex`; table : the segments table it was
     built from (clip_id, seg_no, start/end_frame_native[, first_seg, last_seg]); clips : the
@@ -694,6 +705,7 @@ class HitMapper:
         position = index.clip_offsets[clip_index] + table["seg_no"].to_numpy(np.int64)
         row = np.empty(index.n_segments, dtype=np.int64)
         row[position] = np.arange(len(table))
+        self.index = index
         self.start_native = table["start_frame_native"].to_numpy(np.int64)[row]
         self.end_native = table["end_frame_native"].to_numpy(np.int64)[row]
         seg_no = table["seg_no"].to_numpy(np.int64)
@@ -703,14 +715,25 @@ class HitMapper:
         info = clips.drop_duplicates("clip_id").set_index(clips.drop_duplicates("clip_id")["clip_id"].astype(str))
         info = info.reindex(index.clip_ids)
         self.clip_ids_str = np.asarray(index.clip_ids, dtype=str)
-        # pandas arrays in the clips table's own dtypes: a hit's labels are one take() each,
-        # and the DataFrame needs no type inference
-        self.clip_ids = pd.array(self.clip_ids_str, dtype=clips["clip_id"].dtype)
-        self.labels = {c: info[c].array for c in ("action_class", "style", "source")}
+        # pandas arrays in the clips table's own dtypes, so a hit's labels are one take()
+        # each -- except that arrow-backed strings become python-backed ones of the same
+        # "str" dtype family: their take() is a numpy gather (~3 us, not ~20 us)
+        self.labels = {"clip_id": _fast_take_array(pd.array(self.clip_ids_str, dtype=clips["clip_id"].dtype))}
+        for c in ("action_class", "style", "source"):
+            self.labels[c] = _fast_take_array(info[c].array)
         self.fps = info["fps"].to_numpy(np.float64)
         # rank of each clip id in sorted order: hits sort by clip_id, then start frame
         self.clip_rank = np.argsort(np.argsort(self.clip_ids_str, kind="stable"), kind="stable")
-
+        # when the index lists clips in id order and segments in frame order, ascending
+        # positions are already in hits-table order and need no sort
+        in_clip = np.diff(self.seg_clip) == 0
+        self.position_order_is_table_order = bool(
+            np.all(np.diff(self.clip_rank) > 0) and np.all(np.diff(self.start_native)[in_clip] >= 0))
+        self.columns = pd.Index(list(HITS_COLUMNS))
+        self._places = [np.array([k]) for k in range(len(HITS_COLUMNS))]
+        self._int_places = np.array([HITS_COLUMNS.index(c) for c in
+                                     ("start_segment", "start_frame", "end_segment", "end_frame")])
+        self._range_indexes: dict[int, pd.RangeIndex] = {}   # immutable, shared by tables of one size
 
     def frame(self, positions: np.ndarray, length: int, exclude: Iterable[str] = (), max_hits: int | None = None,
               min_duration_s: float | None = None, max_duration_s: float | None = None) -> pd.DataFrame:
@@ -719,6 +742,17 @@ class HitMapper:
         of a query of ``length`` sets; clips in ``exclude`` dropped, then the duration
         bounds, then the first ``max_hits``."""
         return _hits_frame(self, positions, length, set(exclude), max_hits, min_duration_s, max_duration_s)
+
+
+def _fast_take_array(values: Any) -> Any:
+    """``values`` (a pandas array), arrow-backed strings turned python-backed (same dtype
+    family and missing-value marker)."""
+    dtype = values.dtype
+    if isinstance(dtype, pd.StringDtype) and dtype.storage == "pyarrow":
+        return pd.array(np.asarray(values, dtype=object), dtype=pd.StringDtype("python", na_value=dtype.na_value))
+    if isinstance(values, pd.arrays.NumpyExtensionArray):      # plain numpy columns (e.g. object)
+        return values.to_numpy()
+    return values
 
 
 def _hit_mapper(db: "MotionDatabase", key: tuple) -> HitMapper:
@@ -730,35 +764,54 @@ def _hit_mapper(db: "MotionDatabase", key: tuple) -> HitMapper:
 
 
 def _hits_frame(a: HitMapper, positions: np.ndarray, length: int, drop: set[str], max_hits: int | None,
-                min_duration_s: float | None, max_duration_s: float | None) -> pd.DataFrame:
+                min_duration_s: float | None, max_duration_s: float | None, ascending: bool = False) -> pd.DataFrame:
+    """The hits table of :meth:`HitMapper.frame`; ``ascending=True`` promises that
+    ``positions`` ascend strictly (as :func:`~workbench.index.search_positions` returns them)."""
     pos = np.asarray(positions, dtype=np.int64)
+    last = pos + (length - 1)
     clip = a.seg_clip[pos]
-    start = a.start_native[pos]
-    end = a.end_native[pos + (length - 1)]
-    duration = (end - start + 1) / a.fps[clip]
-    keep = np.ones(pos.size, dtype=bool)
-    if drop:
-        keep &= ~np.isin(a.clip_ids_str, list(drop))[clip]
-    if min_duration_s is not None:
-        keep &= duration >= min_duration_s
-    if max_duration_s is not None:
-        keep &= duration <= max_duration_s
-    sel = np.flatnonzero(keep)
-    sel = sel[np.lexsort((start[sel], a.clip_rank[clip[sel]]))]
+    # rows: start_segment, start_frame, end_segment, end_frame (see _int_places)
+    ints = np.empty((4, pos.size), dtype=np.int64)       # row by row: 1-D gathers are the cheapest
+    ints[0] = a.first_seg[pos]
+    ints[1] = a.start_native[pos]
+    ints[2] = a.last_seg[last]
+    ints[3] = a.end_native[last]
+    duration = (ints[3] - ints[1] + 1) / a.fps[clip]
+    if drop or min_duration_s is not None or max_duration_s is not None:
+        keep = np.ones(pos.size, dtype=bool)
+        if drop:
+            keep &= ~np.isin(a.clip_ids_str, list(drop))[clip]
+        if min_duration_s is not None:
+            keep &= duration >= min_duration_s
+        if max_duration_s is not None:
+            keep &= duration <= max_duration_s
+        sel = np.flatnonzero(keep)
+    else:
+        sel = None
+    in_order = a.position_order_is_table_order and (
+        ascending or pos.size < 2 or bool(np.all(pos[1:] > pos[:-1])))
+    if not in_order:
+        sel = np.arange(pos.size) if sel is None else sel
+        sel = sel[np.lexsort((ints[1][sel], a.clip_rank[clip[sel]]))]
     if max_hits is not None:
-        sel = sel[:int(max_hits)]
-    c = clip[sel]
-    return pd.DataFrame({
-        "clip_id": a.clip_ids.take(c),
-        "action_class": a.labels["action_class"].take(c),
-        "style": a.labels["style"].take(c),
-        "source": a.labels["source"].take(c),
-        "start_segment": a.first_seg[pos[sel]],
-        "end_segment": a.last_seg[pos[sel] + (length - 1)],
-        "start_frame": start[sel],
-        "end_frame": end[sel],
-        "duration_s": duration[sel],
-    })
+        sel = (np.arange(pos.size) if sel is None else sel)[:int(max_hits)]
+    if sel is not None:
+        clip, ints, duration = clip[sel], ints[:, sel], duration[sel]
+    labels = [a.labels[c].take(clip) if not isinstance(a.labels[c], np.ndarray) else a.labels[c][clip]
+              for c in ("clip_id", "action_class", "style", "source")]
+    n = clip.size
+    if _frame_from_blocks is None:  # older pandas
+        data = dict(zip(HITS_COLUMNS[:4], labels))
+        data.update({"start_segment": ints[0], "end_segment": ints[2], "start_frame": ints[1], "end_frame": ints[3],
+                     "duration_s": duration})
+        return pd.DataFrame(data)
+    rows = a._range_indexes.get(n)
+    if rows is None:
+        rows = a._range_indexes.setdefault(n, pd.RangeIndex(n)) if len(a._range_indexes) < 4096 else pd.RangeIndex(n)
+    blocks = [(col if not isinstance(col, np.ndarray) else col.reshape(1, -1), a._places[k])
+              for k, col in enumerate(labels)]
+    blocks += [(ints, a._int_places), (duration.reshape(1, -1), a._places[8])]
+    return _frame_from_blocks(blocks, index=rows, columns=a.columns)
 
 
 # ----------------------------------------------------------------------------------------

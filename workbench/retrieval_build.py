@@ -422,10 +422,11 @@ def segments_for_set(
 
 
 def index_for_set(fs: FeatureSet, segments: pd.DataFrame, clip_ids: Sequence[str]) -> InvertedIndex:
-    """Inverted lists of a set's segments table; ``clip_ids`` fixes the clip order (clips
-    without segments hold no positions)."""
+    """Inverted lists of a set's segments table over the clips ``clip_ids`` (clips without
+    segments hold no positions), laid out in sorted clip-id order: ascending positions
+    are then in hits-table order (clip_id, then start frame) and a search needs no sort."""
     return InvertedIndex.from_segments(segments, fs.cardinalities, feature_set=fs.name,
-                                       feature_names=fs.features, clip_ids=clip_ids)
+                                       feature_names=fs.features, clip_ids=sorted(str(c) for c in clip_ids))
 
 
 def _atomic_parquet(df: pd.DataFrame, path: Path) -> None:
