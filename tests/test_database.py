@@ -51,7 +51,11 @@ STANDING = {
     "cmu_style_walks": "cmu_style_walks/neutral_1_EDIT_LOOP",
     "hachaj_karate": "hachaj_karate/sr1_age_uke_left_00",
 }
-CHILD_CLI = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+# The child build reads each new file 50 ms slower than it would: a build of the corpus is
+# fast enough that a signal sent after its first files could otherwise land after its last.
+CHILD_CLI = ("import signal, sys, time; signal.signal(signal.SIGINT, signal.default_int_handler); "
+             "import workbench.database as d; read = d._read_and_cache; "
+             "d._read_and_cache = lambda *a, **k: (time.sleep(0.05), read(*a, **k))[1]; "
              "from workbench.cli import main; sys.exit(main(sys.argv[1:]))")
 
 
