@@ -733,7 +733,6 @@ class HitMapper:
         self._places = [np.array([k]) for k in range(len(HITS_COLUMNS))]
         self._int_places = np.array([HITS_COLUMNS.index(c) for c in
                                      ("start_segment", "start_frame", "end_segment", "end_frame")])
-        self._range_indexes: dict[int, pd.RangeIndex] = {}   # immutable, shared by tables of one size
 
     def frame(self, positions: np.ndarray, length: int, exclude: Iterable[str] = (), max_hits: int | None = None,
               min_duration_s: float | None = None, max_duration_s: float | None = None) -> pd.DataFrame:
@@ -742,6 +741,13 @@ class HitMapper:
         of a query of ``length`` sets; clips in ``exclude`` dropped, then the duration
         bounds, then the first ``max_hits``."""
         return _hits_frame(self, positions, length, set(exclude), max_hits, min_duration_s, max_duration_s)
+
+
+@functools.lru_cache(maxsize=1024)
+def _row_index(n: int) -> pd.RangeIndex:
+    """RangeIndex(n), shared by hits tables of one length (it is immutable; making one costs
+    ~2 us, a tenth of a whole table)."""
+    return pd.RangeIndex(n)
 
 
 def _fast_take_array(values: Any) -> Any:
@@ -805,13 +811,10 @@ def _hits_frame(a: HitMapper, positions: np.ndarray, length: int, drop: set[str]
         data.update({"start_segment": ints[0], "end_segment": ints[2], "start_frame": ints[1], "end_frame": ints[3],
                      "duration_s": duration})
         return pd.DataFrame(data)
-    rows = a._range_indexes.get(n)
-    if rows is None:
-        rows = a._range_indexes.setdefault(n, pd.RangeIndex(n)) if len(a._range_indexes) < 4096 else pd.RangeIndex(n)
     blocks = [(col if not isinstance(col, np.ndarray) else col.reshape(1, -1), a._places[k])
               for k, col in enumerate(labels)]
     blocks += [(ints, a._int_places), (duration.reshape(1, -1), a._places[8])]
-    return _frame_from_blocks(blocks, index=rows, columns=a.columns)
+    return _frame_from_blocks(blocks, index=_row_index(n), columns=a.columns)
 
 
 # ----------------------------------------------------------------------------------------
