@@ -45,19 +45,14 @@ import _common as common  # noqa: E402
 
 common.ensure_repo_on_path()
 import workbench as wb  # noqa: E402
-from workbench.features import feature_set  # noqa: E402
-from workbench.index import InvertedIndex, search  # noqa: E402
-from workbench.retrieval import (  # noqa: E402
-    FUZZY_MIN_FRAMES,
-    HitMapper,
-    RetrievalQuery,
-    database_index,
-    dtw_search_database,
-    smooth_segments,
-)
-from workbench.evaluate import dtw_search, facing_trajectory  # noqa: E402
-from workbench.retrieval_build import BATCH_FRAMES, ClipFeatures, compute_clip_features  # noqa: E402
-from workbench.segments import segments_from_clips  # noqa: E402
+from workbench.database.search import database_index
+from workbench.eval.dtw import dtw_search, dtw_search_database, facing_trajectory  # noqa: E402
+from workbench.features.registry import feature_set  # noqa: E402
+from workbench.retrieval.hits import HitMapper
+from workbench.retrieval.index import InvertedIndex, search  # noqa: E402
+from workbench.retrieval.query import FUZZY_MIN_FRAMES, RetrievalQuery, smooth_segments
+from workbench.retrieval.segments import segments_from_clips  # noqa: E402
+from workbench.retrieval.tables import BATCH_FRAMES, ClipFeatures, compute_clip_features  # noqa: E402
 
 TARGETS = {"feature_fps_table1": 1_000_000, "feature_fps_catalogue": 200_000, "query_median_ms": 1.0,
            "query_p99_ms": 10.0, "speedup_vs_dtw": 1000.0}

@@ -36,7 +36,7 @@ def repo_dir() -> Path:
 @pytest.fixture(scope="session")
 def corpus_build(tmp_path_factory, mocap_dir):
     """(db folder, BuildReport) of the whole shared corpus, built once per session."""
-    from workbench.database import build_database
+    from workbench.database.build import build_database
 
     db_dir = tmp_path_factory.mktemp("corpus") / "db"
     return db_dir, build_database(mocap_dir, db_dir, progress=False)

@@ -1,7 +1,9 @@
 """Motion Workbench: partial-figure motion retrieval and assembly for Jupyter.
 
-The pipeline, one module per stage: io -> motion/kinematics -> body -> features ->
-segments -> index -> database -> keyframes -> assembly -> study, with viz and cli at the edges.
+The pipeline, one sub-package per stage (a lower stage never imports a higher one):
+core (skeleton, motion, kinematics, roles, body, geometry) -> io -> features -> retrieval ->
+database -> ops (pure Motion -> Motion functions) -> eval, with viz, notebook and cli at the
+edges.
 
 ``import workbench as wb`` is cheap: the database and retrieval layers (pandas, pyarrow)
 load on first use of their names.
@@ -10,40 +12,46 @@ from __future__ import annotations
 
 import importlib
 
+from .core.motion import Motion
+from .core.skeleton import Skeleton
 from .errors import MotionFileError
 from .io import load_motion, save_bvh
-from .motion import Motion, Skeleton
 
 __version__ = "0.1.0"
 
 # name -> module that defines it, imported on first attribute access (PEP 562).
 _LAZY = {
-    "open_database": "database",
-    "build_database": "database",
-    "MotionDatabase": "database",
-    "BodyMap": "body",
-    "canonical_positions": "body",
-    "ROLES": "body",
+    "WorkbenchError": "errors",
+    "DatabaseError": "errors",
+    "BodyMapError": "errors",
+    "open_database": "database.db",
+    "build_database": "database.build",
+    "MotionDatabase": "database.db",
+    "BodyMap": "core.body",
+    "canonical_positions": "core.body",
+    "ROLES": "core.roles",
     "load_manifest": "io.manifest",
     "play": "viz.player",
     "features": None,
+    "ops": None,
     "compute_features": "features",
     "feature_set": "features",
     "feature_sets": "features",
     "register_feature": "features",
     "register_feature_set": "features",
-    "InvertedIndex": "index",
-    "Query": "index",
-    "search": "index",
-    "hits_table": "index",
-    "counts_by_class": "index",
-    "segments_from_clips": "segments",
-    "dtw_search": "evaluate",
-    "precision_by_class": "evaluate",
-    "fetch": "fetch",
-    "query_from_motion": "retrieval",
-    "RetrievalQuery": "retrieval",
-    "infer_body_map": "retrieval",
+    "InvertedIndex": "retrieval.index",
+    "Query": "retrieval.index",
+    "search": "retrieval.index",
+    "hits_table": "retrieval.index",
+    "counts_by_class": "retrieval.index",
+    "segments_from_clips": "retrieval.segments",
+    "dtw_search": "eval.dtw",
+    "precision_by_class": "eval.metrics",
+    "fetch": "database.fetch",
+    "query_from_motion": "retrieval.query",
+    "RetrievalQuery": "retrieval.query",
+    "infer_body_map": "retrieval.query",
+    "mirror": "ops.mirror",
 }
 
 

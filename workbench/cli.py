@@ -13,7 +13,7 @@ from typing import Sequence
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from .database import build_database
+    from .database.build import build_database
 
     report = build_database(args.data, args.db, manifest=args.manifest, progress=not args.quiet)
     print(f"built {report.summary()}")
@@ -72,7 +72,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
 def _cmd_fetch(args: argparse.Namespace) -> int:
     # workbench.fetch.main_fetch reports its own errors as "error: ..."; here they go through
     # main() so every subcommand fails the same way ("workbench: error: ..." and exit 1).
-    from .fetch import default_data_dir, fetch
+    from .database.fetch import default_data_dir, fetch
     from .io.manifest import default_manifest_path, load_manifest
 
     manifest = load_manifest(args.manifest or default_manifest_path())
@@ -104,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     data = sub.add_parser("data", help="fetch the motion data named in data_manifest.yaml")
     data_sub = data.add_subparsers(dest="data_command", required=True, metavar="SUBCOMMAND")
-    from .fetch import add_fetch_arguments
+    from .database.fetch import add_fetch_arguments
 
     f = data_sub.add_parser("fetch", help="copy from a local mirror (--from) or download, verifying sha256",
                             description="Fetch every file of data_manifest.yaml into --dest, verifying sha256. "

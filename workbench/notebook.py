@@ -4,7 +4,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .database import MotionDatabase, build_database, open_database
+from .database.build import build_database
+from .database.db import MotionDatabase, open_database
 
 
 def project_root(start: Path | None = None) -> Path:

@@ -20,17 +20,10 @@ database is evaluated in one call, each clip exactly as if computed alone.
 from __future__ import annotations
 
 from . import catalogue
-from .clips import check_clip_starts, clip_medians
 from .catalogue import *  # noqa: F403 -- one public function per feature
 from .catalogue import __all__ as _catalogue_all
-from .context import (
-    PoseContext,
-    centred_velocity,
-    femur_length,
-    hip_width,
-    humerus_length,
-    shoulder_width,
-)
+from .clips import check_clip_starts, clip_medians
+from .context import PoseContext, centred_velocity, femur_length, hip_width, humerus_length, shoulder_width
 from .hysteresis import hysteresis, ternary_hysteresis
 from .registry import (
     DEFAULT_REGISTRY,

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..body import ANALYSIS_FPS, ROLES
+from ..core.body import ANALYSIS_FPS, ROLES
 from .context import PoseContext, as_context, centred_velocity
 from .hysteresis import hysteresis, ternary_hysteresis
 from .registry import DEFAULT_REGISTRY

@@ -28,7 +28,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..body import ANALYSIS_FPS, ROLE_INDEX, ROLES
+from ..core.body import ANALYSIS_FPS, ROLE_INDEX, ROLES
 from .clips import check_clip_starts, clip_lengths, clip_medians, edge_frames
 
 __all__ = [

@@ -40,12 +40,13 @@ registry to experiment in.
 from __future__ import annotations
 
 import inspect
+import itertools
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..body import ANALYSIS_FPS, ROLES
+from ..core.body import ANALYSIS_FPS, ROLES
 from .clips import check_clip_starts
 from .context import PoseContext, check_positions, roles_exist
 
@@ -64,6 +65,9 @@ __all__ = [
 ]
 
 FeatureFunction = Callable[..., np.ndarray]
+
+# Serial numbers of registrations, unique in the process (see FeatureSpec.serial).
+_REGISTRATIONS = itertools.count(1)
 
 
 def _accepts_keyword(fn: FeatureFunction, name: str) -> bool:
@@ -119,6 +123,9 @@ class FeatureSpec:
     description: str = ""
     uses_context: bool = field(default=False, repr=False)
     batched: bool = field(default=False, repr=False)
+    #: Unique number of this registration: a feature whose definition cannot be digested
+    #: (a function typed into a notebook) is told apart from its redefinition by it.
+    serial: int = field(default=0, compare=False, repr=False)
 
     @property
     def cardinality(self) -> int:
@@ -157,12 +164,16 @@ class FeatureRegistry:
     def __init__(self) -> None:
         self._features: dict[str, FeatureSpec] = {}
         self._sets: dict[str, FeatureSet] = {}
+        #: Bumped by every registration: caches of derived tables check it before trusting
+        #: a memoised definition digest.
+        self.version = 0
 
     def copy(self) -> FeatureRegistry:
         """An independent registry with the same features and sets."""
         other = FeatureRegistry()
         other._features = dict(self._features)
         other._sets = dict(self._sets)
+        other.version = self.version
         return other
 
     # --- features ------------------------------------------------------------------
@@ -204,7 +215,8 @@ class FeatureRegistry:
             self._features[name] = FeatureSpec(
                 name=name, fn=func, joints=joints, values=vals,
                 description=str(description), uses_context=_accepts_ctx(func),
-                batched=_accepts_keyword(func, "clip_starts"))
+                batched=_accepts_keyword(func, "clip_starts"), serial=next(_REGISTRATIONS))
+            self.version += 1
             return func
 
         return decorate if fn is None else decorate(fn)
@@ -259,6 +271,7 @@ class FeatureRegistry:
         fs = FeatureSet(name=name, features=names, joints=joint_roles,
                         cardinalities=tuple(s.cardinality for s in specs), description=str(description))
         self._sets[name] = fs
+        self.version += 1
         return fs
 
     def feature_sets(self) -> list[str]:

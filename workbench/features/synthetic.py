@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..body import ANALYSIS_FPS, ROLE_INDEX, ROLES
+from ..core.body import ANALYSIS_FPS, ROLE_INDEX, ROLES
 
 __all__ = ["synthetic_walk"]
 

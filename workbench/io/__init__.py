@@ -4,8 +4,8 @@ from __future__ import annotations
 from os import PathLike
 from pathlib import Path
 
+from ..core.motion import Motion
 from ..errors import MotionFileError
-from ..motion import Motion
 from .bvh import read_bvh, write_bvh
 
 

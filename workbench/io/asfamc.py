@@ -61,8 +61,9 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ..core.motion import Motion
+from ..core.skeleton import Skeleton
 from ..errors import MotionFileError
-from ..motion import Motion, Skeleton
 
 DEFAULT_FPS = 120.0            # CMU (and HDM05) capture rate; AMC files carry no rate
 INCH_IN_METRES = 0.0254

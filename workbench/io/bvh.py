@@ -26,9 +26,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pa_csv
 
+from ..core.motion import Motion
+from ..core.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Skeleton
 from ..durable import atomic_open
 from ..errors import MotionFileError
-from ..motion import POSITION_CHANNELS, ROTATION_CHANNELS, Motion, Skeleton
 
 MAX_DEPTH = 1000          # deeper nesting is not a body; refuse it instead of recursing
 MAX_JOINTS = 10_000

@@ -19,7 +19,8 @@ from typing import Any, Mapping, Sequence
 
 import yaml
 
-from ..body import ROLES
+from ..core.roles import ROLES
+from ..errors import ManifestError
 
 MANIFEST_VERSION = 1
 FORMATS = ("bvh", "amc", "asf", "licence")
@@ -39,22 +40,6 @@ _REST_FIX_KEYS = {"euler_order", "angles_deg"}
 _FILE_KEYS = {"path", "source", "format", "url", "sha256", "size", "licence", *LABEL_FIELDS,
               "note", "asf", "unit"}
 _FILE_OPTIONAL = {*LABEL_FIELDS, "note", "asf", "unit"}
-
-
-class ManifestError(ValueError):
-    """A manifest that cannot be used.
-
-    The message reads ``MANIFEST: ENTRY: FIELD: what is wrong`` (parts that do not apply are
-    left out); ``manifest``, ``entry`` and ``field`` keep the parts.
-    """
-
-    def __init__(self, manifest: str | None, entry: str | None, field: str | None, message: str):
-        self.manifest = manifest
-        self.entry = entry
-        self.field = field
-        self.reason = message
-        parts = [p for p in (manifest, entry, field) if p]
-        super().__init__(": ".join([*parts, message]))
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch, Rectangle
 
-from ..body import ROLE_INDEX
+from ..core.body import ROLE_INDEX
 
 __all__ = ["BONE_CHAINS", "plot_feature_matrix", "plot_hits", "plot_segmentation"]
 

@@ -1,0 +1,8 @@
+"""workbench.ops.mirror: left/right mirroring of motions."""
+from __future__ import annotations
+
+
+
+
+# ------------------------------------------------------------------------------------------
+# mirroring

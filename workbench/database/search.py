@@ -1,0 +1,236 @@
+"""Retrieval against an opened database: its segments, indexes, queries from its clips, search.
+
+Every table here is cached on the database object under a key that digests what produced it
+(:mod:`workbench.retrieval.cache`): the feature set's definition (features, their
+functions and thresholds), the fuzzy rule and the database generation. Redefining a
+feature therefore gives fresh tables at once; an unchanged definition is served from the
+cache.
+"""
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from ..core.geometry import native_to_analysis
+from ..retrieval.hits import HitMapper, hits_frame
+from ..retrieval.query import RetrievalQuery, query_from_motion, query_from_values, smooth_segments
+
+try:  # pandas >= 3: a DataFrame from ready-made column blocks, without per-column inference
+    from pandas.api.internals import create_dataframe_from_blocks as _frame_from_blocks
+except ImportError:  # pragma: no cover - older pandas: the plain constructor
+    _frame_from_blocks = None
+
+from ..core.motion import Motion
+from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
+from ..retrieval.index import InvertedIndex, Query, search_positions
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .store import MotionStore as MotionDatabase
+
+
+# ----------------------------------------------------------------------------------------
+# against a database
+# ----------------------------------------------------------------------------------------
+def _stored_sets(db: "MotionDatabase") -> dict[str, Any]:
+    path = db.generation / "retrieval.json"
+    if not path.exists():
+        return {}
+    return json.loads(path.read_text()).get("sets", {})
+
+
+def database_segments(db: "MotionDatabase", feature_set: str | FeatureSet,
+                      registry: FeatureRegistry = DEFAULT_REGISTRY) -> pd.DataFrame:
+    """The segments table of a feature set as currently defined (cached on ``db``).
+
+    The build stored one table per registered set with the digest of its definition; that
+    table is used while the set's definition digest (:func:`workbench.retrieval.cache.
+    feature_set_digest`) still equals it. A set registered or redefined after the build is
+    segmented now from the database's canonical positions, in memory only (a rebuild
+    stores it). Cached under :func:`workbench.retrieval.cache.definition_key`, so a
+    redefined feature gives a fresh table and an unchanged one the cached table.
+    """
+    from ..retrieval.cache import definition_key, feature_set_digest
+    from ..retrieval.tables import ClipFeatures, compute_clip_features, segments_for_set
+
+    fs = registry.feature_set(feature_set)
+    key = ("segments", definition_key(fs, registry))
+    if key in db.tables:
+        return db.tables[key]
+    digest = feature_set_digest(fs, registry)
+    stored = _stored_sets(db).get(fs.name)
+    path = db.generation / "segments" / f"{fs.name}.parquet"
+    if digest is not None and stored is not None and stored.get("digest") == digest and path.exists():
+        seg = pd.read_parquet(path)
+    else:
+        body = db.clips[db.clips["has_body"].astype(bool) & (db.clips["analysis_frames"] > 0)]
+        lengths = body["analysis_frames"].to_numpy(np.int64)
+        values = compute_clip_features(db.canonical_all, body["analysis_start"].to_numpy(np.int64), lengths,
+                                       db.analysis_fps, fs.features, registry)
+        feats = ClipFeatures(fs.features, body["clip_id"].astype(str).to_numpy(),
+                             np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64), values)
+        seg = segments_for_set(fs, feats, db.clips, db.analysis_fps)
+    db.tables[key] = seg
+    return seg
+
+
+def database_index(
+    db: "MotionDatabase",
+    feature_set: str | FeatureSet,
+    features: Sequence[str] | None = None,
+    min_frames: int = 0,
+    registry: FeatureRegistry = DEFAULT_REGISTRY,
+) -> tuple[InvertedIndex, pd.DataFrame]:
+    """The index and segments table a query is matched against (memoised on ``db``).
+
+    ``features`` (default: all of the set) and ``min_frames`` select the segment sequence:
+    all features and 0 is the stored index; anything else is :func:`smooth_segments` of the
+    stored segments, indexed on first use."""
+    from ..retrieval.cache import definition_key, feature_set_digest
+    from ..retrieval.tables import index_for_set
+
+    fs = registry.feature_set(feature_set)
+    feats = tuple(fs.features) if features is None else tuple(features)
+    key = ("index", definition_key(fs, registry), feats, int(min_frames))
+    if key in db.tables:
+        return db.tables[key]
+    seg = database_segments(db, fs, registry)
+    clip_ids = db.clips["clip_id"].astype(str).tolist()
+    if feats == tuple(fs.features) and min_frames == 0:
+        path = db.generation / "index" / f"{fs.name}.npz"
+        stored = _stored_sets(db).get(fs.name)
+        digest = feature_set_digest(fs, registry)
+        if digest is not None and path.exists() and stored is not None and stored.get("digest") == digest:
+            index = InvertedIndex.load(path)
+        else:
+            index = index_for_set(fs, seg, clip_ids)
+        table = seg
+    else:
+        table = smooth_segments(seg, fs.features, fs.cardinalities, min_frames, feats)
+        card = [fs.cardinalities[fs.features.index(f)] for f in feats]
+        index = InvertedIndex.from_segments(table, card, feature_set=fs.name, feature_names=feats,
+                                            clip_ids=sorted(clip_ids))   # in hits-table order, as index_for_set
+    db.tables[key] = (index, table)
+    return index, table
+
+
+def clip_feature_values(db: "MotionDatabase", clip_id: str, feature_set: str | FeatureSet,
+                        registry: FeatureRegistry = DEFAULT_REGISTRY) -> np.ndarray:
+    """Per-frame features (F, n) int8 of one clip at the analysis rate, from its stored segments."""
+    fs = registry.feature_set(feature_set)
+    row = db.clip(clip_id)
+    if not bool(row["has_body"]):
+        raise ValueError(f"clip {clip_id!r} has no canonical body (its source has no body map), so no features")
+    seg = database_segments(db, fs, registry)
+    mine = seg[seg["clip_id"] == clip_id]
+    lengths = (mine["end_frame"] - mine["start_frame"] + 1).to_numpy(np.int64)
+    return np.repeat(mine[list(fs.features)].to_numpy(np.int8), lengths, axis=0)
+
+
+def excerpt_frames(db: "MotionDatabase", clip_id: str, start_frame: int | None, end_frame: int | None,
+             n_analysis: int) -> tuple[int, int, int, int]:
+    """Native frames ``(s, e)`` of an excerpt (default: the whole clip; checked) and the
+    analysis frames ``(a, b)`` covering them, all inclusive."""
+    row = db.clip(clip_id)
+    n_native = int(row["frames"])
+    s = 0 if start_frame is None else int(start_frame)
+    e = n_native - 1 if end_frame is None else int(end_frame)
+    if not 0 <= s <= e < n_native:
+        raise ValueError(f"clip {clip_id!r}: frames {s}..{e} outside its native frames 0..{n_native - 1} "
+                         "(or start after end)")
+    a, b = native_to_analysis(s, e, float(row["fps"]), db.analysis_fps, n_analysis)
+    return s, e, a, b
+
+
+def query_from_clip(
+    db: "MotionDatabase",
+    clip_id: str,
+    feature_set: str | FeatureSet,
+    start_frame: int | None = None,
+    end_frame: int | None = None,
+    fuzzy: bool = True,
+    *,
+    mask: object = None,
+    min_frames: int | None = None,
+    registry: FeatureRegistry = DEFAULT_REGISTRY,
+) -> RetrievalQuery:
+    """Query from an excerpt of a database clip.
+
+    ``start_frame`` .. ``end_frame`` are the clip's NATIVE frames, inclusive (as in hits
+    tables; default: the whole clip). The excerpt's features are the clip's own stored ones
+    (computed on the whole clip, so body units and hysteresis states match the database)."""
+    values = clip_feature_values(db, clip_id, feature_set, registry)
+    s, e, a, b = excerpt_frames(db, clip_id, start_frame, end_frame, values.shape[0])
+    return query_from_values(values[a:b + 1], feature_set, fuzzy, mask=mask, min_frames=min_frames,
+                             analysis_fps=db.analysis_fps, clip_id=clip_id,
+                             description=f"{clip_id} frames {s}..{e}", registry=registry)
+
+
+def search_database(
+    db: "MotionDatabase",
+    query: Query | Motion | np.ndarray,
+    feature_set: str | None = None,
+    *,
+    max_hits: int | None = None,
+    min_duration_s: float | None = None,
+    max_duration_s: float | None = None,
+    exclude_clip: str | Iterable[str] | bool | None = None,
+    min_frames: int | None = None,
+    registry: FeatureRegistry = DEFAULT_REGISTRY,
+) -> pd.DataFrame:
+    """Hits of a query in the database, mapped to native frame ranges.
+
+    Parameters
+    ----------
+    query : a :class:`RetrievalQuery` (matched as it says: fuzzy or exact, on its
+        features), a plain :class:`~workbench.index.Query` over a whole set (exact), or a
+        Motion / canonical position array (turned into a fuzzy query first).
+    feature_set : the set to search (default: the query's; must agree with it).
+    max_hits : keep the first hits after sorting (by clip_id, then start_frame).
+    min_duration_s, max_duration_s : keep hits whose duration lies in these bounds.
+    exclude_clip : clip id(s) whose hits are dropped, or True for the query's own clip.
+    min_frames : override the query's transition length (0 = exact segments).
+
+    Returns
+    -------
+    DataFrame with columns clip_id, action_class, style, source, start_segment,
+    end_segment (stored segment numbers, inclusive), start_frame, end_frame (NATIVE frames,
+    inclusive), duration_s.
+    """
+    if isinstance(query, (Motion, np.ndarray)):
+        query = query_from_motion(query, feature_set or "legs", analysis_fps=db.analysis_fps, registry=registry)
+    if not isinstance(query, Query):
+        raise TypeError(f"query: expected a Query, Motion or position array, got {type(query).__name__}")
+    name = query.feature_set or feature_set
+    if name is None:
+        raise ValueError("feature_set: the query names no feature set; pass feature_set=")
+    if feature_set is not None and query.feature_set and feature_set != query.feature_set:
+        raise ValueError(f"feature_set={feature_set!r}, but the query was built for {query.feature_set!r}")
+    fs = registry.feature_set(name)
+    if isinstance(query, RetrievalQuery):
+        if abs(query.analysis_fps - db.analysis_fps) > 1e-9:
+            raise ValueError(f"query computed at {query.analysis_fps} fps, database analysed at {db.analysis_fps} fps")
+        features, rule = query.features, query.min_frames if min_frames is None else int(min_frames)
+    else:
+        if query.feature_names is not None and tuple(query.feature_names) != tuple(fs.features):
+            raise ValueError(f"query features {query.feature_names} differ from set {fs.name!r}'s {fs.features}")
+        features, rule = tuple(fs.features), 0 if min_frames is None else int(min_frames)
+    # the index's hit mapper, cached under the index's own key: this look-up is most of
+    # what a repeated query costs besides the search itself
+    from ..retrieval.cache import definition_key
+
+    key = ("index", definition_key(fs, registry), features, rule)
+    mapper = db.tables.get(("hit_mapper",) + key)
+    if mapper is None:
+        index, table = database_index(db, fs, features, rule, registry)
+        mapper = db.tables[("hit_mapper",) + key] = HitMapper(index, table, db.clips)
+    positions = search_positions(mapper.index, query)
+    if exclude_clip is True:
+        exclude_clip = getattr(query, "clip_id", None)
+    drop: set[str] = set()
+    if exclude_clip is not None and exclude_clip is not False:
+        drop = {exclude_clip} if isinstance(exclude_clip, str) else {str(c) for c in exclude_clip}
+    return hits_frame(mapper, positions, len(query), drop, max_hits, min_duration_s, max_duration_s, ascending=True)

@@ -1,0 +1,377 @@
+"""Build-time retrieval tables: per-frame features, segments and inverted lists per feature set.
+
+:func:`build_retrieval_tables` is the hook :func:`workbench.database.build_database` calls
+for every new generation. For every registered feature set it writes::
+
+    segments/<set>.parquet   the set's segments table (workbench.segments.SEGMENT_COLUMNS
+                             plus one int8 column per feature), clips in clips-table order
+    index/<set>.npz          its inverted lists (workbench.index.InvertedIndex.save)
+    retrieval.json           per set: features, cardinalities, definition digest; timings
+
+How the work is shared:
+
+* Features are computed once for the *union* of every set's features, for the clips with
+  ``has_body`` (rows ``analysis_start : analysis_start + analysis_frames`` of
+  ``canonical``), batched: clips are stacked into calls of about :data:`BATCH_FRAMES`
+  frames and each call evaluates every feature over all its clips at once
+  (``compute_features(..., clip_starts=...)``, one shared
+  :class:`~workbench.features.PoseContext` per call). Body units (median humerus length,
+  ...), velocity windows and hysteresis states still belong to one clip -- the batched
+  features keep them per clip, so the values equal a clip-by-clip evaluation bit for bit.
+* Every set is then a column subset of that matrix, segmented for all clips in one
+  vectorised pass (:func:`workbench.segments.segments_from_clips`).
+* Per-frame feature columns are cached in ``<db>/cache/features/<feature>-<digest>.npz``.
+  A column is keyed by the feature's definition digest (name, values, joints, the code of
+  its function and of the feature package, see :func:`feature_digest`) and, per clip, by a
+  digest of the clip's canonical positions and the analysis rate (which implies the file's
+  sha256, its body map, unit and frame rate). An unchanged rebuild reads the columns back
+  instead of recomputing them; a new or edited feature recomputes only its own column.
+
+Why cache at all: clip by clip, evaluating the 40-feature catalogue over the shared corpus
+(609 clips, 56,749 analysis frames) took about 0.8-1.6 s, nearly all per-call overhead on
+short clips. Batched it takes ~0.08 s, and a 1M-frame database (10,962 clips) ~1.1 s. A
+warm cache reads the corpus in ~0.06 s (1M frames: ~0.85 s, 0.4 s of it hashing the
+positions), so for the built-in features it now saves little; it still pays for features
+that cannot be batched (a user function without ``clip_starts`` runs clip by clip) and for
+expensive user features.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..core.body import ROLES
+from ..durable import atomic_open
+from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
+from .cache import (
+    clip_content_keys,
+    feature_cache_path,
+    feature_digest,
+    feature_set_digest,
+    prune_feature_cache,
+    read_feature_cache,
+    write_feature_cache,
+)
+from .index import InvertedIndex
+from .segments import segments_from_clips
+
+__all__ = [
+    "BATCH_FRAMES",
+    "FEATURE_CACHE_FORMAT",
+    "RETRIEVAL_FORMAT",
+    "ClipFeatures",
+    "build_retrieval_tables",
+    "clip_content_keys",
+    "compute_clip_features",
+    "feature_digest",
+    "feature_set_digest",
+    "index_for_set",
+    "segments_for_set",
+]
+
+RETRIEVAL_FORMAT = 1       # bump when segments/, index/ or retrieval.json change meaning
+
+
+#: Frames per batched feature call. Measured on the retrieval benchmark's 1M-frame database
+#: (10,962 clips, one core): table1 4.7M frames/s at 65,536 frames per call against 3.1M
+#: for one call over everything (each (frames,) temporary then outgrows the L2 cache) and
+#: 0.3M clip by clip; the catalogue 0.97M against 0.73M. It also bounds the memory of the
+#: context (a transposed copy of the positions) to ~15 MB.
+BATCH_FRAMES = 65_536
+
+
+def _ranges(lo: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Concatenated ``arange(lo[i], lo[i] + n[i])``, without a Python loop."""
+    return np.arange(int(n.sum()), dtype=np.int64) - np.repeat(np.cumsum(n) - n - lo, n)
+
+
+def _back_to_back(lo: np.ndarray, n: np.ndarray) -> bool:
+    """Whether the row ranges ``lo[i] .. lo[i] + n[i]`` follow each other without gaps."""
+    return bool(np.array_equal(lo[1:], lo[:-1] + n[:-1]))
+
+
+def _batches(lengths: np.ndarray, max_frames: int) -> list[tuple[int, int]]:
+    """(first, stop) clip ranges of consecutive clips holding about ``max_frames`` frames
+    each: a batch takes the clips that start within its ``max_frames`` window, so a long
+    clip may run over (and a clip longer than the window fills a batch of its own)."""
+    first_frame = np.cumsum(lengths) - lengths
+    batch = first_frame // max_frames
+    cuts = np.flatnonzero(np.diff(batch)) + 1
+    bounds = np.concatenate([[0], cuts, [lengths.size]]).astype(np.int64)
+    return list(zip(bounds[:-1].tolist(), bounds[1:].tolist()))
+
+
+def compute_clip_features(
+    canonical: np.ndarray,
+    starts: np.ndarray,
+    lengths: np.ndarray,
+    analysis_fps: float,
+    feature_names: Sequence[str],
+    registry: FeatureRegistry = DEFAULT_REGISTRY,
+    out: np.ndarray | None = None,
+    out_rows: np.ndarray | None = None,
+    batch_frames: int = BATCH_FRAMES,
+) -> np.ndarray:
+    """Evaluate features for many clips, batched, each clip exactly as if computed alone.
+
+    Clips are stacked into batches of about ``batch_frames`` frames and every batch is one
+    :meth:`~workbench.features.FeatureRegistry.compute_features` call with ``clip_starts``,
+    which keeps body units (per-clip medians), velocity windows and hysteresis states per
+    clip; a batch of clips that lie back to back in ``canonical`` is a view, others are
+    gathered.
+
+    Parameters
+    ----------
+    canonical : (N, len(ROLES), 3) float32 canonical positions (Y-up, metres) at ``analysis_fps``.
+    starts, lengths : (C,) int first row and frame count of each clip in ``canonical``
+        (clips of 0 frames are skipped).
+    feature_names : (n,) registered feature names; evaluated together, one shared
+        :class:`~workbench.features.PoseContext` per batch.
+    out, out_rows : optional (M, n) int8 array to fill and (C,) first row of each clip in it
+        (default: a new (sum(lengths), n) array, clips back to back).
+    batch_frames : frames per batched call (see :data:`BATCH_FRAMES`).
+
+    Returns
+    -------
+    (M, n) int8, clip ``c`` at rows ``out_rows[c] .. out_rows[c] + lengths[c]``.
+    """
+    names = tuple(feature_names)
+    starts = np.asarray(starts, dtype=np.int64)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    if out is None:
+        out = np.empty((int(lengths.sum()), len(names)), dtype=np.int8)
+        out_rows = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+    out_rows = np.asarray(out_rows, dtype=np.int64)
+    if not names:
+        return out
+    if batch_frames < 1:
+        raise ValueError(f"batch_frames: expected a positive number of frames, got {batch_frames!r}")
+    specs = [registry.feature(n) for n in names]
+    fs = FeatureSet(name="_build", features=names, joints=ROLES,
+                    cardinalities=tuple(s.cardinality for s in specs))
+    keep = lengths > 0
+    starts, lengths, out_rows = starts[keep], lengths[keep], out_rows[keep]
+    for a, b in _batches(lengths, batch_frames):    # loop over batches: ~16 per million frames
+        lo, n = starts[a:b], lengths[a:b]
+        if _back_to_back(lo, n):
+            pos = canonical[lo[0]:lo[-1] + n[-1]]
+        else:
+            pos = canonical[_ranges(lo, n)]
+        block = registry.compute_features(pos, analysis_fps, fs, clip_starts=np.cumsum(n) - n)
+        rows = out_rows[a:b]
+        if _back_to_back(rows, n):
+            out[rows[0]:rows[-1] + n[-1]] = block
+        else:
+            out[_ranges(rows, n)] = block
+    return out
+
+
+class ClipFeatures:
+    """Per-frame values of a list of features for the clips with a body, back to back.
+
+    values : (M, n) int8, feature ``names[j]`` in column ``j``.
+    offsets : (C + 1,) int64; clip ``c`` (``clip_ids[c]``) at rows ``offsets[c] .. offsets[c+1]``.
+    computed, reused : feature-columns x clips computed now / read from the cache.
+    """
+
+    def __init__(self, names: Sequence[str], clip_ids: np.ndarray, offsets: np.ndarray,
+                 values: np.ndarray, computed: int = 0, reused: int = 0):
+        self.names = tuple(names)
+        self.clip_ids = clip_ids
+        self.offsets = offsets
+        self.values = values
+        self.computed = computed
+        self.reused = reused
+
+    def columns(self, names: Sequence[str]) -> np.ndarray:
+        """(M, len(names)) int8 columns of the given features."""
+        cols = [self.names.index(n) for n in names]
+        return self.values[:, cols]
+
+    def split(self, matrix: np.ndarray) -> list[np.ndarray]:
+        """Per-clip views of a (M, k) matrix laid out like :attr:`values`."""
+        return np.split(matrix, self.offsets[1:-1]) if self.clip_ids.size else []
+
+
+def _gather_rows(src_offsets: np.ndarray, src_index: np.ndarray) -> np.ndarray:
+    """Row indices of clips ``src_index`` (in that order) of a table laid out by ``src_offsets``."""
+    lo = src_offsets[src_index]
+    return _ranges(lo, src_offsets[src_index + 1] - lo)
+
+
+def clip_features(
+    clips: pd.DataFrame,
+    canonical: np.ndarray,
+    analysis_fps: float,
+    feature_names: Sequence[str],
+    cache_dir: str | os.PathLike[str] | None = None,
+    registry: FeatureRegistry = DEFAULT_REGISTRY,
+) -> ClipFeatures:
+    """Per-frame features of every clip with ``has_body``, through the per-feature cache.
+
+    clips : clips table (clip_id, analysis_start, analysis_frames, has_body).
+    canonical : (N, len(ROLES), 3) float32, the generation's canonical array.
+    cache_dir : folder of the feature cache (created); None: compute everything, cache nothing.
+    """
+    body = clips[clips["has_body"].astype(bool) & (clips["analysis_frames"] > 0)]
+    ids = body["clip_id"].astype(str).to_numpy()
+    starts = body["analysis_start"].to_numpy(np.int64)
+    lengths = body["analysis_frames"].to_numpy(np.int64)
+    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    names = tuple(dict.fromkeys(feature_names))
+    values = np.empty((int(offsets[-1]), len(names)), dtype=np.int8)
+    missing = np.ones((ids.size, len(names)), dtype=bool)      # clip x feature still to compute
+    digests = [feature_digest(n, registry) for n in names]
+    cache = Path(cache_dir) if cache_dir is not None else None
+    keys = np.zeros(0, dtype=str)
+    if cache is not None and ids.size:
+        cache.mkdir(parents=True, exist_ok=True)
+        keys = clip_content_keys(canonical, starts, lengths, analysis_fps)
+        for j, (name, dig) in enumerate(zip(names, digests)):   # loop over features
+            if dig is None:
+                continue
+            cached = read_feature_cache(feature_cache_path(cache, name, dig))
+            if cached is None:
+                continue
+            c_keys, c_off, c_val = cached
+            if np.array_equal(c_off, offsets) and np.array_equal(c_keys, keys):
+                values[:, j] = c_val            # unchanged rebuild: the column as stored
+                missing[:, j] = False
+                continue
+            # identical clips (same positions) share a key: look up each key's first entry
+            uniq, first = np.unique(c_keys, return_index=True)
+            where = pd.Index(uniq).get_indexer(pd.Index(keys))
+            hit = where >= 0
+            where = first[where]
+            if hit.any():
+                # a cached clip has the same length: its key digests the frame count
+                values[_gather_rows(offsets, np.flatnonzero(hit)), j] = c_val[_gather_rows(c_off, where[hit])]
+                missing[hit, j] = False
+    # clips grouped by which features they lack (normally: none, or all)
+    computed = int(missing.sum())
+    if missing.any():
+        patterns, group = np.unique(missing, axis=0, return_inverse=True)
+        for g, pattern in enumerate(patterns):            # loop over patterns: one or two
+            cols = np.flatnonzero(pattern)
+            if cols.size == 0:
+                continue
+            sel = np.flatnonzero(group.reshape(-1) == g)
+            block = compute_clip_features(canonical, starts[sel], lengths[sel], analysis_fps,
+                                          [names[j] for j in cols], registry)
+            values[np.ix_(_gather_rows(offsets, sel), cols)] = block
+        if cache is not None:
+            for j in np.flatnonzero(missing.any(axis=0)):
+                if digests[j] is not None:
+                    write_feature_cache(feature_cache_path(cache, names[j], digests[j]), keys, offsets, values[:, j])
+    if cache is not None:
+        prune_feature_cache(cache, names, digests)
+    return ClipFeatures(names, ids, offsets, values, computed=computed, reused=int(missing.size - computed))
+
+
+# ----------------------------------------------------------------------------------------
+# segments and index per set
+# ----------------------------------------------------------------------------------------
+def segments_for_set(
+    fs: FeatureSet,
+    features: ClipFeatures,
+    clips: pd.DataFrame,
+    analysis_fps: float,
+) -> pd.DataFrame:
+    """Segments table of one feature set for every clip in ``features``, in one pass.
+
+    Columns :data:`workbench.segments.SEGMENT_COLUMNS` plus one int8 column per feature;
+    frames inclusive, at the analysis rate and (``*_native``) at the clip's own rate."""
+    info = clips.drop_duplicates("clip_id").set_index(clips.drop_duplicates("clip_id")["clip_id"].astype(str))
+    ids = features.clip_ids
+    native_fps = info["fps"].reindex(ids).to_numpy(np.float64)
+    native_frames = info["frames"].reindex(ids).to_numpy(np.int64)
+    per_clip = features.split(features.columns(fs.features))
+    return segments_from_clips(ids, fs.name, per_clip, fs.cardinalities, fs.features,
+                               analysis_fps, native_fps, native_frames)
+
+
+def index_for_set(fs: FeatureSet, segments: pd.DataFrame, clip_ids: Sequence[str]) -> InvertedIndex:
+    """Inverted lists of a set's segments table over the clips ``clip_ids`` (clips without
+    segments hold no positions), laid out in sorted clip-id order: ascending positions
+    are then in hits-table order (clip_id, then start frame) and a search needs no sort."""
+    return InvertedIndex.from_segments(segments, fs.cardinalities, feature_set=fs.name,
+                                       feature_names=fs.features, clip_ids=sorted(str(c) for c in clip_ids))
+
+
+def _atomic_parquet(df: pd.DataFrame, path: Path) -> None:
+    # Not fsynced here: the build fsyncs the whole generation once before it commits it.
+    with atomic_open(path, durable=False) as f:
+        df.to_parquet(f, index=False)
+
+
+def build_retrieval_tables(
+    gen_dir: str | os.PathLike[str],
+    clips: pd.DataFrame,
+    canonical: np.ndarray,
+    analysis_fps: float,
+    feature_sets: Sequence[str] | None = None,
+    cache_dir: str | os.PathLike[str] | None | bool = True,
+    registry: FeatureRegistry = DEFAULT_REGISTRY,
+) -> dict[str, Any]:
+    """Write ``segments/<set>.parquet``, ``index/<set>.npz`` and ``retrieval.json`` into a generation.
+
+    Parameters
+    ----------
+    gen_dir : the generation folder being built.
+    clips : the clips table (clip_id, fps, frames, analysis_start, analysis_frames, has_body).
+    canonical : (N, len(ROLES), 3) float32, every clip's canonical positions.
+    analysis_fps : frame rate of ``canonical``.
+    feature_sets : set names (default: every registered set).
+    cache_dir : folder of the per-feature cache; ``True`` (default) means
+        ``<gen_dir>/../cache/features`` when ``<gen_dir>/../cache`` exists (a database
+        folder), ``None``/``False`` disables caching.
+    registry : where the features and sets are registered.
+
+    Returns
+    -------
+    The report also written to ``retrieval.json``: per set its features, cardinalities,
+    digest, segment count; seconds spent; feature columns computed / reused.
+    """
+    t0 = time.perf_counter()
+    gen = Path(gen_dir)
+    names = list(feature_sets) if feature_sets is not None else registry.feature_sets()
+    sets = [registry.feature_set(n) for n in names]
+    if cache_dir is True:
+        parent_cache = gen.parent / "cache"
+        cache = parent_cache / "features" if parent_cache.is_dir() else None
+    elif cache_dir is None or cache_dir is False:
+        cache = None
+    else:
+        cache = Path(cache_dir)
+    union = list(dict.fromkeys(f for fs in sets for f in fs.features))
+    feats = clip_features(clips, canonical, analysis_fps, union, cache, registry)
+    t_feat = time.perf_counter()
+    (gen / "segments").mkdir(parents=True, exist_ok=True)
+    (gen / "index").mkdir(parents=True, exist_ok=True)
+    clip_ids = clips["clip_id"].astype(str).tolist()
+    report_sets: dict[str, Any] = {}
+    for fs in sets:   # loop over feature sets: a handful
+        seg = segments_for_set(fs, feats, clips, analysis_fps)
+        _atomic_parquet(seg, gen / "segments" / f"{fs.name}.parquet")
+        index_for_set(fs, seg, clip_ids).save(gen / "index" / f"{fs.name}.npz")
+        report_sets[fs.name] = {"features": list(fs.features), "cardinalities": list(fs.cardinalities),
+                                "digest": feature_set_digest(fs, registry), "segments": int(len(seg))}
+    report = {
+        "format": RETRIEVAL_FORMAT,
+        "analysis_fps": float(analysis_fps),
+        "sets": report_sets,
+        "frames": int(feats.offsets[-1]),
+        "feature_columns_computed": feats.computed,
+        "feature_columns_reused": feats.reused,
+        "seconds_features": round(t_feat - t0, 4),
+        "seconds_total": round(time.perf_counter() - t0, 4),
+    }
+    (gen / "retrieval.json").write_text(json.dumps(report, indent=1))
+    return report
