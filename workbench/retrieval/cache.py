@@ -56,26 +56,63 @@ def _code_fingerprint(code) -> str:
     return "|".join(parts)
 
 
-def _function_fingerprint(fn) -> str | None:
+def _value_fingerprint(value: Any, depth: int = 0) -> str | None:
+    """A string pinning a bound value (a partial argument, a default, a closure cell), or
+    None when it cannot be pinned: plain scalars and strings by repr, sequences and dicts
+    element by element, arrays by dtype, shape and bytes (an array's repr elides its
+    middle), functions by :func:`_function_fingerprint`."""
+    if depth > 8:
+        return None
+    if value is None or isinstance(value, (bool, int, float, complex, str, bytes)):
+        return f"{type(value).__name__}:{value!r}"
+    if isinstance(value, np.generic):
+        return f"{value.dtype}:{value!r}"
+    if isinstance(value, np.ndarray):
+        body = hashlib.blake2b(np.ascontiguousarray(value).tobytes(), digest_size=16).hexdigest()
+        return f"ndarray:{value.dtype}:{value.shape}:{body}"
+    if isinstance(value, (tuple, list, frozenset, set)):
+        items = sorted(value, key=repr) if isinstance(value, (set, frozenset)) else value
+        parts = [_value_fingerprint(v, depth + 1) for v in items]
+        return None if any(x is None for x in parts) else f"{type(value).__name__}({','.join(parts)})"  # type: ignore[arg-type]
+    if isinstance(value, dict):
+        parts = [f"{k!r}={_value_fingerprint(v, depth + 1)}" for k, v in sorted(value.items(), key=lambda kv: repr(kv[0]))]
+        return None if any(x.endswith("=None") for x in parts) else f"dict({','.join(parts)})"
+    if callable(value):
+        return _function_fingerprint(value, depth + 1)
+    return None
+
+
+def _function_fingerprint(fn: Any, depth: int = 0) -> str | None:
     """A string that changes when ``fn``'s behaviour can change; None if it cannot be pinned.
 
     A partial is its function plus its bound arguments. A plain function is its code, its
-    defaults and the bytes of the file it was defined in (which holds the private helpers it
-    calls); a function without a source file on disk (defined in a notebook cell) cannot be
-    pinned, so its feature is never cached.
+    defaults, the values its closure holds (``make(0.10)`` and ``make(0.30)`` of one factory
+    differ only there) and the bytes of the file it was defined in (which holds the private
+    helpers and module constants it uses). A function without a source file on disk (typed
+    into a notebook cell), or one bound to a value that cannot be pinned, returns None: its
+    feature is never cached on disk, and in memory it is told apart by its registration.
     """
+    if depth > 8:
+        return None
     if isinstance(fn, functools.partial):
-        inner = _function_fingerprint(fn.func)
-        if inner is None:
+        inner = _function_fingerprint(fn.func, depth + 1)
+        bound = _value_fingerprint((tuple(fn.args), dict(fn.keywords)), depth + 1)
+        if inner is None or bound is None:
             return None
-        return f"partial({inner}, {fn.args!r}, {sorted(fn.keywords.items())!r})"
+        return f"partial({inner}, {bound})"
     if not inspect.isfunction(fn):
         return None
     filename = fn.__code__.co_filename
     if not os.path.isfile(filename):
         return None
-    return "|".join([fn.__module__, fn.__qualname__, repr(fn.__defaults__),
-                     repr(sorted((fn.__kwdefaults__ or {}).items())), _code_fingerprint(fn.__code__),
+    try:
+        cells = tuple(c.cell_contents for c in (fn.__closure__ or ()))
+    except ValueError:              # a cell not yet filled (a recursive inner function)
+        return None
+    bound = _value_fingerprint((fn.__defaults__ or (), fn.__kwdefaults__ or {}, cells), depth + 1)
+    if bound is None:
+        return None
+    return "|".join([fn.__module__, fn.__qualname__, bound, _code_fingerprint(fn.__code__),
                      _digest_of_file(filename)])
 
 
