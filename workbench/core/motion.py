@@ -11,6 +11,8 @@ Conventions used throughout the package:
 """
 from __future__ import annotations
 
+import builtins
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -193,8 +195,8 @@ class Motion:
             raise ValueError("only forward slices are supported")
         return self._with_frames(sl, self.fps / step_)
 
-    def __getitem__(self, item: slice) -> "Motion":
-        if not isinstance(item, slice):
+    def __getitem__(self, item: builtins.slice) -> Motion:
+        if not isinstance(item, builtins.slice):
             raise TypeError("index a Motion with a frame slice, e.g. m[10:50]")
         return self.slice(item.start, item.stop, item.step)
 

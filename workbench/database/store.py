@@ -39,7 +39,7 @@ from ..errors import DatabaseError
 try:                         # POSIX; elsewhere concurrent builds are not detected
     import fcntl
 except ImportError:          # pragma: no cover
-    fcntl = None
+    fcntl = None  # type: ignore[assignment]
 
 import numpy as np
 import pandas as pd

@@ -34,11 +34,11 @@ from ..features import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
 from ..retrieval.index import clip_labels, filter_sort_hits
 
 __all__ = [
-    "clip_precision_recall",
+    "database_trajectories",
     "dtw_matches",
     "dtw_search",
+    "dtw_search_database",
     "facing_trajectory",
-    "precision_by_class",
     "subsequence_dtw",
 ]
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path, PurePosixPath
 from types import MappingProxyType
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, NoReturn, Sequence
 
 import yaml
 
@@ -281,7 +281,7 @@ class _Validator:
     def __init__(self, where: str | None):
         self.where = where
 
-    def fail(self, entry: str | None, field: str | None, message: str):
+    def fail(self, entry: str | None, field: str | None, message: str) -> NoReturn:
         raise ManifestError(self.where, entry, field, message)
 
     def keys(self, raw: dict, allowed: set[str], optional: set[str], entry: str | None,
@@ -293,23 +293,28 @@ class _Validator:
             if key not in raw:
                 self.fail(entry, prefix + key, "missing required field")
 
-    def text(self, raw: dict, key: str, entry: str, *, optional: bool = False,
-             prefix: str = "") -> str | None:
+    def text(self, raw: dict, key: str, entry: str, *, prefix: str = "") -> str:
+        """A required non-empty string field."""
         value = raw.get(key)
-        if value is None and optional:
-            return None
         if not isinstance(value, str) or not value.strip():
             self.fail(entry, prefix + key, f"expected a non-empty string, got {value!r}")
         return value
 
-    def number(self, raw: dict, key: str, entry: str, *, optional: bool = False) -> float | None:
+    def optional_text(self, raw: dict, key: str, entry: str) -> str | None:
+        """A non-empty string field that may be absent (None)."""
+        return None if raw.get(key) is None else self.text(raw, key, entry)
+
+    def number(self, raw: dict, key: str, entry: str) -> float:
+        """A required positive finite number."""
         value = raw.get(key)
-        if value is None and optional:
-            return None
         if isinstance(value, bool) or not isinstance(value, (int, float)) \
                 or not math.isfinite(value) or value <= 0:
             self.fail(entry, key, f"expected a positive number, got {value!r}")
         return float(value)
+
+    def optional_number(self, raw: dict, key: str, entry: str) -> float | None:
+        """A positive finite number that may be absent (None)."""
+        return None if raw.get(key) is None else self.number(raw, key, entry)
 
     def source(self, name: str, raw: Any) -> SourceSpec:
         entry = f"source {name!r}"
@@ -333,14 +338,14 @@ class _Validator:
             title=self.text(raw, "title", entry),
             repository=self.text(raw, "repository", entry),
             commit=commit,
-            homepage=self.text(raw, "homepage", entry, optional=True),
+            homepage=self.optional_text(raw, "homepage", entry),
             licence=self.text(raw, "licence", entry),
             licence_files=tuple(licence_files),
             licence_summary=self.text(raw, "licence_summary", entry),
             skeleton=self.text(raw, "skeleton", entry),
             up_axis=up,
             unit=self.number(raw, "unit", entry),
-            fps_override=self.number(raw, "fps_override", entry, optional=True),
+            fps_override=self.optional_number(raw, "fps_override", entry),
             rest_fix=self.rest_fix(raw["rest_fix"], entry),
             roles=self.roles(raw["roles"], entry),
         )
@@ -361,7 +366,8 @@ class _Validator:
                 isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a)
                 for a in angles):
             self.fail(entry, "rest_fix.angles_deg", f"expected three numbers, got {angles!r}")
-        return RestFix(order, tuple(float(a) for a in angles))
+        a, b, c = (float(x) for x in angles)
+        return RestFix(order, (a, b, c))
 
     def roles(self, raw: Any, entry: str) -> Mapping[str, str | None]:
         if not isinstance(raw, dict):
@@ -411,8 +417,8 @@ class _Validator:
         size = raw["size"]
         if isinstance(size, bool) or not isinstance(size, int) or size < 0:
             self.fail(entry, "size", f"expected a byte count (integer >= 0), got {size!r}")
-        labels = {name: self.text(raw, name, entry, optional=True) for name in LABEL_FIELDS}
-        asf = self.text(raw, "asf", entry, optional=True)
+        labels = {name: self.optional_text(raw, name, entry) for name in LABEL_FIELDS}
+        asf = self.optional_text(raw, "asf", entry)
         if fmt == "amc" and asf is None:
             self.fail(entry, "asf", "missing: an amc file needs the path of its asf skeleton")
         if fmt != "amc" and asf is not None:
@@ -420,8 +426,8 @@ class _Validator:
         return FileEntry(
             path=path, source=source, format=fmt, url=url, sha256=sha, size=size,
             licence=self.text(raw, "licence", entry), **labels,
-            note=self.text(raw, "note", entry, optional=True), asf=asf,
-            unit=self.number(raw, "unit", entry, optional=True),
+            note=self.optional_text(raw, "note", entry), asf=asf,
+            unit=self.optional_number(raw, "unit", entry),
         )
 
 

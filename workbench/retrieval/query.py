@@ -69,19 +69,10 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "FUZZY_MIN_FRAMES",
-    "HitMapper",
     "RetrievalQuery",
-    "clip_feature_values",
-    "database_index",
-    "database_segments",
-    "database_trajectories",
-    "dtw_search_database",
     "infer_body_map",
-    "native_to_analysis",
-    "query_from_clip",
     "query_from_motion",
     "query_from_values",
-    "search_database",
     "smooth_runs",
     "smooth_segments",
 ]

@@ -64,14 +64,10 @@ from .segments import segments_from_clips
 
 __all__ = [
     "BATCH_FRAMES",
-    "FEATURE_CACHE_FORMAT",
     "RETRIEVAL_FORMAT",
     "ClipFeatures",
     "build_retrieval_tables",
-    "clip_content_keys",
     "compute_clip_features",
-    "feature_digest",
-    "feature_set_digest",
     "index_for_set",
     "segments_for_set",
 ]

@@ -299,7 +299,8 @@ def _tiled_faces(faces: np.ndarray, n_vertices: int, copies: int) -> np.ndarray:
 
 def _rgb(color: str) -> tuple[float, float, float]:
     """``"#rrggbb"`` -> RGB in 0..1."""
-    return tuple(int(color[k:k + 2], 16) / 255 for k in (1, 3, 5))
+    r, g, b = (int(color[k:k + 2], 16) / 255 for k in (1, 3, 5))
+    return r, g, b
 
 
 def _nice_step(x: float) -> float:
@@ -452,8 +453,8 @@ class Player(widgets.VBox):
         self._bone_rot: list[np.ndarray] = []
         self._bone_scale: list[np.ndarray] = []
         min_length = np.float32(1e-4 * figure_height)  # keeps zero-length bones non-degenerate
-        for p, c, bones in zip(self.positions, clips, self.bone_children):
-            _, mid, quat, length = bone_transforms(p, c.parents, bones)
+        for p, clip_c, bones in zip(self.positions, clips, self.bone_children):
+            _, mid, quat, length = bone_transforms(p, clip_c.parents, bones)
             scale = np.ones((*length.shape, 3), dtype=np.float32)
             scale[..., 1] = np.maximum(length, min_length)
             rot = Rotation.from_quat(quat.reshape(-1, 4)).as_matrix().astype(np.float32)
@@ -618,8 +619,9 @@ class Player(widgets.VBox):
             if f == self._shown[c]:
                 continue
             self._joint_attr[c].array = self.joint_vertices(c, f)
-            if self._bone_attr[c] is not None:
-                position, normal = self._bone_attr[c]
+            bone_attr = self._bone_attr[c]
+            if bone_attr is not None:
+                position, normal = bone_attr
                 position.array, normal.array = self.bone_vertices(c, f)
             self._shown[c] = f
         self.time_label.value = self._time_text(i)
@@ -714,7 +716,8 @@ def play(
     """
     clips = _gather_clips(motions, positions, parents, fps, labels)
     ups = [up] * len(clips) if isinstance(up, str) else list(up)
-    scales = [unit_scale] * len(clips) if np.ndim(unit_scale) == 0 else list(unit_scale)
+    scales = ([float(unit_scale)] * len(clips) if isinstance(unit_scale, (int, float, np.number))  # type: ignore[arg-type]
+              else [float(x) for x in unit_scale])
     if len(ups) != len(clips) or len(scales) != len(clips):
         raise ValueError(f"play(): {len(clips)} clips but {len(ups)} up axes and {len(scales)} unit_scales")
     for clip, clip_up, scale in zip(clips, ups, scales):

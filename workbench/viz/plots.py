@@ -45,7 +45,9 @@ _VECTOR_COLUMNS_EXCLUDED = frozenset({
 
 def _new_axes(ax: Axes | None, figsize: tuple[float, float]) -> tuple[Figure, Axes]:
     if ax is not None:
-        return ax.figure, ax
+        fig = ax.get_figure(root=True)
+        assert isinstance(fig, Figure)
+        return fig, ax
     fig = Figure(figsize=figsize, layout="constrained")
     return fig, fig.add_subplot()
 
