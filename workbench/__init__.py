@@ -32,6 +32,7 @@ _LAZY = {
     "ROLES": "core.roles",
     "load_manifest": "io.manifest",
     "play": "viz.player",
+    "preview_body_map": "viz.rig",
     "features": None,
     "ops": None,
     "compute_features": "features",

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .body import ROLE_INDEX
+from .roles import ROLE_INDEX
 
 __all__ = ["analysis_to_native", "body_left", "facing_direction", "mean_facing_direction",
            "native_to_analysis"]

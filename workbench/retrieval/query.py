@@ -364,31 +364,29 @@ def _manifest(manifest: "Manifest | str | os.PathLike[str] | None") -> "Manifest
 
 
 def infer_body_map(motion: Motion, manifest: "Manifest | str | os.PathLike[str] | None" = None) -> BodyMap:
-    """The manifest source whose body map fits ``motion``'s skeleton.
+    """The body map of ``motion``'s skeleton: a manifest source's, else one inferred for any rig.
 
-    A source fits when every joint its roles name is one of the motion's joints. When
-    several (source, unit) pairs fit -- CMU BVH and ASF skeletons share joint names but not
-    units, and a source's files may override its unit -- the one giving the most plausible
-    thigh (femur length closest to 0.42 m on the first frames, in log ratio) wins.
+    1. Manifest sources: a source fits when every joint its roles name is one of the
+       motion's joints. When several (source, unit) pairs fit -- CMU BVH and ASF skeletons
+       share joint names but not units, and a source's files may override its unit -- the
+       one giving the most plausible thigh (femur length closest to 0.42 m on the first
+       frames, in log ratio) wins.
+    2. Otherwise :func:`workbench.core.rigs.infer_rig_body_map`: roles from the joint names
+       of the common conventions (CMU/MotionBuilder, Mixamo, Reallusion, SMPL, Unreal,
+       Bandai), else from bone geometry; up axis and unit from the first frame; checked for
+       sense (head above feet, left and right not swapped).
 
-    Raises ValueError naming the sources and the joints each lacks when none fits.
+    Raises BodyMapError (a ValueError) naming the missing roles and the call that fixes it
+    when neither fits.
     """
     from ..core.body import body_map_for
+    from ..core.rigs import infer_rig_body_map
 
     man = _manifest(manifest)
     names = set(motion.joint_names)
-    fitting, lacking = [], {}
-    for name, spec in man.sources.items():
-        need = [j for j in spec.roles.values() if j]
-        miss = [j for j in need if j not in names]
-        if miss:
-            lacking[name] = miss
-        else:
-            fitting.append(spec)
+    fitting = [spec for spec in man.sources.values() if all(j in names for j in spec.roles.values() if j)]
     if not fitting:
-        detail = "; ".join(f"{s}: lacks {m[:4]}{' ...' if len(m) > 4 else ''}" for s, m in lacking.items())
-        raise ValueError(f"no manifest source's body map fits this skeleton (joints {motion.joint_names[:8]} ...): "
-                         f"{detail}. Pass body_map= (a workbench.BodyMap) or source=")
+        return infer_rig_body_map(motion)
     overrides: dict[str, set[float]] = {}
     for e in man.motion_files():
         if e.unit is not None:
