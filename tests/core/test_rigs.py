@@ -72,11 +72,18 @@ def test_names_are_matched_whole_after_the_namespace() -> None:
     assert best.convention == "motionbuilder" and best.missing == ("l_hip",)
 
 
+_ARM_PARTS = ("clav", "shoulder", "elbow", "wrist")
+
+
 @pytest.mark.parametrize("turn_deg", [0.0, 120.0, -90.0])
-def test_nameless_rig_gets_roles_by_geometry(turn_deg) -> None:
-    # joints j0..jN, the right limbs listed before the left, the body turned about up
-    keys = ["anchor", "pelvis", *[k for k in GENERIC if k.startswith("r_")], "spine", "chest", "neck", "head",
-            *[k for k in GENERIC if k.startswith("l_")]]
+@pytest.mark.parametrize("arms_first", ["l_", "r_"])
+def test_nameless_rig_gets_roles_by_geometry(turn_deg, arms_first) -> None:
+    # joints j0..jN, the right leg listed before the left, the arms either way, the body
+    # turned about up: file order says nothing about sides
+    arms = [k for k in GENERIC if k[2:] in _ARM_PARTS]
+    arms = sorted(arms, key=lambda k: not k.startswith(arms_first))
+    keys = ["anchor", "pelvis", *[k for k in GENERIC if k.startswith("r_") and k not in arms], "spine", "chest",
+            "neck", "head", *arms, *[k for k in GENERIC if k.startswith("l_") and k not in arms]]
     keys = sorted(keys, key=lambda k: _depth(k))            # parents before children
     names = {k: f"j{i}" for i, k in enumerate(keys)}
     skel = skeleton(names, keys)
