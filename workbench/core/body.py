@@ -311,7 +311,7 @@ def side_agreement(canonical_pose: np.ndarray) -> tuple[bool, bool | None]:
     arms_agree = bool(hips @ shoulders > 0)
     toes = (p[ROLE_INDEX["l_toes"]] - p[ROLE_INDEX["l_ankle"]] + p[ROLE_INDEX["r_toes"]] - p[ROLE_INDEX["r_ankle"]])
     toes_xz = toes[[0, 2]]
-    if np.linalg.norm(toes_xz) <= 1e-3 * max(np.linalg.norm(hips), 1e-12):
+    if float(np.linalg.norm(toes_xz)) <= 1e-3 * max(float(np.linalg.norm(hips)), 1e-12):
         return arms_agree, None
     return arms_agree, bool(facing_direction(p[None])[0] @ toes_xz > 0)
 

@@ -249,9 +249,9 @@ def roles_from_geometry(skeleton_or_motion: Skeleton | Motion) -> dict[str, str]
     for side_roles, (a, b) in ((("hip", "knee", "ankle", "toes"), legs), (("shoulder", "elbow", "wrist", None), arms)):
         for prefix, start in (("l_", a), ("r_", b)):
             joints = _limb(_main_chain(start, kids, reach, bone), bone)
-            for role, j in zip(side_roles, joints):
-                if role is not None and j is not None:
-                    roles[prefix + role] = j
+            for role, joint in zip(side_roles, joints):
+                if role is not None and joint is not None:
+                    roles[prefix + role] = joint
     if "l_toes" not in roles or "r_toes" not in roles:
         raise BodyMapError("its geometry cannot tell left from right: the legs end at the ankles (no toes)")
     # left/right: the first assignment, then swap what the pose refutes -- the arms to agree

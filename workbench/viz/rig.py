@@ -60,20 +60,19 @@ def preview_body_map(
     fx, fz = mean_facing_direction(canonical[None])
     forward = np.array([fx, 0.0, fz])
     left = np.array([fz, 0.0, -fx])                              # up x forward
-    role_joints = np.array([names.index(body_map.roles[r]) for r in ROLES if body_map.roles.get(r)])
+    role_joint = {r: names.index(joint) for r in ROLES if (joint := body_map.roles.get(r))}
+    role_joints = np.array(list(role_joint.values()))
     height = points[:, 1] - points[role_joints, 1].min()
     centre = canonical[ROLES.index("root")]
     views = (("front", (points - centre) @ left), ("side, forward to the right", (points - centre) @ forward))
     fig = Figure(figsize=figsize, layout="constrained")
     axes = fig.subplots(1, 2)
-    labelled = [r for r in ROLES if body_map.roles.get(r)]
     for ax, (title, across) in zip(axes, views):
         for j, p in enumerate(parents):
             if p >= 0:
                 ax.plot([across[p], across[j]], [height[p], height[j]], color="0.7", lw=1.5, zorder=1)
         ax.scatter(across, height, s=8, color="0.5", zorder=2)
-        for role in labelled:
-            j = names.index(body_map.roles[role])
+        for role, j in role_joint.items():
             colour = _SIDE_COLOURS.get(role[:2], "black")
             ax.scatter([across[j]], [height[j]], s=30, color=colour, zorder=3)
             ax.annotate(role, (across[j], height[j]), xytext=(4, 2), textcoords="offset points",
