@@ -6,7 +6,9 @@
 - :mod:`.roles` -- the canonical body roles;
 - :mod:`.body` -- :class:`BodyMap`: a rig's joints onto the roles, canonical positions
   (Y-up, metres, analysis rate);
-- :mod:`.geometry` -- facing direction and native/analysis frame maps, defined once.
+- :mod:`.clips` -- the layout of many clips stacked in one array (``clip_starts``), per-clip medians;
+- :mod:`.geometry` -- facing direction, body units (humerus length, femur length, shoulder and
+  hip width) and native/analysis frame maps, defined once.
 """
 from __future__ import annotations
 

@@ -9,10 +9,11 @@ Y-up, metres, roles in ``workbench.body.ROLES`` order, and the frame rate ``fps`
 - :mod:`.registry` -- ``register_feature``, ``register_feature_set``, ``feature_sets``,
   ``feature_set``, ``compute_features``;
 - :mod:`.hysteresis` -- the vectorised two-threshold helper every feature uses;
-- :mod:`.context` -- body units (humerus length, shoulder width, hip width) and the
-  per-call :class:`PoseContext` that shares facing direction, units and velocities;
-- :mod:`.clips` -- the layout of many clips stacked in one array (``clip_starts``) and
-  its vectorised per-clip helpers (medians, edge frames).
+- :mod:`.context` -- the per-call :class:`PoseContext` that shares facing direction, body
+  units and velocities (the units themselves, humerus length, shoulder width, hip width,
+  are defined in :mod:`workbench.core.geometry` and re-exported here);
+- :mod:`.clips` -- re-exports :mod:`workbench.core.clips`, the layout of many clips stacked in
+  one array (``clip_starts``) and its vectorised per-clip helpers (medians, edge frames).
 
 Every function takes an optional ``clip_starts`` (first row of each clip): a whole
 database is evaluated in one call, each clip exactly as if computed alone.

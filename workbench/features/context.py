@@ -20,7 +20,8 @@ alone, bit for bit.
 Body units (Müller, Röder and Clausen 2005, "Efficient content-based retrieval of motion
 capture data", SIGGRAPH 2005, section 3: thresholds are given relative to the actor's size,
 e.g. in humerus lengths) are medians over frames of one bone length or joint distance, so a
-few bad frames do not move them.
+few bad frames do not move them. They are defined once, in :mod:`workbench.core.geometry`
+(``humerus_length`` etc. are re-exported here); the context evaluates them on its own rows.
 """
 from __future__ import annotations
 
@@ -29,7 +30,17 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..core.body import ANALYSIS_FPS, ROLE_INDEX, ROLES
-from .clips import check_clip_starts, clip_lengths, clip_medians, edge_frames
+from ..core.clips import check_clip_starts, clip_lengths, edge_frames
+from ..core.geometry import (
+    BODY_UNITS,
+    body_unit_medians,
+    body_unit_samples,
+    check_positions,
+    femur_length,
+    hip_width,
+    humerus_length,
+    shoulder_width,
+)
 
 __all__ = [
     "PoseContext",
@@ -47,32 +58,6 @@ _N_ROLES = len(ROLES)
 _TRANSPOSE_BLOCK = 512  # frames per block: a block's rows stay in L1/L2 while transposed
 
 
-def check_positions(pos: np.ndarray, fps: float = ANALYSIS_FPS) -> np.ndarray:
-    """Validate a canonical position array and return it as a float32/float64 ndarray.
-
-    Parameters
-    ----------
-    pos : (F, len(ROLES), 3) positions, Y-up, metres, roles in ``workbench.body.ROLES`` order.
-    fps : frame rate of ``pos`` in frames per second, > 0.
-
-    Returns
-    -------
-    The same data as a float32 (if given float32) or float64 array.
-    """
-    arr = np.asarray(pos)
-    if arr.ndim != 3 or arr.shape[1] != _N_ROLES or arr.shape[2] != 3:
-        raise ValueError(
-            f"pos: expected canonical positions of shape (frames, {_N_ROLES}, 3) "
-            f"(roles in workbench.body.ROLES order), got shape {arr.shape}")
-    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
-        raise ValueError(f"pos: expected a float array, got dtype {arr.dtype}")
-    if arr.dtype != np.float32:
-        arr = arr.astype(np.float64, copy=False)
-    if not (np.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps: expected a positive frame rate, got {fps!r}")
-    return arr
-
-
 def _transpose_roles(pos: np.ndarray) -> np.ndarray:
     """(F, R, 3) -> contiguous (R, 3, F), copied block by block (a single strided copy is ~5x slower)."""
     n = pos.shape[0]
@@ -82,97 +67,6 @@ def _transpose_roles(pos: np.ndarray) -> np.ndarray:
         stop = start + _TRANSPOSE_BLOCK
         out[:, start:stop] = flat[start:stop].T
     return out.reshape(_N_ROLES, 3, n)
-
-
-def _distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Per-frame Euclidean distance of two (3, F) point rows -> (F,)."""
-    dx = a[0] - b[0]
-    dy = a[1] - b[1]
-    dz = a[2] - b[2]
-    return np.sqrt(dx * dx + dy * dy + dz * dz)
-
-
-def _median(values: np.ndarray) -> float:
-    """Median over frames ignoring NaN; NaN for an empty clip (no warning)."""
-    nan = np.isnan(values)
-    if nan.all():                       # also the empty clip; np.nanmedian would warn
-        return float("nan")
-    return float(np.nanmedian(values)) if nan.any() else float(np.median(values))
-
-
-def _clip_median(values: np.ndarray, clip_starts: np.ndarray) -> np.ndarray:
-    """(C,) float64 median of each clip's values (one clip: :func:`_median`, a partition)."""
-    if clip_starts.size == 1:
-        return np.array([_median(values)])
-    return clip_medians(values, clip_starts)
-
-
-def _role_rows(pos: np.ndarray, role: str) -> np.ndarray:
-    """(3, F) view of one role of a (F, R, 3) array."""
-    return pos[:, ROLE_INDEX[role], :].T
-
-
-def _humerus_values(rows) -> np.ndarray:
-    left = _distance(rows("l_shoulder"), rows("l_elbow"))
-    right = _distance(rows("r_shoulder"), rows("r_elbow"))
-    return 0.5 * (left + right)
-
-
-def _femur_values(rows) -> np.ndarray:
-    left = _distance(rows("l_hip"), rows("l_knee"))
-    right = _distance(rows("r_hip"), rows("r_knee"))
-    return 0.5 * (left + right)
-
-
-def _shoulder_values(rows) -> np.ndarray:
-    return _distance(rows("l_shoulder"), rows("r_shoulder"))
-
-
-def _hip_values(rows) -> np.ndarray:
-    return _distance(rows("l_hip"), rows("r_hip"))
-
-
-_UNIT_VALUES = {"humerus_length": _humerus_values, "femur_length": _femur_values,
-                "shoulder_width": _shoulder_values, "hip_width": _hip_values}
-
-
-def _body_unit(pos: np.ndarray, kind: str, clip_starts: np.ndarray | None) -> float | np.ndarray:
-    pos = check_positions(pos)
-    starts = check_clip_starts(clip_starts, pos.shape[0])
-    values = _UNIT_VALUES[kind](lambda r: _role_rows(pos, r))
-    if clip_starts is None:
-        return _median(values)
-    return _clip_median(values, starts) if starts.size else np.zeros(0)
-
-
-def humerus_length(pos: np.ndarray, clip_starts: np.ndarray | None = None) -> float | np.ndarray:
-    """Humerus length (shoulder joint to elbow), metres: median over frames of the mean of
-    the left and right upper-arm lengths. ``pos``: (F, len(ROLES), 3), metres.
-
-    The unit "hl" of Müller, Röder and Clausen (2005) for distances and speeds. With
-    ``clip_starts`` (C,) (clips stacked, see :mod:`.clips`): (C,) float64, one per clip."""
-    return _body_unit(pos, "humerus_length", clip_starts)
-
-
-def femur_length(pos: np.ndarray, clip_starts: np.ndarray | None = None) -> float | np.ndarray:
-    """Femur length (hip joint to knee), metres: median over frames of the mean of the left
-    and right thigh lengths. ``pos``: (F, len(ROLES), 3), metres. With ``clip_starts``:
-    (C,) float64, one per clip."""
-    return _body_unit(pos, "femur_length", clip_starts)
-
-
-def shoulder_width(pos: np.ndarray, clip_starts: np.ndarray | None = None) -> float | np.ndarray:
-    """Shoulder width (left to right shoulder joint), metres, median over frames.
-    ``pos``: (F, len(ROLES), 3), metres. The unit "sw" of Müller et al. (2005). With
-    ``clip_starts``: (C,) float64, one per clip."""
-    return _body_unit(pos, "shoulder_width", clip_starts)
-
-
-def hip_width(pos: np.ndarray, clip_starts: np.ndarray | None = None) -> float | np.ndarray:
-    """Hip width (left to right hip joint), metres, median over frames.
-    ``pos``: (F, len(ROLES), 3), metres. The unit "hw" of Müller et al. (2005). With
-    ``clip_starts``: (C,) float64, one per clip."""
-    return _body_unit(pos, "hip_width", clip_starts)
 
 
 def _unit_horizontal(x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -349,7 +243,7 @@ class PoseContext:
     # --- body units ----------------------------------------------------------------
     def _clip_unit(self, kind: str) -> np.ndarray:
         def compute():
-            arr = _clip_median(_UNIT_VALUES[kind](self.p), self.clip_starts) if self.n_clips else np.zeros(0)
+            arr = body_unit_medians(body_unit_samples(self.coords, kind), self.clip_starts)
             arr.setflags(write=False)
             return arr
         return self._cached(("clip_unit", kind), compute)
@@ -358,8 +252,8 @@ class PoseContext:
         """A body unit per clip: ``kind`` one of "humerus_length", "femur_length",
         "shoulder_width", "hip_width"; metres. A float for a one-clip context (NaN for an
         empty one), else (C,) float64, one per clip."""
-        if kind not in _UNIT_VALUES:
-            raise ValueError(f"unknown body unit {kind!r}; units are {sorted(_UNIT_VALUES)}")
+        if kind not in BODY_UNITS:
+            raise ValueError(f"unknown body unit {kind!r}; units are {sorted(BODY_UNITS)}")
         if self.n_clips <= 1:
             values = self._clip_unit(kind)
             return float(values[0]) if values.size else float("nan")

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .clips import check_clip_starts, clip_lengths
+from ..core.clips import check_clip_starts, clip_lengths
 
 __all__ = ["hysteresis", "ternary_hysteresis"]
 

@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.body import ANALYSIS_FPS, ROLES
-from .clips import check_clip_starts
+from ..core.clips import check_clip_starts
 from .context import PoseContext, check_positions, roles_exist
 
 __all__ = [
