@@ -33,8 +33,8 @@ import numpy as np
 from .body import ANALYSIS_FPS, ROLE_INDEX, ROLES
 from .clips import check_clip_starts, clip_medians
 
-__all__ = ["BODY_UNITS", "analysis_to_native", "body_left", "body_unit", "body_unit_medians", "body_unit_samples",
-           "check_positions", "facing_direction", "femur_length", "hip_width", "humerus_length",
+__all__ = ["BODY_UNITS", "BODY_UNIT_PAIRS", "analysis_to_native", "body_left", "body_unit", "body_unit_medians",
+           "body_unit_samples", "check_positions", "facing_direction", "femur_length", "hip_width", "humerus_length",
            "mean_facing_direction", "native_to_analysis", "shoulder_width"]
 
 _N_ROLES = len(ROLES)
@@ -103,8 +103,8 @@ def mean_facing_direction(positions: np.ndarray) -> tuple[float, float]:
 # ----------------------------------------------------------------------------------------
 # body units
 # ----------------------------------------------------------------------------------------
-#: The body units, by name: (role pairs whose distances are averaged per frame).
-_UNIT_PAIRS: dict[str, tuple[tuple[str, str], ...]] = {
+#: The role pairs of each body unit: their distances, averaged per frame, make the unit.
+BODY_UNIT_PAIRS: dict[str, tuple[tuple[str, str], ...]] = {
     "humerus_length": (("l_shoulder", "l_elbow"), ("r_shoulder", "r_elbow")),
     "femur_length": (("l_hip", "l_knee"), ("r_hip", "r_knee")),
     "shoulder_width": (("l_shoulder", "r_shoulder"),),
@@ -112,7 +112,7 @@ _UNIT_PAIRS: dict[str, tuple[tuple[str, str], ...]] = {
 }
 #: Names of the body units (metres each): "humerus_length" (hl), "femur_length",
 #: "shoulder_width" (sw), "hip_width" (hw).
-BODY_UNITS: tuple[str, ...] = tuple(_UNIT_PAIRS)
+BODY_UNITS: tuple[str, ...] = tuple(BODY_UNIT_PAIRS)
 
 
 def _distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -135,9 +135,9 @@ def body_unit_samples(coords: np.ndarray, kind: str) -> np.ndarray:
     bone lengths for "humerus_length" and "femur_length".
     """
     try:
-        pairs = _UNIT_PAIRS[kind]
+        pairs = BODY_UNIT_PAIRS[kind]
     except KeyError:
-        raise ValueError(f"unknown body unit {kind!r}; units are {sorted(_UNIT_PAIRS)}") from None
+        raise ValueError(f"unknown body unit {kind!r}; units are {sorted(BODY_UNIT_PAIRS)}") from None
     lengths = [_distance(coords[ROLE_INDEX[a]], coords[ROLE_INDEX[b]]) for a, b in pairs]
     return lengths[0] if len(lengths) == 1 else 0.5 * (lengths[0] + lengths[1])
 

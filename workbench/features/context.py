@@ -225,20 +225,24 @@ class PoseContext:
             return _unit_horizontal(-left[2], left[0])
         return self._cached("forward", compute)
 
+    def axis(self, role: str, origin: str) -> np.ndarray:
+        """(3, F) unit vector from ``origin`` to ``role`` (zero where they coincide), memoised."""
+        return self._cached(("axis", role, origin), lambda: _unit(self.rel(role, origin)))
+
     @property
     def hip_axis(self) -> np.ndarray:
         """(3, F) unit vector from the right to the left hip joint."""
-        return self._cached("hip_axis", lambda: _unit(self.rel("l_hip", "r_hip")))
+        return self.axis("l_hip", "r_hip")
 
     @property
     def shoulder_axis(self) -> np.ndarray:
         """(3, F) unit vector from the right to the left shoulder joint."""
-        return self._cached("shoulder_axis", lambda: _unit(self.rel("l_shoulder", "r_shoulder")))
+        return self.axis("l_shoulder", "r_shoulder")
 
     @property
     def spine_up(self) -> np.ndarray:
         """(3, F) unit vector from the chest to the neck (the body's own "up")."""
-        return self._cached("spine_up", lambda: _unit(self.rel("neck", "chest")))
+        return self.axis("neck", "chest")
 
     # --- body units ----------------------------------------------------------------
     def _clip_unit(self, kind: str) -> np.ndarray:
