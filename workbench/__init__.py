@@ -35,6 +35,7 @@ _LAZY = {
     "features": None,
     "ops": None,
     "compute_features": "features",
+    "feature_quantities": "features",
     "feature_set": "features",
     "feature_sets": "features",
     "register_feature": "features",

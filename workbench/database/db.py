@@ -44,6 +44,16 @@ class MotionDatabase(MotionStore):
 
         return clip_feature_values(self, clip_id, feature_set)
 
+    def feature_quantities(self, clip_id: str, feature_set: str):
+        """The continuous quantity behind each feature of a set on one clip, per analysis
+        frame, with the on/off thresholds: a :class:`workbench.features.FeatureQuantities`
+        (``values`` (analysis_frames, n) float64 in each feature's unit, ``thresholds`` one
+        row per feature). Computed from :meth:`canonical`; see
+        :func:`workbench.features.feature_quantities`."""
+        from ..features.quantities import feature_quantities
+
+        return feature_quantities(self.canonical(clip_id), self.analysis_fps, feature_set)
+
     def query_from_clip(self, clip_id: str, feature_set: str, start_frame: int | None = None,
                         end_frame: int | None = None, fuzzy: bool = True, **kwargs: Any):
         """Query from native frames ``start_frame .. end_frame`` (inclusive) of a clip; see

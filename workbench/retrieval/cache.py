@@ -74,9 +74,26 @@ def _function_fingerprint(fn) -> str | None:
     filename = fn.__code__.co_filename
     if not os.path.isfile(filename):
         return None
+    closure = _closure_fingerprint(fn)
+    if closure is None:
+        return None
     return "|".join([fn.__module__, fn.__qualname__, repr(fn.__defaults__),
                      repr(sorted((fn.__kwdefaults__ or {}).items())), _code_fingerprint(fn.__code__),
-                     _digest_of_file(filename)])
+                     _digest_of_file(filename), closure])
+
+
+def _closure_fingerprint(fn) -> str | None:
+    """The values a function closes over (a catalogue function its :class:`FeatureDef` row,
+    a factory-made feature its arguments); None when one is an object whose repr names
+    only its address, which cannot be told apart from another of its kind."""
+    parts = []
+    for cell in fn.__closure__ or ():
+        value = cell.cell_contents
+        text = _function_fingerprint(value) if inspect.isfunction(value) else repr(value)
+        if text is None or " at 0x" in text:
+            return None
+        parts.append(text)
+    return repr(parts)
 
 
 def feature_digest(name: str, registry: FeatureRegistry = DEFAULT_REGISTRY) -> str | None:

@@ -4,7 +4,8 @@ Each function draws into a new figure (or into ``ax`` when given) and returns th
 :class:`matplotlib.figure.Figure`; nothing is shown or saved here (in Jupyter the returned
 figure displays itself; elsewhere call ``fig.savefig``).
 
-- :func:`plot_feature_matrix` -- thesis Fig. 14: per-frame features as a binary/ternary image;
+- :func:`plot_feature_matrix` -- thesis Fig. 14: per-frame features as a binary/ternary image,
+  optionally with the continuous quantity behind each feature and its on/off thresholds;
 - :func:`plot_segmentation` -- thesis Fig. 15: segment blocks, labelled with their vectors;
 - :func:`plot_hits` -- a hit list: per hit a strip of stick-figure poses (side view).
 """
@@ -58,6 +59,7 @@ def plot_feature_matrix(
     start_frame: int = 0,
     ax: Axes | None = None,
     title: str | None = None,
+    quantities: Any = None,
 ) -> Figure:
     """Features over time as an image (thesis Fig. 14): one row per feature, one column per frame.
 
@@ -68,9 +70,19 @@ def plot_feature_matrix(
     fps : frame rate of ``values``; the x axis is time in seconds.
     start_frame : frame number of the first row of ``values`` (for excerpts).
     ax : axes to draw into (default: a new figure).
+    quantities : optional :class:`workbench.features.FeatureQuantities` of the same frames
+        (``db.feature_quantities(clip, set)``, ``feature_quantities(pos, fps, set)``): below
+        the image, one axes per feature with its quantity over time (one line, at frame
+        centres) and its thresholds as horizontal lines (on dashed red, off dotted blue;
+        ternary features also at -on, -off). Needs ``ax=None``.
 
-    Returns the figure; its axes hold one image.
+    Returns the figure; without ``quantities`` its axes hold one image, with them the first
+    axes holds the image and axes ``1 + j`` feature ``j``'s quantity.
     """
+    if quantities is not None:
+        if ax is not None:
+            raise ValueError("plot_feature_matrix: quantities need a new figure (ax=None)")
+        return _plot_with_quantities(values, feature_names, fps, start_frame, title, quantities)
     vals = np.asarray(values)
     names = [str(n) for n in feature_names]
     if vals.ndim != 2 or vals.shape[1] != len(names):
@@ -95,6 +107,39 @@ def plot_feature_matrix(
     ax.legend(handles=[Patch(facecolor=_VALUE_COLOURS[v], edgecolor="0.3", label=_VALUE_LABELS[v]) for v in present],
               loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
     ax.set_title(title if title is not None else f"features over {vals.shape[0]} frames at {fps:g} fps")
+    return fig
+
+
+def _plot_with_quantities(values: np.ndarray, feature_names: Sequence[str], fps: float, start_frame: int,
+                          title: str | None, quantities: Any) -> Figure:
+    names = [str(n) for n in feature_names]
+    q, thresholds = quantities.values, quantities.thresholds
+    missing = [n for n in names if n not in q.columns]
+    if missing:
+        raise ValueError(f"quantities: no column for feature(s) {missing}")
+    n_frames = np.asarray(values).shape[0]
+    if len(q) != n_frames:
+        raise ValueError(f"quantities: {len(q)} frames, but values has {n_frames}")
+    fig = Figure(figsize=(9.0, 1.2 + 0.32 * len(names) + 1.1 * len(names)), layout="constrained")
+    axes = fig.subplots(len(names) + 1, 1, sharex=True,
+                        height_ratios=[0.6 + 0.32 * len(names)] + [1.1] * len(names))
+    plot_feature_matrix(values, names, fps, start_frame=start_frame, ax=axes[0], title=title)
+    t = (start_frame + np.arange(n_frames) + 0.5) / fps
+    for ax, name in zip(axes[1:], names):                  # one axes per feature
+        row = thresholds.loc[name]
+        ax.plot(t, q[name].to_numpy(np.float64), color="0.15", lw=1.0)
+        if pd.isna(row["relation"]):
+            ax.text(0.5, 0.5, "no quantity", ha="center", va="center", transform=ax.transAxes, color="0.4")
+        else:
+            on, off = float(row["on"]), float(row["off"])
+            levels = [(on, "tab:red", "--"), (off, "tab:blue", ":")]
+            if row["switches_on"] == "ternary":
+                levels += [(-on, "tab:red", "--"), (-off, "tab:blue", ":")]
+            for y, colour, style in levels:
+                ax.axhline(y, color=colour, ls=style, lw=0.9)
+        unit = "" if pd.isna(row["unit"]) else row["unit"]
+        ax.set_ylabel(f"{name}\n{unit}", rotation=0, ha="right", va="center", fontsize="small")
+    axes[-1].set_xlabel("time (s)")
     return fig
 
 
