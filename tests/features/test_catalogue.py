@@ -111,7 +111,8 @@ def _oracles(pos) -> dict[str, tuple[np.ndarray, slice]]:
     n = np.cross(_p(pos, "l_hip") - _p(pos, "l_ankle"), _p(pos, "root") - _p(pos, "l_ankle"))
     f1 = (np.sum(n * (_p(pos, "r_ankle") - _p(pos, "l_ankle")), axis=1) / _norm(n)
           * np.sign(np.sum(n * fwd, axis=1)) / hl)
-    axis = (_p(pos, "l_shoulder") - _p(pos, "r_shoulder")) / _norm(_p(pos, "l_shoulder") - _p(pos, "r_shoulder"))[:, None]
+    shoulders = _p(pos, "l_shoulder") - _p(pos, "r_shoulder")
+    axis = shoulders / _norm(shoulders)[:, None]
     rel_v = _window_velocity(_p(pos, "r_wrist") - _p(pos, "root"))
     gap = _norm(_p(pos, "l_wrist") - _p(pos, "r_wrist"))
     inner = slice(2, -2)
@@ -199,7 +200,8 @@ def test_partial_thresholds_and_user_features_in_the_quantities() -> None:
     np.testing.assert_array_equal(q.values["F1"], wf.feature_quantities(pos, FPS, "legs").values["F1"])
     assert q.values["wrist_up"].isna().all() and pd.isna(q.thresholds.loc["wrist_up", "relation"])
     assert int(q.thresholds.loc["fast_slow_window", "window"]) == 9
-    assert not np.allclose(q.values["fast_slow_window"], wf.feature_quantities(pos, FPS, "upper").values["right_hand_fast"])
+    default_window = wf.feature_quantities(pos, FPS, "upper").values["right_hand_fast"]
+    assert not np.allclose(q.values["fast_slow_window"], default_window)
 
 
 def test_partial_of_a_generated_function_keeps_working() -> None:

@@ -91,3 +91,21 @@ def test_registered_definitions_equal_the_stored_ones() -> None:
         fs = DEFAULT_REGISTRY.feature_set(set_name)
         assert list(fs.features) == features
         assert list(fs.joints) == STORED["set_joints"][set_name]
+
+
+def test_database_feature_quantities_of_a_walk(corpus_db) -> None:
+    """db.feature_quantities is the quantity of the clip's canonical positions, and the
+    legs' plane distances go past F1/F2's thresholds where db.features says so."""
+    from workbench.features import feature_quantities
+
+    clip = "bandai_ds1/dataset-1_walk_normal_001"
+    q = corpus_db.feature_quantities(clip, "legs")
+    expected = feature_quantities(corpus_db.canonical(clip), corpus_db.analysis_fps, "legs")
+    assert q.values.equals(expected.values) and q.thresholds.equals(expected.thresholds)
+    values = corpus_db.features(clip, "legs")
+    assert q.values.shape == values.shape == (corpus_db.canonical(clip).shape[0], 2)
+    x = q.values.to_numpy()
+    on = q.thresholds["on"].to_numpy()
+    off = q.thresholds["off"].to_numpy()
+    assert (values[x >= on + 1e-9] == 1).all() and (values[x < off - 1e-9] == 0).all()
+    assert 0 < values.mean() < 1                       # a walk alternates both feet

@@ -45,6 +45,31 @@ def test_feature_matrix_ternary_and_errors(tmp_path) -> None:
         plot_feature_matrix(values + 3, ["a", "b"], 30.0)
 
 
+def test_feature_matrix_with_quantities_draws_each_quantity_and_its_thresholds(tmp_path) -> None:
+    from workbench.features import feature_quantities
+
+    pos = synthetic_walk(90)
+    values = compute_features(pos, 30.0, "legs_motion")
+    q = feature_quantities(pos, 30.0, "legs_motion")
+    names = list(q.values.columns)
+    fig = plot_feature_matrix(values, names, 30.0, start_frame=30, quantities=q)
+    assert len(fig.axes) == 1 + len(names)
+    image = fig.axes[0].images[0]
+    assert np.asarray(image.get_array()).tolist() == values.T.tolist()      # the default picture on top
+    for ax, name in zip(fig.axes[1:], names):
+        curve, *levels = ax.get_lines()
+        assert np.array_equal(curve.get_ydata(), q.values[name].to_numpy())
+        assert curve.get_xdata()[0] == pytest.approx(30.5 / 30)            # frame centres in seconds
+        on, off = q.thresholds.loc[name, ["on", "off"]]
+        assert sorted(line.get_ydata()[0] for line in levels) == sorted([on, off, -on, -off])   # ternary
+    _png(fig, tmp_path / "quantities.png")
+    legs = feature_quantities(pos, 30.0, "legs")
+    fig = plot_feature_matrix(compute_features(pos, 30.0, "legs"), ["F1", "F2"], 30.0, quantities=legs)
+    assert [line.get_ydata()[0] for line in fig.axes[1].get_lines()[1:]] == [0.1, 0.0]
+    with pytest.raises(ValueError, match="new figure"):
+        plot_feature_matrix(values, names, 30.0, quantities=q, ax=fig.axes[0])
+
+
 def _segments() -> pd.DataFrame:
     a = compute_features(synthetic_walk(120), 30.0, "legs")
     b = compute_features(synthetic_walk(90, stride_hz=0.8), 30.0, "legs")
