@@ -225,10 +225,10 @@ class FeatureDef:
 
         Lengths and rates are compared in metres (thresholds times each clip's body unit),
         angles as cosines (see :func:`_angle_hysteresis`)."""
-        raw = self.kind.compute(ctx, self.roles, self.window if window is None else window)
+        raw = self.kind.compute(ctx, self.roles, self._window(window))
         if self.kind.measure == "angle":
             return _angle_hysteresis(raw, on, off, ctx.clip_starts)
-        unit = ctx.unit(UNITS[self.unit])
+        unit = ctx.unit(self._unit_kind)
         if self.ternary:
             return ternary_hysteresis(raw, on * unit, off * unit, ctx.clip_starts)
         return hysteresis(raw, on * unit, off * unit, clip_starts=ctx.clip_starts)
@@ -240,12 +240,22 @@ class FeatureDef:
         The feature compares the relation in metres (or as a cosine) against the scaled
         thresholds, so a frame within a rounding error of a threshold may compare the
         other way here."""
-        raw = np.asarray(self.kind.compute(ctx, self.roles, self.window if window is None else window),
-                         dtype=np.float64)
+        raw = np.asarray(self.kind.compute(ctx, self.roles, self._window(window)), dtype=np.float64)
         if self.kind.measure == "angle":
             with np.errstate(invalid="ignore"):
                 return np.degrees(np.arccos(np.clip(raw, -1.0, 1.0)))
-        return raw / getattr(ctx, UNITS[self.unit])
+        return raw / getattr(ctx, self._unit_kind)
+
+    def _window(self, window: int | None) -> int:
+        """The velocity window of a call (the row's default when None; 0 for no rate)."""
+        return int(window if window is not None else (self.window or 0))
+
+    @property
+    def _unit_kind(self) -> str:
+        kind = UNITS[self.unit]
+        if kind is None:
+            raise ValueError(f"feature {self.name!r}: {self.unit!r} thresholds have no body unit")
+        return kind
 
 
 def _angle_hysteresis(cos: np.ndarray, on_deg: float, off_deg: float, clip_starts: np.ndarray) -> np.ndarray:

@@ -50,7 +50,8 @@ class FeatureQuantities:
 def _definition(spec: FeatureSpec) -> tuple[FeatureDef | None, dict]:
     """The catalogue definition behind a registered function and the keyword arguments
     its partials bind (outer partials win), or (None, {})."""
-    fn, bound = spec.fn, {}
+    fn = spec.fn
+    bound: dict = {}
     while isinstance(fn, functools.partial):
         bound = {**fn.keywords, **bound}
         fn = fn.func
