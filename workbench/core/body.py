@@ -17,10 +17,9 @@ from scipy.spatial.transform import Rotation
 from ..errors import BodyMapError
 from .geometry import facing_direction
 from .motion import Motion, resample_times
-from .roles import REQUIRED_ROLES, ROLE_FALLBACK, ROLE_INDEX, ROLES
+from .roles import ANALYSIS_FPS, REQUIRED_ROLES, ROLE_FALLBACK, ROLE_INDEX, ROLES
 from .skeleton import Skeleton
 
-ANALYSIS_FPS: float = 30.0
 
 #: Length units a body map may be given in (metres per file unit); :func:`infer_unit` picks
 #: among them.

@@ -23,3 +23,7 @@ ROLE_FALLBACK: dict[str, str] = {
     "l_toes": "l_ankle", "r_toes": "r_ankle",
 }
 REQUIRED_ROLES: tuple[str, ...] = tuple(r for r in ROLES if r not in ROLE_FALLBACK)
+
+#: Frame rate of canonical positions, frames per second (the analysis rate features,
+#: segments and queries work at; the thesis analyses at 30 fps).
+ANALYSIS_FPS: float = 30.0

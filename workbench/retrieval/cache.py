@@ -8,6 +8,7 @@ by :func:`clip_content_keys`.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import inspect
@@ -77,6 +78,11 @@ def _value_fingerprint(value: Any, depth: int = 0) -> str | None:
     if isinstance(value, dict):
         parts = [f"{k!r}={_value_fingerprint(v, depth + 1)}" for k, v in sorted(value.items(), key=lambda kv: repr(kv[0]))]
         return None if any(x.endswith("=None") for x in parts) else f"dict({','.join(parts)})"
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        # a catalogue function closes over its FeatureDef row: pin it field by field
+        fields = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
+        inner = _value_fingerprint(fields, depth + 1)
+        return None if inner is None else f"{type(value).__qualname__}{inner}"
     if callable(value):
         return _function_fingerprint(value, depth + 1)
     return None
