@@ -128,7 +128,7 @@ def test_two_rotation_channels_round_trip_from_quaternions(tmp_path: Path):
 
 def test_fast_and_fallback_paths_agree(tmp_path: Path):
     m = parse_bvh(SMALL)
-    # Tabs between values send the block to the np.fromstring fallback; spaces take pyarrow.
+    # Tabs between values send the block to the token path even when it is large.
     body = SMALL.split("Frame Time: 0.0333333\n")[1]
     tabbed = SMALL.replace(body, body.replace(" ", "\t"))
     mixed = SMALL.replace(body, body.replace(" ", " \t ", 3))

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import workbench as wb
+from workbench.io import bvh as bvh_module
 
 import _reference as ref
 
@@ -128,6 +129,9 @@ BROKEN: dict[str, tuple[bytes, int | None, tuple[str, ...]]] = {
     "no_motion": (text(BASE_LINES[:15]), 15, ("no MOTION",)),
     "too_few_values": (text(base(l20="4 5 6 40 50 60 8 9")), 20, ("frame 1 has 8 values", "9 channels")),
     "too_many_values": (text(base(l19="1 2 3 10 20 30 5 6 7 8")), 19, ("frame 0 has 10 values",)),
+    # The right total, split wrongly between the lines: only a per-line count catches it.
+    "value_moved_to_previous_line": (text(base(l19="1 2 3 10 20 30 5 6 7 4", l20="5 6 40 50 60 8 9 10")), 19,
+                                     ("frame 0 has 10 values",)),
     "nan_value": (text(base(l20="4 5 6 nan 50 60 8 9 10")), 20, ("value 4", "'nan' is not finite")),
     "NaN_value": (text(base(l19="1 2 3 10 20 30 5 NaN 7")), 19, ("'NaN' is not finite",)),
     "inf_value": (text(base(l19="1 2 inf 10 20 30 5 6 7")), 19, ("'inf' is not finite",)),
@@ -140,7 +144,7 @@ BROKEN: dict[str, tuple[bytes, int | None, tuple[str, ...]]] = {
     "unicode_separator": (text(base(l19="1 2 3 10 20 30 5 6\u20287")), 19, ("value 8", "is not a number")),
     "comma_decimal": (text(base(l20="4 5 6 40 50 60,5 8 9 10")), 20, ("'60,5' is not a number",)),
     # The same kinds of bad values in a block with mixed tab/space separators, which the
-    # reader's np.fromstring path handles instead of pyarrow's.
+    # reader's token path handles even above SMALL_BLOCK_BYTES (pyarrow's CSV reader refuses it).
     "mixed_layout_hex": (text(base(l19="1\t2 3 0x10 20 30 5 6 7")), 19, ("'0x10' is not a number",)),
     "mixed_layout_nan_parens": (text(base(l20="4\t5 6 40 nan(1) 60 8 9 10")), 20, ("'nan(1)' is not a number",)),
     "mixed_layout_infinity": (text(base(l19="1\t2 3 Infinity 20 30 5 6 7")), 19, ("'Infinity' is not finite",)),
@@ -196,8 +200,42 @@ BROKEN: dict[str, tuple[bytes, int | None, tuple[str, ...]]] = {
 }
 
 
+# The reader picks its frame-parsing path by the block's size (bvh.SMALL_BLOCK_BYTES): every
+# case runs through both, the threshold set so that the test's block is "small" or "large".
+# The children are forked, so they inherit the patched threshold.
+FRAME_PATHS = {"small_block_path": 1 << 62, "large_block_path": -1}
+
+
+@pytest.fixture(params=sorted(FRAME_PATHS))
+def frame_path(request, monkeypatch) -> str:
+    monkeypatch.setattr(bvh_module, "SMALL_BLOCK_BYTES", FRAME_PATHS[request.param])
+    return request.param
+
+
+def test_frame_paths_are_taken_by_size(monkeypatch):
+    """The threshold really routes: the CSV reader runs above it and never below it."""
+    calls = []
+    real_arrow = bvh_module._parse_frames_arrow
+
+    def spy(*args):
+        calls.append(len(args[0]) - args[1])
+        return real_arrow(*args)
+
+    monkeypatch.setattr(bvh_module, "_parse_frames_arrow", spy)
+    data = text(BASE_LINES)
+    block_bytes = len("\n".join(BASE_LINES[18:]) + "\n")
+    monkeypatch.setattr(bvh_module, "SMALL_BLOCK_BYTES", block_bytes)
+    small = bvh_module.parse_bvh(data)
+    assert calls == []
+    monkeypatch.setattr(bvh_module, "SMALL_BLOCK_BYTES", block_bytes - 1)
+    large = bvh_module.parse_bvh(data)
+    assert calls == [block_bytes]
+    np.testing.assert_array_equal(small.euler_angles(), large.euler_angles())
+    np.testing.assert_array_equal(small.translations, large.translations)
+
+
 @pytest.mark.parametrize("case", sorted(BROKEN), ids=sorted(BROKEN))
-def test_broken_file_raises_motion_file_error(tmp_path: Path, case: str):
+def test_broken_file_raises_motion_file_error(tmp_path: Path, case: str, frame_path: str):
     data, line, fragments = BROKEN[case]
     path = tmp_path / f"{case}.bvh"
     path.write_bytes(data)
@@ -335,7 +373,7 @@ def _expected_frames(data: bytes) -> int:
 
 
 @pytest.mark.parametrize("case", sorted(VALID), ids=sorted(VALID))
-def test_unusual_valid_file_reads(tmp_path: Path, case: str):
+def test_unusual_valid_file_reads(tmp_path: Path, case: str, frame_path: str):
     data = VALID[case]
     path = tmp_path / f"{case}.bvh"
     path.write_bytes(data)

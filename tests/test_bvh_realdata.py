@@ -15,6 +15,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import workbench as wb
+from workbench.io import bvh as bvh_module
 
 import _reference as ref
 
@@ -79,6 +80,16 @@ def test_reads_and_matches_reference_fk(rel: str, motion: wb.Motion):
     np.testing.assert_allclose(got, ref.positions(expected_ref, frames), rtol=0, atol=1e-4)
     if not _zero_frame_time(rel):
         assert motion.fps == pytest.approx(1.0 / float(row["frame_time"]), rel=1e-3)
+
+
+@realdata
+@pytest.mark.parametrize("threshold", [1 << 62, -1], ids=["small_block_path", "large_block_path"])
+def test_both_frame_paths_read_identically(rel: str, motion: wb.Motion, threshold: int, monkeypatch):
+    """Whichever path the block's size picks, the other one reads the same bits."""
+    monkeypatch.setattr(bvh_module, "SMALL_BLOCK_BYTES", threshold)
+    other = _load(rel)
+    np.testing.assert_array_equal(other.euler_angles(), motion.euler_angles())
+    np.testing.assert_array_equal(other.translations, motion.translations)
 
 
 @realdata

@@ -6,11 +6,13 @@ channels in any order (applied intrinsically in file order). ``End Site`` may be
 absent; tabs, CRLF (or CR-only) line endings, a UTF-8 byte-order mark and trailing blank lines
 are fine; ``Frame Time: 0`` needs ``fps=``.
 
-The MOTION block is read by one vectorised call over the whole text: pyarrow's CSV reader;
-when the layout is irregular (tab and space separators mixed, as in the CMU files), each line
-break is turned into a ``nan`` marker and a single ``np.fromstring`` yields the values *and*
-the position of every line break, from which the per-line value counts are checked exactly.
-A block holding an ``n`` or an ``x`` (``nan``, ``inf``, hex) never reaches either. Only when
+The MOTION block is read by vectorised calls over the whole text. A large block (over
+``SMALL_BLOCK_BYTES``) goes to pyarrow's multithreaded CSV reader first. A small one, or a
+large one whose layout is irregular (tab and space separators mixed, as in the CMU files),
+takes the token path: each line break is turned into a ``nan`` marker, and one whitespace
+split plus one string -> float64 cast (pyarrow.compute) yield the values *and* the position
+of every line break, from which the per-line value counts are checked exactly. A block
+holding an ``n`` or an ``x`` (``nan``, ``inf``, hex) never reaches the token path. Only when
 a check fails does a slow per-line pass run, to name the offending line; it applies the
 strict rules (decimal numbers only, finite, one per channel on every line).
 """
@@ -18,12 +20,12 @@ from __future__ import annotations
 
 import codecs
 import re
-import warnings
 from os import PathLike
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.csv as pa_csv
 
 from ..durable import atomic_open
@@ -48,6 +50,13 @@ _COUNT_RE = re.compile(r"[0-9]+")
 _NAME_RE = re.compile(r"(?:^|[\s{}])(?:ROOT|JOINT)[ \t]+([^{}]*)")
 # Frames x joints above which the reader counts the block's lines before allocating.
 _EXACT_COUNT_ABOVE = 2_000_000
+# Frame blocks of at most this many bytes skip pyarrow's CSV reader for the token path
+# (_parse_frames_tokens). The CSV reader's set-up grows with the column count (about 1 ms
+# for Bandai's 138 columns, single- or multithreaded), the token path has none but parses
+# on one thread. Measured (median of 21 calls, 2 shared cores): Bandai 0.14 MB 2.5 vs 6.0 ms
+# (tokens vs CSV), 0.58 MB 8.4 vs 10.8 ms, 2.3 MB 28.8 vs 28.5 ms; CMU 96 columns 1.8 MB
+# 20.9 vs 17.2 ms, 14.7 MB 205 vs 121 ms (the CSV reader's second thread pays off).
+SMALL_BLOCK_BYTES = 1_000_000
 _NON_FINITE_WORDS = {"nan", "inf", "infinity"}
 
 
@@ -420,19 +429,31 @@ class _FrameSink:
         euler_cm = np.zeros((n, 3, frames))
         self.translations = trans_cm.transpose(2, 0, 1)
         self.euler = euler_cm.transpose(2, 0, 1)
+        self._rows_t = trans_cm.reshape(n * 3, frames)
+        self._rows_e = euler_cm.reshape(n * 3, frames)
         pos_cols, rot_cols = channel_columns(skeleton)
-        rows_t = trans_cm.reshape(n * 3, frames)
-        rows_e = euler_cm.reshape(n * 3, frames)
-        self.targets: list[np.ndarray] = [None] * skeleton.n_channels  # type: ignore[list-item]
-        for (j, a) in zip(*np.nonzero(pos_cols >= 0)):
-            self.targets[pos_cols[j, a]] = rows_t[3 * j + a]
-        for (j, k) in zip(*np.nonzero(rot_cols >= 0)):
-            self.targets[rot_cols[j, k]] = rows_e[3 * j + k]
+        # Row of the channel-major arrays each position / rotation channel lands in, and
+        # the channel's column in a frame row: ``rows[pos_rows] = values[:, pos_channels].T``.
+        self._pos_rows = np.flatnonzero(pos_cols.reshape(-1) >= 0)
+        self._pos_channels = pos_cols.reshape(-1)[self._pos_rows]
+        self._rot_rows = np.flatnonzero(rot_cols.reshape(-1) >= 0)
+        self._rot_channels = rot_cols.reshape(-1)[self._rot_rows]
+        self._n_channels = skeleton.n_channels
+
+    @property
+    def targets(self) -> list[np.ndarray]:
+        """Per channel ``c`` in file order, the ``(F,)`` row its values are copied into."""
+        targets: list[np.ndarray] = [None] * self._n_channels  # type: ignore[list-item]
+        for row, c in zip(self._pos_rows.tolist(), self._pos_channels.tolist()):
+            targets[c] = self._rows_t[row]
+        for row, c in zip(self._rot_rows.tolist(), self._rot_channels.tolist()):
+            targets[c] = self._rows_e[row]
+        return targets
 
     def fill(self, values: np.ndarray) -> None:
-        """Copy frame rows ``(F, C)`` into place, one channel at a time."""
-        for c, dest in enumerate(self.targets):
-            dest[:] = values[:, c]
+        """Copy frame rows ``(F, C)`` into place: two gathers, whatever the channel count."""
+        self._rows_t[self._pos_rows] = values[:, self._pos_channels].T
+        self._rows_e[self._rot_rows] = values[:, self._rot_channels].T
 
 
 def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: str) -> _FrameSink:
@@ -461,38 +482,55 @@ def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: st
             or (frames * skeleton.n_joints > _EXACT_COUNT_ABOVE and frames > data.count(b"\n", start) + 1)):
         _diagnose_frames(data[start:], head, n_channels, path)
     sink = _FrameSink(skeleton, frames)
-    # Fast path on a zero-copy view of the block. Its float64 columns refuse hex ("0x10")
-    # and its finiteness check refuses nan/inf, so nothing the strict rules reject gets in.
-    if _parse_frames_arrow(data, start, frames, n_channels, sink):
+    # Large blocks: pyarrow's CSV reader on a zero-copy view. Its float64 columns refuse
+    # hex ("0x10") and its finiteness check refuses nan/inf, so nothing the strict rules
+    # reject gets in. Small blocks skip it: its set-up costs more than their numbers.
+    if n_body > SMALL_BLOCK_BYTES and _parse_frames_arrow(data, start, frames, n_channels, sink):
         return sink
     body = data[start:]
     # What the nan-marker path would take that the strict per-line rules do not: nan/inf
-    # words would confuse its markers (nan, inf, infinity, nan(...) all hold an n) and
-    # fromstring may read hex. No valid frame block holds an x or an n, and four memchr
-    # scans cost far less than a full byte-class check.
+    # words would confuse its markers (nan, inf, infinity, nan(...) all hold an n). No
+    # valid frame block holds an x or an n, and four memchr scans cost far less than a
+    # full byte-class check.
     if b"n" in body or b"N" in body or b"x" in body or b"X" in body:
         _diagnose_frames(body, head, n_channels, path)
-    # One nan marker per line break: values and line structure from one vectorised parse.
-    marked = body.replace(b"\n", b" nan ") + b" nan"
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DeprecationWarning)
-            flat = np.fromstring(marked, dtype=np.float64, sep=" ")
-    except ValueError:          # a malformed number such as "1e" or "1.2.3"
-        flat = np.empty(0)
-    breaks = np.flatnonzero(np.isnan(flat))
-    n_lines = body.count(b"\n") + 1
-    if len(breaks) == n_lines:
-        counts = np.diff(breaks, prepend=-1) - 1
-        data_lines = counts > 0
-        if (len(flat) - n_lines == frames * n_channels and np.count_nonzero(data_lines) == frames
-                and np.all(counts[data_lines] == n_channels)):
-            values = np.delete(flat, breaks).reshape(frames, n_channels)
-            if np.isfinite(values).all():
-                sink.fill(values)
-                return sink
+    values = _parse_frames_tokens(body, frames, n_channels)
+    if values is not None:
+        sink.fill(values)
+        return sink
     _diagnose_frames(body, head, n_channels, path)
     raise MotionFileError(path, body_line, "frame data could not be read")  # pragma: no cover
+
+
+def _parse_frames_tokens(body: bytes, frames: int, n_channels: int) -> np.ndarray | None:
+    """The frame rows ``(frames, n_channels)`` of a block without ``n``/``x`` bytes, or None.
+
+    Any layout: values separated by any run of ASCII white space (the bytes ``bytes.split``
+    splits at). Each line break becomes a ``nan`` marker, then one whitespace split and one
+    string -> float64 cast (pyarrow.compute, the same number grammar as its CSV reader)
+    yield the values *and* the position of every line break, from which each line's value
+    count is checked exactly. None when anything is off (a token that is not a number,
+    non-UTF-8 bytes, a count, a non-finite value): the caller then finds the line.
+    """
+    marked = body.replace(b"\n", b" nan ")
+    try:
+        # Zero-copy: one large_binary value over the marked bytes; the cast to text checks UTF-8.
+        block = pa.Array.from_buffers(
+            pa.large_binary(), 1,
+            [None, pa.py_buffer(np.array([0, len(marked)], dtype=np.int64)), pa.py_buffer(marked)])
+        tokens = pc.ascii_split_whitespace(pc.ascii_trim_whitespace(block.cast(pa.large_string())))
+        flat = tokens.flatten().cast(pa.float64()).to_numpy()
+    except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
+        return None
+    # The block's last line has no marker of its own; the first break is "line -1".
+    breaks = np.flatnonzero(np.isnan(flat))
+    counts = np.diff(breaks, prepend=-1, append=len(flat)) - 1
+    data_lines = counts > 0
+    if (len(flat) - len(breaks) != frames * n_channels or np.count_nonzero(data_lines) != frames
+            or np.any(counts[data_lines] != n_channels)):
+        return None
+    values = np.delete(flat, breaks).reshape(frames, n_channels)
+    return values if np.isfinite(values).all() else None
 
 
 def _parse_frames_arrow(data: bytes, start: int, frames: int, n_channels: int, sink: _FrameSink) -> bool:
