@@ -6,6 +6,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import workbench as wb
+from workbench import kinematics
 from workbench.motion import mirror_pairs, resample_times
 
 SIX = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
@@ -151,6 +152,38 @@ def test_global_rotations_match_scipy_chain():
     for j, p in enumerate(sk.parents):
         if p >= 0:
             np.testing.assert_allclose(pos[:, j], pos[:, p] + expected[p].apply(m.translations[:, j]), atol=1e-9)
+
+
+@pytest.mark.parametrize("levelwise_max_frames", [-1, 1 << 30], ids=["joint_walk", "level_by_level"])
+def test_positions_match_scipy_chain_on_both_fk_paths(monkeypatch, levelwise_max_frames: int):
+    """Short clips take the level-by-level FK, long ones the per-joint walk: both must be right."""
+    monkeypatch.setattr(kinematics, "_FK_LEVELWISE_MAX_FRAMES", levelwise_max_frames)
+    # Two roots, several rotation orders, a two-channel joint, leaves at different depths,
+    # and a level whose joints have different parents.
+    sk = wb.Skeleton(
+        ("r", "a", "b", "c", "d", "leaf_a", "r2", "e", "leaf_e"),
+        [-1, 0, 1, 1, 3, 1, -1, 6, 7],
+        np.array([[0, 0, 0], [1, 2, 3], [0, 4, 0], [2, 0, 1], [0, 0, 3], [1, 1, 1], [5, 0, 0], [0, 2, 2],
+                  [3, 0, 0.]]),
+        (SIX, ("Xrotation", "Yrotation", "Zrotation"), ("Yrotation", "Zrotation", "Xrotation"),
+         ("Zrotation", "Yrotation", "Xrotation"), ("Yrotation", "Xrotation"), ZXY, SIX, ZXY, ZXY))
+    rng = np.random.default_rng(7)
+    n_frames = 9
+    euler = rng.uniform(-180, 180, (n_frames, sk.n_joints, 3))
+    euler[:, 4, 2] = 0.0                 # the two-channel joint's padded axis
+    trans = np.tile(sk.offsets, (n_frames, 1, 1))
+    trans[:, [0, 6]] = rng.uniform(-10, 10, (n_frames, 2, 3))
+    local = [Rotation.from_euler(sk.rotation_order(j), euler[:, j], degrees=True) for j in range(sk.n_joints)]
+    glob_r, expected = [], np.empty((n_frames, sk.n_joints, 3))
+    for j, p in enumerate(sk.parents):
+        glob_r.append(local[j] if p < 0 else glob_r[p] * local[j])
+        expected[:, j] = trans[:, j] if p < 0 else expected[:, p] + glob_r[p].apply(trans[:, j])
+    from_euler = wb.Motion.from_euler(sk, euler, trans, 30.0)
+    from_quat = wb.Motion(sk, np.stack([r.as_quat() for r in local], axis=1), trans, 30.0)
+    for motion in (from_euler, from_quat):
+        got = motion.global_positions()
+        assert got.shape == (n_frames, sk.n_joints, 3) and got.flags["C_CONTIGUOUS"]
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
 
 
 def test_rotation_setter_replaces_euler_form():

@@ -292,6 +292,112 @@ def euler_to_matrices_by_joint(euler_deg: np.ndarray, orders: tuple[str, ...]) -
     return out
 
 
+# Clips of at most this many frames take the level-by-level FK below instead of the
+# per-joint chain walk, whose cost on a short clip is its ~25 numpy calls per joint.
+# Measured on corpus files (median of 7 interleaved runs, 2 loaded shared cores), walk vs
+# levels: Bandai 120 frames x 22 joints (8 levels) 6.7 vs 2.9 ms, karate 76 x 20 2.7 vs
+# 2.3 ms, CMU walks 268 x 29 8.8 vs 7.8 ms, CMU 1729 x 21 20.1 vs 22.0 ms; slices of one
+# CMU file: 512 frames 4.2 vs 5.7 ms.
+_FK_LEVELWISE_MAX_FRAMES = 384
+
+
+def _joint_levels(parents: np.ndarray) -> list[np.ndarray]:
+    """Joint indices grouped by depth in the tree (roots first), each group ascending."""
+    parent_list = parents.tolist()
+    depth = [0] * len(parent_list)
+    for j, p in enumerate(parent_list):
+        if p >= 0:
+            depth[j] = depth[p] + 1
+    depth_arr = np.asarray(depth, dtype=np.int64)
+    order = np.argsort(depth_arr, kind="stable")
+    bounds = np.flatnonzero(np.diff(depth_arr[order])) + 1
+    return np.split(order, bounds)
+
+
+def _positions_by_level(local_rot: np.ndarray, translations: np.ndarray, parents: np.ndarray,
+                        inner: np.ndarray) -> np.ndarray:
+    """FK positions ``(F, J, 3)`` computed one tree level at a time, all its joints together.
+
+    Args:
+        local_rot: ``(J, 3 rows, 3 cols, F)`` local rotation matrices, frame-last; only rows
+            of ``inner`` joints are read (a leaf's rotation moves no position).
+        translations: ``(F, J, 3)`` local translations.
+        parents: int ``(J,)``, ``-1`` for roots, ``parents[j] < j``.
+        inner: bool ``(J,)``, the joints with children.
+
+    A short clip's cost in the per-joint walk is its numpy calls (about 25 per joint), not
+    its frames; here it is about 15 per level of the tree. Frames are the last, contiguous
+    axis, so every elementwise operation runs one long inner loop. The products sum in the
+    same order as the walk (``R[r, 0] t[0] + R[r, 1] t[1] + R[r, 2] t[2]``).
+    """
+    n_frames, n_joints = translations.shape[:2]
+    trans = np.empty((n_joints, 3, n_frames))
+    np.copyto(trans, translations.transpose(1, 2, 0))
+    glob_r = np.empty((n_joints, 3, 3, n_frames))
+    glob_p = np.empty((n_joints, 3, n_frames))
+    levels = _joint_levels(parents)
+    roots = levels[0]
+    glob_p[roots] = trans[roots]
+    glob_r[roots] = local_rot[roots]
+    for level in levels[1:]:
+        par = parents[level]
+        g_par = glob_r[par]                                # (k, 3, 3, F)
+        t = trans[level]                                   # (k, 3, F)
+        pos = g_par[:, :, 0] * t[:, None, 0]
+        pos += g_par[:, :, 1] * t[:, None, 1]
+        pos += g_par[:, :, 2] * t[:, None, 2]
+        pos += glob_p[par]
+        glob_p[level] = pos
+        has_child = inner[level]
+        if has_child.any():
+            keep = level[has_child]
+            g_keep = g_par[has_child]                      # (m, 3, 3, F)
+            local = local_rot[keep]
+            # R_j = R_parent · L_j: column c of R_j is R_parent · (column c of L_j).
+            rot = g_keep[:, :, 0, None] * local[:, None, 0]
+            rot += g_keep[:, :, 1, None] * local[:, None, 1]
+            rot += g_keep[:, :, 2, None] * local[:, None, 2]
+            glob_r[keep] = rot
+    return np.ascontiguousarray(glob_p.transpose(2, 0, 1))
+
+
+def _euler_matrices_frame_last(euler_deg: np.ndarray, orders: tuple[str, ...],
+                               joints: np.ndarray) -> np.ndarray:
+    """Local rotation matrices ``(J, 3 rows, 3 cols, F)`` of ``joints`` from Euler angles
+    in degrees ``(F, J, 3)`` (joint ``j`` in intrinsic order ``orders[j]``); other joints'
+    rows are left unset.
+
+    The arithmetic of :func:`euler_to_matrices` (first elementary rotation written out,
+    then two column-mixing right-multiplications), with frames last and one pass per
+    rotation order rather than per joint.
+    """
+    n_frames, n_joints = euler_deg.shape[:2]
+    out = np.empty((n_joints, 3, 3, n_frames))
+    for order, js in _group_by_order(orders, joints).items():
+        rad = np.empty((len(js), 3, n_frames))
+        np.copyto(rad, euler_deg[:, js].transpose(1, 2, 0))
+        np.deg2rad(rad, out=rad)
+        cos, sin = np.cos(rad), np.sin(rad)
+        m = np.zeros((len(js), 3, 3, n_frames))
+        a = _AXIS_INDEX[order[0]]
+        b, d = (a + 1) % 3, (a + 2) % 3
+        m[:, a, a] = 1.0
+        m[:, b, b] = cos[:, 0]
+        m[:, d, d] = cos[:, 0]
+        m[:, b, d] = -sin[:, 0]
+        m[:, d, b] = sin[:, 0]
+        for i in (1, 2):
+            a = _AXIS_INDEX[order[i]]
+            b, d = (a + 1) % 3, (a + 2) % 3
+            c, s = cos[:, None, i], sin[:, None, i]
+            col_b = m[:, :, b].copy()
+            col_d = m[:, :, d]
+            m[:, :, b] = col_b * c + col_d * s
+            m[:, :, d] = col_d * c - col_b * s
+        out[js] = m
+    return out
+
+
 def forward_kinematics_positions(
     rotations: np.ndarray, translations: np.ndarray, parents: np.ndarray
 ) -> np.ndarray:
@@ -304,6 +410,10 @@ def forward_kinematics_positions(
     n_frames, n_joints = rotations.shape[:2]
     inner = _inner_joints(parents)
     inner_idx = np.flatnonzero(inner)
+    if n_frames <= _FK_LEVELWISE_MAX_FRAMES:
+        local = np.empty((n_joints, 3, 3, n_frames))
+        local[inner_idx] = quaternions_to_matrices(rotations[:, inner_idx]).transpose(1, 2, 3, 0)
+        return _positions_by_level(local, translations, parents, inner)
     out_pos = np.empty((n_frames, n_joints, 3))
 
     def local_cols_of_block(f0, f1):
@@ -337,6 +447,9 @@ def forward_kinematics_positions_euler(
     n_frames, n_joints = euler_deg.shape[:2]
     inner = _inner_joints(parents)
     inner_idx = np.flatnonzero(inner)
+    if n_frames <= _FK_LEVELWISE_MAX_FRAMES:
+        local = _euler_matrices_frame_last(euler_deg, orders, inner_idx)
+        return _positions_by_level(local, translations, parents, inner)
     slots = _rotation_slots(inner).tolist()
     axes = [tuple(_AXIS_INDEX[a] for a in order) for order in orders]
     out_pos = np.empty((n_frames, n_joints, 3))
