@@ -19,7 +19,9 @@ strict rules (decimal numbers only, finite, one per channel on every line).
 from __future__ import annotations
 
 import codecs
+import math
 import re
+from itertools import repeat
 from os import PathLike
 from pathlib import Path
 
@@ -186,7 +188,7 @@ class _HeaderTokens:
                 line = len(self.lines)
                 if "{" in raw or "}" in raw:
                     raw = raw.replace("{", " { ").replace("}", " } ")
-                items.extend([(tok, line) for tok in raw.split()])
+                items.extend(zip(raw.split(), repeat(line)))
                 if self._pos > len(text):
                     break
         return True
@@ -198,7 +200,7 @@ class _HeaderTokens:
 def _number(tok: str, path: str, line: int, what: str) -> float:
     if _NUMBER_RE.fullmatch(tok):
         value = float(tok)
-        if np.isfinite(value):
+        if math.isfinite(value):          # math, not numpy: this runs per header number
             return value
     if _NUMBER_RE.fullmatch(tok) or tok.lower().lstrip("+-") in _NON_FINITE_WORDS:
         raise MotionFileError(path, line, f"{what}: {tok[:40]!r} is not finite")
@@ -614,8 +616,7 @@ def channel_columns(skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
     pos_cols = np.full((n, 3), -1, dtype=np.int64)
     rot_cols = np.full((n, 3), -1, dtype=np.int64)
     col = 0
-    for j, chans in enumerate(skeleton.channels):
-        order = skeleton.rotation_order(j)
+    for j, (chans, order) in enumerate(zip(skeleton.channels, skeleton.rotation_orders)):
         for c in chans:
             if c in POSITION_CHANNELS:
                 pos_cols[j, "XYZ".index(c[0])] = col
