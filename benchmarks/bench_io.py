@@ -15,10 +15,15 @@ freshly parsed object and including whatever conversion it needs from that form:
 Runs are interleaved (workbench, pybvh, upc-pymotion, then again) and medians reported; the
 largest position difference of each library from workbench is printed as an agreement check.
 Then parse + FK over every BVH and AMC file of ``../shared/mocap`` (frame-rate overrides
-from ``data_manifest.yaml``, e.g. 100 fps for the karate files).
+from ``data_manifest.yaml``, e.g. 100 fps for the karate files), reported as frames/s and as
+``corpus_ratio``: the corpus frames/s over the big file's parse + FK frames/s, same run (a
+corpus of short takes should read nearly as fast as one long file). Last, pybvh and
+upc-pymotion on every corpus BVH file they can read (their failures caught and counted),
+beside workbench on the same files.
 
 Usage: ``python benchmarks/bench_io.py [--runs 5] [--frames 28000] [--corpus-runs 3] [--json]``.
-Targets: parse >= 1.5x and FK >= 2x pybvh's frames/s, same file, same run.
+Targets: parse >= 1.5x and FK >= 2x pybvh's frames/s, same file, same run;
+corpus_ratio >= 0.5.
 """
 from __future__ import annotations
 
@@ -195,10 +200,11 @@ def fps_overrides(repo_root: Path) -> dict[str, float]:
 
 
 def corpus_run(files: list[Path], root: Path, overrides: dict[str, float]) -> dict:
-    """Parse + FK of every file once; totals of frames and seconds, and any failures."""
+    """Parse + FK of every file once; totals of frames and seconds, per-file figures, failures."""
     frames = 0
     t_parse = t_fk = 0.0
     failures: list[str] = []
+    per_file: dict[Path, tuple[int, float]] = {}
     gc.collect()
     for path in files:
         fps = overrides.get(path.relative_to(root).parts[0])
@@ -211,8 +217,35 @@ def corpus_run(files: list[Path], root: Path, overrides: dict[str, float]) -> di
         frames += motion.n_frames
         t_parse += tp
         t_fk += tf
+        per_file[path] = (motion.n_frames, tp + tf)
     return {"frames": frames, "parse": t_parse, "fk": t_fk, "total": t_parse + t_fk,
-            "failures": failures}
+            "failures": failures, "per_file": per_file}
+
+
+def other_corpus_run(case_class: type[Case], files: list[Path]) -> dict:
+    """Parse + FK of every BVH file once with another library, each failure caught and counted.
+
+    Returns frames, seconds (parse + FK), the files it read, and the failures.
+    """
+    frames = 0
+    seconds = 0.0
+    read: list[Path] = []
+    failures: list[str] = []
+    gc.collect()
+    for path in files:
+        case = case_class(path)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                parsed, tp = common.timed(case.parse, collect=False)
+                positions, tf = common.timed(lambda: case.fk(parsed), collect=False)
+        except Exception as exc:   # noqa: BLE001 - their failures are a figure, not an error
+            failures.append(f"{path.name}: {type(exc).__name__}: {str(exc)[:80]}")
+            continue
+        frames += int(np.shape(positions)[0])
+        seconds += tp + tf
+        read.append(path)
+    return {"frames": frames, "seconds": seconds, "read": read, "failures": failures}
 
 
 # ----------------------------------------------------------------------------------------
@@ -301,14 +334,43 @@ def main(argv: list[str] | None = None) -> dict:
             print(f"FAILED {failure}")
         if len(corpus["failures"]) > 5:
             print(f"... and {len(corpus['failures']) - 5} more failures")
+        corpus_fps = common.rate(corpus["frames"], corpus["total"])
+        corpus_ratio = common.ratio(corpus_fps, both[wb_name])
+        print(f"corpus_ratio (corpus frames/s / big-file parse+FK frames/s, same run): "
+              f"{common.fmt_num(corpus_fps)} / {common.fmt_num(both[wb_name])} = {corpus_ratio:.2f}")
         figures.update({
-            "corpus_fps": common.rate(corpus["frames"], corpus["total"]),
+            "corpus_fps": corpus_fps,
             "corpus_files": loaded, "corpus_frames": corpus["frames"],
             "corpus_seconds": corpus["total"], "corpus_failures": len(corpus["failures"]),
             "corpus_amc_skipped": note is not None,
+            "corpus_ratio": corpus_ratio,
         })
+
+        # The other libraries on the BVH files they can read (one pass each: they are slow),
+        # against workbench's median pass on exactly those files.
+        bvh_files = [f for f in files if f.suffix.lower() == ".bvh"]
+        rows = []
+        for case_class, key in ((PybvhCase, "pybvh"), (PymotionCase, "pymotion")):
+            other = other_corpus_run(case_class, bvh_files)
+            mine = [corpus["per_file"][f] for f in other["read"] if f in corpus["per_file"]]
+            wb_fps = common.rate(sum(n for n, _ in mine), sum(t for _, t in mine))
+            other_fps = common.rate(other["frames"], other["seconds"])
+            rows.append([case_class.name, len(other["read"]), len(other["failures"]), other["frames"],
+                         other_fps, wb_fps, f"{common.ratio(wb_fps, other_fps):.2f}x"])
+            figures.update({f"corpus_{key}_files": len(other["read"]),
+                            f"corpus_{key}_failures": len(other["failures"]),
+                            f"corpus_{key}_fps": other_fps, f"corpus_workbench_fps_on_{key}_files": wb_fps,
+                            f"corpus_ratio_vs_{key}": common.ratio(wb_fps, other_fps)})
+            if other["failures"] and not args.json:
+                print(f"  {case_class.name}: first failure {other['failures'][0]}")
+        print()
+        common.print_table(
+            ["library", "BVH files read", "failed", "frames", "parse+FK frames/s",
+             "workbench frames/s (same files)", "workbench / library"], rows,
+            title=f"corpus BVH files each other library can read (one pass; workbench from its median pass)")
     else:
         figures["corpus_fps"] = None
+        figures["corpus_ratio"] = None
 
     if args.json:
         common.emit_json(figures)
