@@ -153,6 +153,9 @@ def _decode_header(header: bytes, path: str) -> str:
 
 
 _TOKEN_CHUNK_LINES = 4096
+# Headers up to this many characters are tokenised in one pass (real ones are 2-20 kB);
+# longer ones lazily, in chunks of _TOKEN_CHUNK_LINES lines.
+_EAGER_HEADER_CHARS = 1 << 20
 
 
 class _HeaderTokens:
@@ -173,6 +176,8 @@ class _HeaderTokens:
     def have(self, k: int) -> bool:
         """Whether token ``k`` exists (tokenising further lines as needed)."""
         items, text = self.items, self._text
+        if not self.lines and len(text) <= _EAGER_HEADER_CHARS:
+            self._tokenise_all()
         while len(items) <= k:
             if self._pos > len(text) or (self._pos == len(text) and self.lines):
                 return False
@@ -192,6 +197,21 @@ class _HeaderTokens:
                 if self._pos > len(text):
                     break
         return True
+
+    def _tokenise_all(self) -> None:
+        """Every line at once, for a header small enough that laziness buys nothing: one
+        ``split`` instead of a ``find`` and a slice per line (same lines, same tokens)."""
+        text = self._text
+        raws = [raw.rstrip("\r") for raw in text.split("\n")]
+        if len(raws) > 1 and not raws[-1]:
+            raws.pop()                        # no empty last "line" after a final line break
+        self._pos = len(text) + 1
+        self.lines.extend(raws)
+        items = self.items
+        for line, raw in enumerate(raws, 1):
+            if "{" in raw or "}" in raw:
+                raw = raw.replace("{", " { ").replace("}", " } ")
+            items.extend(zip(raw.split(), repeat(line)))
 
     def last_line(self) -> int:
         return max(len(self.lines), 1)
