@@ -159,11 +159,12 @@ _EAGER_HEADER_CHARS = 1 << 20
 
 
 class _HeaderTokens:
-    """The header's tokens as ``(token, line)`` pairs, tokenised lazily in chunks of lines.
+    """The header's tokens as ``(token, line)`` pairs: all at once for a header of up to
+    ``_EAGER_HEADER_CHARS``, else lazily in chunks of lines.
 
     Braces are tokens of their own even without spaces around them. Chunks end at line
     ends, so once a token of line ``L`` is in :attr:`items`, all of line ``L`` is. Being
-    lazy, a file with a million nested joints is refused at ``MAX_DEPTH`` after a few
+    lazy, a long file with a million nested joints is refused at ``MAX_DEPTH`` after a few
     thousand lines instead of tokenising all of it.
     """
 
