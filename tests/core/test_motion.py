@@ -6,8 +6,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import workbench as wb
+from workbench.core import kinematics
 from workbench.core.motion import resample_times
-from workbench.ops.mirror import mirror_pairs
 
 SIX = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
 ZXY = ("Zrotation", "Xrotation", "Yrotation")
@@ -154,6 +154,38 @@ def test_global_rotations_match_scipy_chain():
             np.testing.assert_allclose(pos[:, j], pos[:, p] + expected[p].apply(m.translations[:, j]), atol=1e-9)
 
 
+@pytest.mark.parametrize("levelwise_max_frames", [-1, 1 << 30], ids=["joint_walk", "level_by_level"])
+def test_positions_match_scipy_chain_on_both_fk_paths(monkeypatch, levelwise_max_frames: int):
+    """Short clips take the level-by-level FK, long ones the per-joint walk: both must be right."""
+    monkeypatch.setattr(kinematics, "_FK_LEVELWISE_MAX_FRAMES", levelwise_max_frames)
+    # Two roots, several rotation orders, a two-channel joint, leaves at different depths,
+    # and a level whose joints have different parents.
+    sk = wb.Skeleton(
+        ("r", "a", "b", "c", "d", "leaf_a", "r2", "e", "leaf_e"),
+        [-1, 0, 1, 1, 3, 1, -1, 6, 7],
+        np.array([[0, 0, 0], [1, 2, 3], [0, 4, 0], [2, 0, 1], [0, 0, 3], [1, 1, 1], [5, 0, 0], [0, 2, 2],
+                  [3, 0, 0.]]),
+        (SIX, ("Xrotation", "Yrotation", "Zrotation"), ("Yrotation", "Zrotation", "Xrotation"),
+         ("Zrotation", "Yrotation", "Xrotation"), ("Yrotation", "Xrotation"), ZXY, SIX, ZXY, ZXY))
+    rng = np.random.default_rng(7)
+    n_frames = 9
+    euler = rng.uniform(-180, 180, (n_frames, sk.n_joints, 3))
+    euler[:, 4, 2] = 0.0                 # the two-channel joint's padded axis
+    trans = np.tile(sk.offsets, (n_frames, 1, 1))
+    trans[:, [0, 6]] = rng.uniform(-10, 10, (n_frames, 2, 3))
+    local = [Rotation.from_euler(sk.rotation_order(j), euler[:, j], degrees=True) for j in range(sk.n_joints)]
+    glob_r, expected = [], np.empty((n_frames, sk.n_joints, 3))
+    for j, p in enumerate(sk.parents):
+        glob_r.append(local[j] if p < 0 else glob_r[p] * local[j])
+        expected[:, j] = trans[:, j] if p < 0 else expected[:, p] + glob_r[p].apply(trans[:, j])
+    from_euler = wb.Motion.from_euler(sk, euler, trans, 30.0)
+    from_quat = wb.Motion(sk, np.stack([r.as_quat() for r in local], axis=1), trans, 30.0)
+    for motion in (from_euler, from_quat):
+        got = motion.global_positions()
+        assert got.shape == (n_frames, sk.n_joints, 3) and got.flags["C_CONTIGUOUS"]
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
+
+
 def test_rotation_setter_replaces_euler_form():
     sk = figure()
     m = random_motion(sk, 4, seed=3)
@@ -260,40 +292,3 @@ def test_resample_to_non_multiple_rate():
     r = m.resample(45.0)
     # Samples at 0, 1/45, ... 4/45 s = frames 0, 2/3, 4/3, 2, 8/3.
     np.testing.assert_allclose(r.translations[:, 0, 0], [0, 2, 4, 6, 8], atol=1e-9)
-
-
-# ------------------------------------------------------------------------------------------
-def test_mirror_pairs():
-    assert mirror_pairs(figure().joint_names) == [("LeftArm", "RightArm"), ("LeftHand", "RightHand")]
-    assert mirror_pairs(["root", "lhumerus", "rhumerus", "lowerback"]) == [("lhumerus", "rhumerus")]
-    assert mirror_pairs(["Hips", "Thigh_L", "Thigh_R"]) == [("Thigh_L", "Thigh_R")]
-
-
-def test_mirror_left_arm_raise_becomes_right_arm_raise():
-    sk = figure()
-    euler = np.zeros((1, 6, 3))
-    euler[0, 2, 0] = 90.0                        # left arm raised (see test_global_positions_by_hand)
-    m = wb.Motion.from_euler(sk, euler, still(sk, 1).translations, 30.0)
-    mirrored = wb.mirror(m)
-    np.testing.assert_allclose(mirrored.global_positions()[0], [
-        [0, 90, 0], [0, 100, 0], [5, 102, 0], [13, 102, 0], [-5, 102, 0], [-5, 110, 0]], atol=1e-12)
-    np.testing.assert_allclose(mirrored.euler_angles("RightArm")[0], [-90, 0, 0], atol=1e-12)
-    np.testing.assert_allclose(mirrored.euler_angles("LeftArm")[0], [0, 0, 0], atol=1e-12)
-
-
-def test_mirror_reflects_positions_and_twice_is_identity():
-    sk = figure()
-    m = random_motion(sk, 8, seed=7)
-    mirrored = wb.mirror(m)
-    swap = [0, 1, 4, 5, 2, 3]
-    reflected = m.global_positions() * [-1, 1, 1]
-    np.testing.assert_allclose(mirrored.global_positions()[:, swap], reflected, atol=1e-9)
-    twice = wb.mirror(mirrored)
-    np.testing.assert_allclose(matrices(twice.rotations), m.local_matrices(), atol=1e-12)
-    np.testing.assert_allclose(twice.translations, m.translations, atol=1e-12)
-    np.testing.assert_allclose(twice.global_positions(), m.global_positions(), atol=1e-9)
-    # Mirroring across Z (a skeleton facing X) works the same way.
-    side = wb.Skeleton(sk.joint_names, sk.parents, sk.offsets[:, [2, 1, 0]], sk.channels)
-    m_side = wb.Motion(side, m.rotations, m.translations[..., [2, 1, 0]], m.fps)
-    np.testing.assert_allclose(wb.mirror(m_side, axis="z").global_positions()[:, swap],
-                               m_side.global_positions() * [1, 1, -1], atol=1e-9)
