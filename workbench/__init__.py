@@ -49,6 +49,7 @@ _LAZY = {
     "precision_by_class": "eval.metrics",
     "fetch": "database.fetch",
     "query_from_motion": "retrieval.query",
+    "query_from_sets": "retrieval.query",
     "RetrievalQuery": "retrieval.query",
     "infer_body_map": "retrieval.query",
     "mirror": "ops.mirror",

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from _retrieval_reference import as_rows, reference_hits
 
 from workbench.core.geometry import native_to_analysis
 from workbench.database import open_database
@@ -396,3 +397,74 @@ def test_set_registered_after_the_build_is_segmented_on_first_use(walk_db) -> No
     assert (a["end_frame"] - a["start_frame"] + 1).sum() == 120
     assert np.repeat(a[["F1", "F3"]].to_numpy(), a["end_frame"] - a["start_frame"] + 1, axis=0).tolist() == direct.tolist()
     assert not (walk_db.generation / "segments" / "right_side.parquet").exists()
+
+
+# ----------------------------------------------------------------------------------------
+# fuzzy modes on a database (issue 8.6): each against a brute-force reference
+# ----------------------------------------------------------------------------------------
+@pytest.mark.parametrize("mode", ["sets", "adaptive"])
+def test_sets_modes_on_a_database_equal_brute_force(walk_db, mode) -> None:
+    from workbench.retrieval.query import query_from_sets
+
+    # derived from walk_b, whose steps pass through (1,1): the sets allow it after a step
+    derived = walk_db.query_from_clip("walk_b", "legs", 0, 150, fuzzy=mode)
+    assert any(s.size > 1 for s in derived.sets)
+    # and hand-written: each step with its passing poses
+    given_ = query_from_sets([[(0, 1), (1, 1)], [(1, 0), (0, 0)], [(0, 1), (1, 1)]], "legs", mode)
+    for q in (derived, given_):
+        hits = walk_db.search(q)
+        assert as_rows(hits) == reference_hits(walk_db, "legs", q.sets, mode == "adaptive")
+        assert len(hits) > 0
+        excluded = walk_db.search(q, exclude_clip="walk_b")
+        assert as_rows(excluded) == reference_hits(walk_db, "legs", q.sets, mode == "adaptive", exclude="walk_b")
+    # adaptive: a step and its (1,1) count as one segment, so hits cover whole cycles
+    if mode == "adaptive":
+        ends = walk_db.search(given_)
+        assert (ends["end_segment"] - ends["start_segment"] + 1 > len(given_)).any()
+
+
+def test_sets_with_singleton_sets_equal_exact(walk_db) -> None:
+    from workbench.retrieval.query import query_from_sets
+
+    exact = walk_db.query_from_clip("walk_a", "legs", 3, 53, fuzzy="exact")
+    expected = as_rows(walk_db.search(exact))
+    vectors = [tuple(int(x) for x in exact.vectors(l)[0]) for l in range(len(exact))]
+    for mode in ("sets", "adaptive"):
+        assert as_rows(walk_db.search(query_from_sets(vectors, "legs", mode))) == expected
+        # derived without transitions: singleton sets too
+        q0 = walk_db.query_from_clip("walk_a", "legs", 3, 53, fuzzy=mode, min_frames=0)
+        assert as_rows(walk_db.search(q0)) == expected
+    # a plain Query is matched as "sets": the thesis's formula on exact segments
+    assert as_rows(walk_db.search(Query(exact.sets, exact.cardinalities, feature_set="legs"))) == expected
+
+
+def test_true_means_transitions(walk_db) -> None:
+    old = walk_db.search(walk_db.query_from_clip("walk_a", "legs", 3, 53), exclude_clip=True)
+    for fuzzy in (True, "transitions"):
+        q = walk_db.query_from_clip("walk_a", "legs", 3, 53, fuzzy=fuzzy)
+        assert q.fuzzy == "transitions"
+        pd.testing.assert_frame_equal(walk_db.search(q, exclude_clip=True), old)
+    assert walk_db.query_from_clip("walk_a", "legs", 3, 53, fuzzy=False).fuzzy == "exact"
+
+
+def test_adaptive_with_a_mask_equals_masked_exact(walk_db) -> None:
+    """Merging runs of one set is what segmenting the database on the unmasked features does."""
+    masked_exact = walk_db.query_from_clip("walk_b", "legs", 0, 150, fuzzy="exact", mask=["F2"])
+    adaptive = walk_db.query_from_clip("walk_b", "legs", 0, 150, fuzzy="adaptive", mask=["F2"], min_frames=0)
+    assert masked_exact.features == ("F1",) and adaptive.features == ("F1", "F2")
+    expected = as_rows(walk_db.search(masked_exact))
+    assert len(expected) > 0 and as_rows(walk_db.search(adaptive)) == expected
+
+
+def test_each_mode_has_its_own_index(walk_db) -> None:
+    from workbench.retrieval.query import FUZZY_MODES
+
+    for mode in FUZZY_MODES:
+        walk_db.search(walk_db.query_from_clip("walk_a", "legs", 3, 53, fuzzy=mode))
+    keys = [k for k in walk_db.tables if k[0] == "index"]
+    modes = {k[2] for k in keys}
+    assert set(FUZZY_MODES) <= modes
+    objects = {mode: walk_db.tables[next(k for k in keys if k[2] == mode)][0] for mode in FUZZY_MODES}
+    assert len({id(o) for o in objects.values()}) == len(FUZZY_MODES)
+    with pytest.raises(ValueError, match="exact"):
+        walk_db.search(walk_db.query_from_clip("walk_a", "legs", 3, 53, fuzzy="sets"), min_frames=2)

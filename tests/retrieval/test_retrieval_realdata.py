@@ -12,6 +12,7 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
+from _retrieval_reference import as_rows, reference_hits
 
 import workbench as wb
 from workbench.eval.dtw import dtw_search_database
@@ -26,6 +27,8 @@ WALK = "bandai_ds1/dataset-1_walk_normal_001"
 WALK_FRAMES = (3, 51)           # one gait cycle: (0,1) (1,0) (0,1), no transition inside
 PUNCH = "bandai_ds1/dataset-1_punch_normal_002"
 PUNCH_FRAMES = (40, 120)        # two right jabs, guard to guard: (1,1) (0,1) (1,1) (0,1) (1,1)
+# one gait cycle with each step's passing poses allowed after it (hand-written sets)
+PASSING_SETS = [[(0, 1), (1, 1)], [(1, 0), (0, 0)], [(0, 1), (1, 1)]]
 BOXING = {"cmu_bfa_m21/content_box-1", "cmu_bfa_m21/content_box-2", "cmu_bfa_m21/content_box-3"}
 
 
@@ -134,3 +137,35 @@ def test_query_from_motion_infers_the_body_map(db, mocap_dir) -> None:
     assert amc.name == "cmu_asfamc"
     hits = db.search(query_from_motion(motion, "legs"), exclude_clip=WALK)
     assert (hits["action_class"] == "walk").mean() > 0.5
+
+
+@pytest.mark.parametrize("clip_id, frames, feature_set, expected", [
+    (WALK, WALK_FRAMES, "legs", 568),       # the acceptance counts, measured before the modes existed
+    (PUNCH, PUNCH_FRAMES, "arms", 42),
+])
+def test_fuzzy_modes_on_the_corpus(db, clip_id, frames, feature_set, expected) -> None:
+    default = db.search(db.query_from_clip(clip_id, feature_set, *frames), exclude_clip=True)
+    assert len(default) == expected
+    for fuzzy in (True, "transitions"):
+        q = db.query_from_clip(clip_id, feature_set, *frames, fuzzy=fuzzy)
+        pd.testing.assert_frame_equal(db.search(q, exclude_clip=True), default)
+    counts = {"transitions": len(default)}
+    for mode in ("sets", "adaptive", "exact"):
+        q = db.query_from_clip(clip_id, feature_set, *frames, fuzzy=mode)
+        hits = db.search(q, exclude_clip=True)
+        counts[mode] = len(hits)
+        if mode != "exact":
+            assert as_rows(hits) == reference_hits(db, feature_set, q.sets, mode == "adaptive", exclude=clip_id)
+    print(f"\n{feature_set} query {clip_id} {frames}: hits by mode {counts}")
+
+
+def test_hand_written_sets_on_the_corpus(db) -> None:
+    from workbench.retrieval.query import query_from_sets
+
+    counts = {}
+    for mode in ("sets", "adaptive"):
+        q = query_from_sets(PASSING_SETS, "legs", mode)
+        hits = db.search(q, exclude_clip=WALK)
+        assert as_rows(hits) == reference_hits(db, "legs", q.sets, mode == "adaptive", exclude=WALK)
+        counts[mode] = (len(hits), int((hits["action_class"] == "walk").sum()))
+    print(f"\nhand-written passing-pose sets, (hits, walk hits) by mode: {counts}")

@@ -2,8 +2,8 @@
 
 The storage (clips, motions, canonical positions) is :class:`~.store.MotionStore`; the
 retrieval methods here are thin and call :mod:`.search`, whose tables are cached on the
-database object keyed by the digest of what made them (feature definitions, fuzzy rule,
-generation).
+database object keyed by the digest of what made them (feature definitions, fuzzy mode
+and rule, generation).
 """
 from __future__ import annotations
 
@@ -45,9 +45,13 @@ class MotionDatabase(MotionStore):
         return clip_feature_values(self, clip_id, feature_set)
 
     def query_from_clip(self, clip_id: str, feature_set: str, start_frame: int | None = None,
-                        end_frame: int | None = None, fuzzy: bool = True, **kwargs: Any):
+                        end_frame: int | None = None, fuzzy: bool | str = "transitions", **kwargs: Any):
         """Query from native frames ``start_frame .. end_frame`` (inclusive) of a clip; see
-        :func:`workbench.retrieval.query_from_clip` (``mask=``, ``min_frames=``)."""
+        :func:`workbench.database.search.query_from_clip` (``mask=``, ``min_frames=``).
+
+        ``fuzzy``: ``"transitions"`` (or True; the default, not the thesis's rule),
+        ``"sets"`` (the thesis's 3.1.2), ``"adaptive"`` (Müller et al.'s adaptive fuzzy
+        hits) or ``"exact"`` (or False); :mod:`workbench.retrieval.query` explains each."""
         from .search import query_from_clip
 
         return query_from_clip(self, clip_id, feature_set, start_frame, end_frame, fuzzy, **kwargs)

@@ -2,7 +2,8 @@
 
 Every table here is cached on the database object under a key that digests what produced it
 (:mod:`workbench.retrieval.cache`): the feature set's definition (features, their
-functions and thresholds), the fuzzy rule and the database generation. Redefining a
+functions and thresholds), the fuzzy mode and rule (the query's ``fuzzy`` mode is part of
+every index key, so no two modes share an index) and the database generation. Redefining a
 feature therefore gives fresh tables at once; an unchanged definition is served from the
 cache.
 """
@@ -17,7 +18,14 @@ import pandas as pd
 
 from ..core.geometry import native_to_analysis
 from ..retrieval.hits import HitMapper, hits_frame
-from ..retrieval.query import RetrievalQuery, query_from_motion, query_from_values, smooth_segments
+from ..retrieval.query import (
+    FuzzyArg,
+    RetrievalQuery,
+    fuzzy_mode,
+    query_from_motion,
+    query_from_values,
+    smooth_segments,
+)
 
 try:  # pandas >= 3: a DataFrame from ready-made column blocks, without per-column inference
     from pandas.api.internals import create_dataframe_from_blocks as _frame_from_blocks
@@ -26,7 +34,7 @@ except ImportError:  # pragma: no cover - older pandas: the plain constructor
 
 from ..core.motion import Motion
 from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
-from ..retrieval.index import InvertedIndex, Query, search_positions
+from ..retrieval.index import InvertedIndex, Query, search_adaptive_positions, search_positions
 
 if TYPE_CHECKING:  # pragma: no cover
     from .store import MotionStore as MotionDatabase
@@ -77,24 +85,42 @@ def database_segments(db: "MotionDatabase", feature_set: str | FeatureSet,
     return seg
 
 
+def _index_key(fs: FeatureSet, registry: FeatureRegistry, mode: str, features: tuple[str, ...],
+               min_frames: int) -> tuple:
+    """Cache key of the index a query under ``mode`` is matched against: the set's
+    definition, the mode, the segmented features and the transition rule."""
+    from ..retrieval.cache import definition_key
+
+    return ("index", definition_key(fs, registry), mode, features, int(min_frames))
+
+
 def database_index(
     db: "MotionDatabase",
     feature_set: str | FeatureSet,
     features: Sequence[str] | None = None,
     min_frames: int = 0,
     registry: FeatureRegistry = DEFAULT_REGISTRY,
+    *,
+    fuzzy: FuzzyArg | None = None,
 ) -> tuple[InvertedIndex, pd.DataFrame]:
     """The index and segments table a query is matched against (memoised on ``db``).
 
     ``features`` (default: all of the set) and ``min_frames`` select the segment sequence:
     all features and 0 is the stored index; anything else is :func:`smooth_segments` of the
-    stored segments, indexed on first use."""
-    from ..retrieval.cache import definition_key, feature_set_digest
+    stored segments, indexed on first use. ``fuzzy`` names the mode the index serves
+    (default: ``"transitions"`` when ``min_frames > 0``, else ``"exact"``); it is part of the
+    cache key, so two modes never share an index object (``"sets"`` and ``"adaptive"`` need
+    all features and ``min_frames=0``: the exact stored segments)."""
+    from ..retrieval.cache import feature_set_digest
     from ..retrieval.tables import index_for_set
 
     fs = registry.feature_set(feature_set)
     feats = tuple(fs.features) if features is None else tuple(features)
-    key = ("index", definition_key(fs, registry), feats, int(min_frames))
+    mode = fuzzy_mode(fuzzy) if fuzzy is not None else ("transitions" if min_frames else "exact")
+    if mode in ("sets", "adaptive") and (feats != tuple(fs.features) or min_frames):
+        raise ValueError(f"fuzzy={mode!r} matches the exact segments of every feature of {fs.name!r}; "
+                         f"got features {list(feats)}, min_frames {min_frames}")
+    key = _index_key(fs, registry, mode, feats, min_frames)
     if key in db.tables:
         return db.tables[key]
     seg = database_segments(db, fs, registry)
@@ -151,7 +177,7 @@ def query_from_clip(
     feature_set: str | FeatureSet,
     start_frame: int | None = None,
     end_frame: int | None = None,
-    fuzzy: bool = True,
+    fuzzy: FuzzyArg = "transitions",
     *,
     mask: object = None,
     min_frames: int | None = None,
@@ -161,7 +187,9 @@ def query_from_clip(
 
     ``start_frame`` .. ``end_frame`` are the clip's NATIVE frames, inclusive (as in hits
     tables; default: the whole clip). The excerpt's features are the clip's own stored ones
-    (computed on the whole clip, so body units and hysteresis states match the database)."""
+    (computed on the whole clip, so body units and hysteresis states match the database).
+    ``fuzzy``: the mode (:mod:`workbench.retrieval.query`): ``"transitions"`` (or True;
+    default), ``"sets"`` (the thesis's), ``"adaptive"``, ``"exact"`` (or False)."""
     values = clip_feature_values(db, clip_id, feature_set, registry)
     s, e, a, b = excerpt_frames(db, clip_id, start_frame, end_frame, values.shape[0])
     return query_from_values(values[a:b + 1], feature_set, fuzzy, mask=mask, min_frames=min_frames,
@@ -185,14 +213,16 @@ def search_database(
 
     Parameters
     ----------
-    query : a :class:`RetrievalQuery` (matched as it says: fuzzy or exact, on its
-        features), a plain :class:`~workbench.index.Query` over a whole set (exact), or a
-        Motion / canonical position array (turned into a fuzzy query first).
+    query : a :class:`RetrievalQuery` (matched as its ``fuzzy`` mode says, on its
+        features), a plain :class:`~workbench.index.Query` over a whole set (its sets on the
+        exact segments: the thesis's formula, ``"sets"``), or a Motion / canonical position
+        array (turned into a ``"transitions"`` query first).
     feature_set : the set to search (default: the query's; must agree with it).
     max_hits : keep the first hits after sorting (by clip_id, then start_frame).
     min_duration_s, max_duration_s : keep hits whose duration lies in these bounds.
     exclude_clip : clip id(s) whose hits are dropped, or True for the query's own clip.
-    min_frames : override the query's transition length (0 = exact segments).
+    min_frames : override the query's transition length (0 = exact segments); not for
+        ``"sets"``/``"adaptive"`` queries, whose database side is always exact.
 
     Returns
     -------
@@ -213,24 +243,34 @@ def search_database(
     if isinstance(query, RetrievalQuery):
         if abs(query.analysis_fps - db.analysis_fps) > 1e-9:
             raise ValueError(f"query computed at {query.analysis_fps} fps, database analysed at {db.analysis_fps} fps")
-        features, rule = query.features, query.min_frames if min_frames is None else int(min_frames)
+        mode = query.fuzzy
+        if query.on_exact_segments:
+            if min_frames:
+                raise ValueError(f"min_frames={min_frames}: a fuzzy={mode!r} query is matched against the exact "
+                                 "segments; build it with fuzzy='transitions' to drop database transitions")
+            features, rule = query.features, 0
+        else:
+            features, rule = query.features, query.min_frames if min_frames is None else int(min_frames)
     else:
         if query.feature_names is not None and tuple(query.feature_names) != tuple(fs.features):
             raise ValueError(f"query features {query.feature_names} differ from set {fs.name!r}'s {fs.features}")
         features, rule = tuple(fs.features), 0 if min_frames is None else int(min_frames)
+        mode = "sets" if rule == 0 else "transitions"
     # the index's hit mapper, cached under the index's own key: this look-up is most of
     # what a repeated query costs besides the search itself
-    from ..retrieval.cache import definition_key
-
-    key = ("index", definition_key(fs, registry), features, rule)
+    key = _index_key(fs, registry, mode, features, rule)
     mapper = db.tables.get(("hit_mapper",) + key)
     if mapper is None:
-        index, table = database_index(db, fs, features, rule, registry)
+        index, table = database_index(db, fs, features, rule, registry, fuzzy=mode)
         mapper = db.tables[("hit_mapper",) + key] = HitMapper(index, table, db.clips)
-    positions = search_positions(mapper.index, query)
+    if mode == "adaptive":
+        positions, last = search_adaptive_positions(mapper.index, query)
+    else:
+        positions, last = search_positions(mapper.index, query), None
     if exclude_clip is True:
         exclude_clip = getattr(query, "clip_id", None)
     drop: set[str] = set()
     if exclude_clip is not None and exclude_clip is not False:
         drop = {exclude_clip} if isinstance(exclude_clip, str) else {str(c) for c in exclude_clip}
-    return hits_frame(mapper, positions, len(query), drop, max_hits, min_duration_s, max_duration_s, ascending=True)
+    return hits_frame(mapper, positions, len(query), drop, max_hits, min_duration_s, max_duration_s, ascending=True,
+                      last_positions=last)

@@ -2,7 +2,8 @@
 
 - :mod:`.segments` -- feature vectors run-length merged into segments;
 - :mod:`.index` -- inverted lists and the hit formula ``Hit = ∩_l (L(V_l) − l + 1)``;
-- :mod:`.query` -- queries from motions and feature matrices, the fuzzy rules;
+- :mod:`.query` -- queries from motions, feature matrices and given sets; the fuzzy modes
+  (``"transitions"`` default, ``"sets"`` the thesis's, ``"adaptive"``, ``"exact"``);
 - :mod:`.hits` -- hit positions turned into hits tables;
 - :mod:`.cache` -- definition digests every cached table is keyed by;
 - :mod:`.tables` -- features, segments and indexes of many clips at once (the build's).
@@ -12,9 +13,18 @@ Nothing here knows a database folder; :mod:`workbench.database.search` applies t
 from __future__ import annotations
 
 from .index import HITS_COLUMNS, InvertedIndex, Query, counts_by_class, hits_table, search
-from .query import FUZZY_MIN_FRAMES, RetrievalQuery, infer_body_map, query_from_motion, query_from_values
+from .query import (
+    FUZZY_MIN_FRAMES,
+    FUZZY_MODES,
+    THESIS_FUZZY_MODE,
+    RetrievalQuery,
+    infer_body_map,
+    query_from_motion,
+    query_from_sets,
+    query_from_values,
+)
 from .segments import SEGMENT_COLUMNS, segments_from_clips
 
-__all__ = ["FUZZY_MIN_FRAMES", "HITS_COLUMNS", "SEGMENT_COLUMNS", "InvertedIndex", "Query", "RetrievalQuery",
-           "counts_by_class", "hits_table", "infer_body_map", "query_from_motion", "query_from_values", "search",
-           "segments_from_clips"]
+__all__ = ["FUZZY_MIN_FRAMES", "FUZZY_MODES", "HITS_COLUMNS", "SEGMENT_COLUMNS", "THESIS_FUZZY_MODE", "InvertedIndex",
+           "Query", "RetrievalQuery", "counts_by_class", "hits_table", "infer_body_map", "query_from_motion",
+           "query_from_sets", "query_from_values", "search", "segments_from_clips"]

@@ -103,11 +103,14 @@ def _fast_take_array(values: Any) -> Any:
 
 
 def hits_frame(a: HitMapper, positions: np.ndarray, length: int, drop: set[str], max_hits: int | None,
-                min_duration_s: float | None, max_duration_s: float | None, ascending: bool = False) -> pd.DataFrame:
+                min_duration_s: float | None, max_duration_s: float | None, ascending: bool = False,
+                last_positions: np.ndarray | None = None) -> pd.DataFrame:
     """The hits table of :meth:`HitMapper.frame`; ``ascending=True`` promises that
-    ``positions`` ascend strictly (as :func:`~workbench.index.search_positions` returns them)."""
+    ``positions`` ascend strictly (as :func:`~workbench.index.search_positions` returns them).
+    ``last_positions`` (H,): each hit's last position, for hits of varying length (adaptive
+    fuzzy hits); default ``positions + length - 1``."""
     pos = np.asarray(positions, dtype=np.int64)
-    last = pos + (length - 1)
+    last = pos + (length - 1) if last_positions is None else np.asarray(last_positions, dtype=np.int64)
     clip = a.seg_clip[pos]
     # rows: start_segment, start_frame, end_segment, end_frame (see _int_places)
     ints = np.empty((4, pos.size), dtype=np.int64)       # row by row: 1-D gathers are the cheapest

@@ -22,11 +22,15 @@ features then give the same set; they are merged into one set (``overlap="merge"
 exactly the segment sequence the source would have had if it had been segmented on the
 unmasked features alone. Other overlaps (possible with per-segment masks or hand-written
 sets) are merged into their union under ``overlap="merge"`` or rejected with
-``overlap="error"``. A known consequence (Müller et al. 2005 call the remedy "adaptive fuzzy
-hits"): a database stretch that splits into several segments only in masked features is not
-re-merged, so a hit may start or end inside such a stretch. Hamming-distance fuzziness is
+``overlap="error"``. A known consequence: under the formula above a database stretch that
+splits into several segments only in masked features (or into several vectors of one set)
+is not re-merged, so a hit may start or end inside such a stretch, and a stretch whose
+segments all lie in one ``V_l`` fills several set positions. Müller et al. (2005) call the
+remedy "adaptive fuzzy hits": :func:`search_adaptive_positions` merges database segments
+that fall consecutively into the same ``V_l`` before matching. Hamming-distance fuzziness is
 not offered because its neighbourhoods overlap for almost every pair of consecutive
-segments.
+segments. (:mod:`workbench.retrieval.query` names these ways of matching: ``fuzzy="sets"``
+is the formula above, the thesis's; ``fuzzy="adaptive"`` Müller's.)
 
 :func:`search` drives the intersection with the smallest ``L(V_l)`` and tests the other
 positions with a boolean table over codes, which is equivalent to the literal intersection
@@ -56,6 +60,7 @@ __all__ = [
     "filter_sort_hits",
     "hits_table",
     "search",
+    "search_adaptive_positions",
     "search_reference",
 ]
 
@@ -559,6 +564,28 @@ class Query:
         return cls(sets, card, feature_names, feature_set, overlap)
 
     @classmethod
+    def exact_from_values(
+        cls,
+        values: np.ndarray,
+        cardinalities: Sequence[int] | np.ndarray,
+        mask: object = None,
+        feature_names: Sequence[str] | None = None,
+        feature_set: str | None = None,
+    ) -> "Query":
+        """EXACT query from a query motion's per-frame feature matrix ``values`` (F, n) int8.
+
+        The frames are run-length merged into segments, every segment -- however short --
+        becomes one set (``mask`` aside), then as :meth:`from_segments`. No transition is
+        dropped: this is not :func:`workbench.retrieval.query.query_from_values`, which
+        builds a :class:`~workbench.retrieval.query.RetrievalQuery` under one of the fuzzy
+        modes (``fuzzy="transitions"`` by default). ``Query.from_values`` is the old name
+        of this method, kept as an alias.
+        """
+        codes = encode_vectors(values, cardinalities)
+        starts, _ = run_lengths(codes)
+        return cls.from_segments(np.asarray(values)[starts], cardinalities, mask, feature_names, feature_set)
+
+    @classmethod
     def from_values(
         cls,
         values: np.ndarray,
@@ -567,13 +594,9 @@ class Query:
         feature_names: Sequence[str] | None = None,
         feature_set: str | None = None,
     ) -> "Query":
-        """Query from a query motion's per-frame feature matrix ``values`` (F, n) int8.
-
-        The frames are run-length merged into segments first, then as :meth:`from_segments`.
-        """
-        codes = encode_vectors(values, cardinalities)
-        starts, _ = run_lengths(codes)
-        return cls.from_segments(np.asarray(values)[starts], cardinalities, mask, feature_names, feature_set)
+        """Alias of :meth:`exact_from_values` (EXACT segments; kept for old code). For a
+        fuzzy query from a feature matrix use :func:`workbench.retrieval.query.query_from_values`."""
+        return cls.exact_from_values(values, cardinalities, mask, feature_names, feature_set)
 
     @classmethod
     def from_index(
@@ -749,6 +772,66 @@ def search_positions(index: InvertedIndex, query: Query) -> np.ndarray:
     elif np.may_share_memory(k, index.list_positions):     # L == 1: never hand out the index's own list
         k = k.copy()
     return k
+
+
+def search_adaptive_positions(index: InvertedIndex, query: Query) -> tuple[np.ndarray, np.ndarray]:
+    """Adaptive fuzzy hits (Müller, Röder and Clausen 2005): first and last global positions.
+
+    Database segments that fall consecutively into the same set are merged before matching:
+    for each set ``V_l`` the clip's segment sequence is cut into maximal runs of consecutive
+    segments whose vectors lie in ``V_l`` (a "``V_l``-run"), and a hit is a chain of runs
+
+        run_1 of V_1, run_2 of V_2, ..., run_L of V_L,   run_{l+1} starting right after run_l
+
+    inside one clip. Because consecutive sets are disjoint (:class:`Query` enforces it), a
+    segment after a ``V_l``-run cannot itself lie in ``V_l``, so every run in the chain is a
+    whole maximal run and the chain from a given first run is unique: hits are maximal
+    (``w_{k-1} not in V_1`` and ``w_{e+1} not in V_L``). With singleton sets every run is one
+    segment (neighbouring exact segments differ) and the hits are those of :func:`search`.
+
+    Returns
+    -------
+    first, last : (H,) int64 global positions of each hit's first and last segment
+        (inclusive), ``first`` ascending. A hit covers ``last - first + 1 >= L`` segments.
+    """
+    _check_compatible(index, query)
+    L = len(query)
+    empty = np.zeros(0, np.int64)
+    if index.list_codes.size == 0:
+        return empty, empty.copy()
+    codes, set_of = query.flat_codes()
+    ranks = index.ranks_of(codes)
+    present = ranks >= 0
+    ranks, set_of = ranks[present], set_of[present]
+    run_start: list[np.ndarray] = []
+    run_end: list[np.ndarray] = []
+    for l in range(L):                               # loop over query sets: few
+        rl = ranks[set_of == l]
+        if rl.size == 0:
+            return empty, empty.copy()
+        lo, hi = index.list_offsets[rl].tolist(), index.list_offsets[rl + 1].tolist()
+        pos = np.concatenate([index.list_positions[a:b] for a, b in zip(lo, hi)])   # L(V_l)
+        if rl.size > 1:
+            pos = np.sort(pos)
+        # a run starts where the previous position is not the previous segment of the clip
+        starts = np.ones(pos.size, dtype=bool)
+        starts[1:] = (pos[1:] != pos[:-1] + 1) | (index.seg_no[pos[1:]] == 0)
+        first_i = np.flatnonzero(starts)
+        last_i = np.r_[first_i[1:] - 1, pos.size - 1]
+        run_start.append(pos[first_i])
+        run_end.append(pos[last_i])
+    first = run_start[0]
+    end = run_end[0]
+    for l in range(1, L):
+        ok = index.seg_left[end] > 0                 # the clip goes on after the run
+        first, end = first[ok], end[ok]
+        nxt = end + 1
+        j = np.minimum(np.searchsorted(run_start[l], nxt), max(run_start[l].size - 1, 0))
+        ok = run_start[l][j] == nxt
+        first, end = first[ok], run_end[l][j[ok]]
+        if first.size == 0:
+            break
+    return first.astype(np.int64), end.astype(np.int64)
 
 
 def search_reference(index: InvertedIndex, query: Query) -> Hits:

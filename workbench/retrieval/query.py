@@ -2,12 +2,29 @@
 
 Thesis 3.1.2 (after Müller, Röder and Clausen 2005): a query is a sequence of sets of
 allowed feature vectors ``V_1 .. V_L`` and a hit is a run of ``L`` consecutive database
-segments ``w_k .. w_{k+L-1}`` with ``w_{k+l-1} in V_l``. :mod:`workbench.index` evaluates
-hits with inverted lists; this module builds the queries and chooses the segment sequence
-they are matched against.
+segments ``w_k .. w_{k+L-1}`` with ``w_{k+l-1} in V_l``. :mod:`workbench.retrieval.index`
+evaluates hits with inverted lists; this module builds the queries and says, in the query's
+``fuzzy`` mode, which segment sequence they are matched against and how.
 
-The fuzzy rule (``fuzzy=True``, the default)
---------------------------------------------
+Fuzzy modes (``fuzzy=`` of :func:`query_from_values`, :func:`query_from_motion`,
+``db.query_from_clip``)
+---------------------------------------------------------------------------------------
+``"transitions"`` (also ``True``; the workbench default, NOT the thesis's rule)
+    Short segments are dropped on both sides (below); the query's sets are single vectors.
+``"sets"`` (the thesis's, 3.1.2)
+    Each query segment ``l`` gets a set ``V_l`` of allowed vectors, given
+    (:func:`query_from_sets`) or derived from the query (below); hits are
+    ``Hit = ∩_l (L(V_l) − l + 1)`` on the EXACT stored database segments, one database
+    segment per set.
+``"adaptive"`` (Müller et al. 2005, "adaptive fuzzy hits"; not in the thesis)
+    The sets of ``"sets"``, but database segments falling consecutively into the same
+    ``V_l`` are merged before matching, so a run of different-but-allowed vectors counts as
+    one segment (:func:`workbench.retrieval.index.search_adaptive_positions`).
+``"exact"`` (also ``False``)
+    The query's exact segments, one single-vector set each, against the exact segments.
+
+The transition rule (``fuzzy="transitions"``)
+---------------------------------------------
 Feature vectors that hold for only a frame or two are transitions, not poses: the thesis's
 example is the ``(0, 0)`` segment of a walk (3.1.2, Fig. 14: both feet "behind" for an
 instant while they pass), which "might not appear in other walking motions because of the
@@ -29,19 +46,47 @@ frame range covers the dropped frames inside it; its ``start_segment``/``end_seg
 numbers of the stored (exact) segments. Because both sides smooth alike, a query cut from a
 database clip always finds its own place again: its smoothed sequence is a contiguous piece
 of the clip's (only pieces truncated to <= ``min_frames`` at the excerpt's ends can drop out).
-``fuzzy=False`` matches the exact segments.
 
-Masking (``mask=`` feature names) is the thesis's other kind of fuzziness: a masked feature
-may take any value. Rather than expanding every set to all values of the masked features --
-which leaves database stretches split only by masked features unmerged -- the query and the
-database are both segmented on the unmasked features alone (the database side projected from
-the stored segments) -- Müller et al.'s adaptive treatment of fuzzy queries, in the case of
-one mask shared by every set.
+Why it is the default: the sets modes can only accept, in the database, the transition
+vectors the example itself shows; a CMU walk's one-frame ``(1, 1)`` that a Bandai example
+never passes through still breaks every hit. Dropping short segments on the database side
+too is what lets one source's example find the other's walks (the walk query of the
+acceptance test finds CMU walks only this way).
+
+Sets derived from the query (``fuzzy="sets"`` / ``"adaptive"``)
+----------------------------------------------------------------
+:func:`derive_sets`: the query's exact segments go through the transition rule above, which
+gives the stable segments ``S_1 .. S_L`` (the same ones, and the same frame ranges, as the
+``"transitions"`` query); then
+
+    V_l = {S_l} ∪ (T_l − {S_{l−1}, S_{l+1}} − V_{l−1})
+
+where ``T_l`` holds the vectors of the transitions the rule folded into stable segment ``l``
+(those after it, a clip's leading ones, and any between two equal stable neighbours). In
+words: a set allows the pose and the transition vectors the example itself passes through
+while in that pose. The two subtractions keep consecutive sets disjoint (thesis 3.1.2): a
+transition vector that is the neighbouring pose stays that pose's, and one shown after two
+consecutive poses is allowed only in the earlier set. ``min_frames=0`` (no transitions)
+gives singleton sets, i.e. the exact query. Masked features (``mask=``) expand every set to
+all values of the masked features; the query is then segmented on the unmasked features.
+
+Masking under ``"transitions"``/``"exact"`` (``mask=`` feature names) is the thesis's other
+kind of fuzziness: a masked feature may take any value. Rather than expanding every set to
+all values of the masked features -- which leaves database stretches split only by masked
+features unmerged -- the query and the database are both segmented on the unmasked features
+alone (the database side projected from the stored segments) -- Müller et al.'s adaptive
+treatment of fuzzy queries, in the case of one mask shared by every set.
+
+How to choose: ``"transitions"`` to find a motion across sources (the default);
+``"sets"`` to reproduce the thesis's formula literally, or to search with hand-written sets;
+``"adaptive"`` when a set holds several vectors that may follow one another in the database
+(hand-written sets, masks); ``"exact"`` to see what the raw segments match.
 
 Public functions: :func:`query_from_motion`, :func:`query_from_values`,
-:func:`infer_body_map`, :func:`smooth_runs`, :func:`smooth_segments`, and the database
-helpers behind :class:`workbench.database.MotionDatabase`'s ``segments``, ``search``,
-``query_from_clip`` and ``features``.
+:func:`query_from_sets`, :func:`derive_sets`, :func:`fuzzy_mode`, :func:`infer_body_map`,
+:func:`smooth_runs`, :func:`smooth_segments`, and the database helpers behind
+:class:`workbench.database.MotionDatabase`'s ``segments``, ``search``, ``query_from_clip``
+and ``features``.
 """
 from __future__ import annotations
 
@@ -69,25 +114,30 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "FUZZY_MIN_FRAMES",
-    "HitMapper",
+    "FUZZY_MODES",
+    "THESIS_FUZZY_MODE",
     "RetrievalQuery",
-    "clip_feature_values",
-    "database_index",
-    "database_segments",
-    "database_trajectories",
-    "dtw_search_database",
+    "derive_sets",
+    "fuzzy_mode",
     "infer_body_map",
-    "native_to_analysis",
-    "query_from_clip",
     "query_from_motion",
+    "query_from_sets",
     "query_from_values",
-    "search_database",
     "smooth_runs",
     "smooth_segments",
 ]
 
-#: Segments of at most this many analysis frames are transitions under ``fuzzy=True``.
+#: Segments of at most this many analysis frames are transitions (``fuzzy="transitions"``,
+#: and the transitions folded into derived sets under ``"sets"``/``"adaptive"``).
 FUZZY_MIN_FRAMES = 2
+
+#: The ways a query is matched (module doc); ``True`` means ``"transitions"``, ``False`` ``"exact"``.
+FUZZY_MODES: tuple[str, ...] = ("transitions", "sets", "adaptive", "exact")
+
+#: The mode that is the thesis's own rule (3.1.2): sets of allowed vectors on exact segments.
+THESIS_FUZZY_MODE = "sets"
+
+FuzzyArg = bool | str
 
 #: Typical adult femur length (hip joint to knee), metres; used to pick a body map's unit.
 _FEMUR_M = 0.42
@@ -222,29 +272,63 @@ def smooth_segments(
 # ----------------------------------------------------------------------------------------
 # queries
 # ----------------------------------------------------------------------------------------
+def fuzzy_mode(fuzzy: object) -> str:
+    """The mode name of a ``fuzzy=`` argument: one of :data:`FUZZY_MODES`.
+
+    ``True`` is ``"transitions"`` (the old boolean's meaning), ``False`` is ``"exact"``.
+    Raises ValueError for anything else, naming the modes.
+    """
+    if fuzzy is True:
+        return "transitions"
+    if fuzzy is False:
+        return "exact"
+    if isinstance(fuzzy, str) and fuzzy in FUZZY_MODES:
+        return fuzzy
+    raise ValueError(f"fuzzy={fuzzy!r}: expected one of {list(FUZZY_MODES)} (or True = 'transitions', "
+                     "False = 'exact')")
+
+
+_MODE_NOTES = {
+    "transitions": "workbench default; not the thesis's",
+    "sets": "thesis 3.1.2",
+    "adaptive": "Müller et al. 2005 adaptive fuzzy hits; not the thesis's",
+    "exact": "exact segments",
+}
+
+
 class RetrievalQuery(Query):
-    """A :class:`workbench.index.Query` that also says how it is to be matched.
+    """A :class:`workbench.retrieval.index.Query` that also says how it is to be matched.
 
-    Attributes (beyond :class:`~workbench.index.Query`'s ``sets``, ``cardinalities``,
-    ``feature_names``, ``feature_set``):
+    Attributes (beyond :class:`~workbench.retrieval.index.Query`'s ``sets``,
+    ``cardinalities``, ``feature_names``, ``feature_set``):
 
-    min_frames : int, transitions of at most this many analysis frames are dropped on both
-        sides (0: exact matching).
-    features : tuple of the features the query is segmented on (= ``feature_names``; the
-        set's other features are masked).
+    fuzzy : str, the mode (one of :data:`FUZZY_MODES`, module doc): ``"transitions"``
+        drops transitions on both sides, ``"sets"`` (the thesis's) and ``"adaptive"`` match
+        the sets against the exact stored segments (``"adaptive"`` merging runs in one set),
+        ``"exact"`` matches exact segments.
+    min_frames : int, the transition length: under ``"transitions"`` dropped on both sides,
+        under derived ``"sets"``/``"adaptive"`` folded into the sets (0: none; always 0 for
+        ``"exact"`` and for given sets).
+    features : tuple of the features the database side is segmented on (= ``feature_names``;
+        under ``"transitions"``/``"exact"`` the set's other features are masked).
+    mask : tuple of the set's masked features (empty: none).
     analysis_fps : frame rate the segments were computed at.
-    segments : DataFrame of the query's own segments after the fuzzy rule: seg_no,
-        start_frame, end_frame (analysis frames of the query motion, inclusive), frames,
-        code, one column per feature.
+    segments : DataFrame of the query's own segments after the transition rule (one row per
+        set): seg_no, start_frame, end_frame (analysis frames of the query motion,
+        inclusive), frames, code, one column per segmented feature; None for given sets.
     clip_id : the database clip the query was cut from (None for a motion).
     description : one line, e.g. ``"bandai_ds1/... frames 30..120"``.
     """
 
     def __init__(self, sets: Sequence[Iterable[int]], cardinalities: Sequence[int], feature_names: Sequence[str],
                  feature_set: str, *, min_frames: int = 0, analysis_fps: float = ANALYSIS_FPS,
-                 segments: pd.DataFrame | None = None, clip_id: str | None = None, description: str = ""):
+                 segments: pd.DataFrame | None = None, clip_id: str | None = None, description: str = "",
+                 fuzzy: FuzzyArg | None = None, mask: Sequence[str] = ()):
         super().__init__(sets, cardinalities, feature_names, feature_set, overlap="error")
         self.min_frames = int(min_frames)
+        # without a mode, the old meaning of min_frames: > 0 dropped transitions, 0 exact
+        self.fuzzy = fuzzy_mode(fuzzy) if fuzzy is not None else ("transitions" if self.min_frames else "exact")
+        self.mask = tuple(str(m) for m in mask)
         self.analysis_fps = float(analysis_fps)
         self.segments = segments
         self.clip_id = clip_id
@@ -254,9 +338,22 @@ class RetrievalQuery(Query):
     def features(self) -> tuple[str, ...]:
         return tuple(self.feature_names or ())
 
+    @property
+    def on_exact_segments(self) -> bool:
+        """True when the database side is its exact stored segments on every feature of the
+        set (``"sets"``, ``"adaptive"``)."""
+        return self.fuzzy in ("sets", "adaptive")
+
     def __repr__(self) -> str:
         base = super().__repr__()[len("Query("):-1]
-        how = f"fuzzy (transitions <= {self.min_frames} frames dropped)" if self.min_frames else "exact"
+        how = f"fuzzy={self.fuzzy!r} ({_MODE_NOTES[self.fuzzy]})"
+        if self.fuzzy == "transitions":
+            how += f": transitions <= {self.min_frames} frames dropped on both sides"
+        elif self.on_exact_segments:
+            how += (f": sets derived with transitions <= {self.min_frames} frames" if self.segments is not None
+                    else ": sets given") + ", exact database segments"
+        if self.mask:
+            how += f"; masked {list(self.mask)}"
         src = f", from {self.description}" if self.description else ""
         return f"RetrievalQuery({base}; {how}{src})"
 
@@ -286,10 +383,47 @@ def _kept_features(fs: FeatureSet, mask: object) -> list[str]:
     return kept
 
 
+def derive_sets(
+    codes: np.ndarray,
+    lengths: np.ndarray,
+    min_frames: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray]]:
+    """The sets of allowed vectors of a query's segment sequence (module doc, "Sets derived").
+
+    Parameters
+    ----------
+    codes : (S,) int64 codes of the query's exact segments, in order (neighbours differ).
+    lengths : (S,) int frames of each segment (> 0).
+    min_frames : segments of at most this many frames are transitions.
+
+    Returns
+    -------
+    first_row, last_row, stable : (L,) int64 as :func:`smooth_runs` (one clip): the exact
+        segments each stable segment covers and its code ``S_l``.
+    sets : L sorted int64 code arrays, ``V_l = {S_l} ∪ (T_l − {S_{l−1}, S_{l+1}} − V_{l−1})``
+        with ``T_l`` the codes of the transitions among rows ``first_row[l] .. last_row[l]``;
+        consecutive sets are disjoint.
+    """
+    codes = np.asarray(codes, dtype=np.int64).reshape(-1)
+    lengths = np.asarray(lengths, dtype=np.int64).reshape(-1)
+    first, last, stable = smooth_runs(codes, lengths, np.zeros(codes.size, np.int64), min_frames)
+    sets: list[np.ndarray] = []
+    previous = np.zeros(0, np.int64)
+    for l in range(stable.size):                     # loop over query segments: few
+        rows = slice(int(first[l]), int(last[l]) + 1)
+        transitions = codes[rows][lengths[rows] <= min_frames]
+        neighbours = stable[max(l - 1, 0):l + 2]
+        allowed = np.setdiff1d(np.setdiff1d(transitions, neighbours), previous)
+        current = np.union1d(stable[l:l + 1], allowed)
+        sets.append(current)
+        previous = current
+    return first, last, stable, sets
+
+
 def query_from_values(
     values: np.ndarray,
     feature_set: str | FeatureSet,
-    fuzzy: bool = True,
+    fuzzy: FuzzyArg = "transitions",
     *,
     mask: object = None,
     min_frames: int | None = None,
@@ -298,43 +432,97 @@ def query_from_values(
     description: str = "",
     registry: FeatureRegistry = DEFAULT_REGISTRY,
 ) -> RetrievalQuery:
-    """Query from a per-frame feature matrix of the query motion.
+    """Query, matched under a fuzzy mode, from a per-frame feature matrix of the query motion.
+
+    Not :meth:`workbench.retrieval.index.Query.exact_from_values` (old name
+    ``Query.from_values``), which makes a plain EXACT :class:`~workbench.retrieval.index.Query`
+    of every segment. This function makes a :class:`RetrievalQuery` that carries its mode
+    (default ``"transitions"``, the workbench's rule, not the thesis's).
 
     Parameters
     ----------
     values : (F, n) int8 features of ``feature_set`` at ``analysis_fps`` (F >= 1).
     feature_set : the set's name (or :class:`~workbench.features.FeatureSet`).
-    fuzzy : apply the fuzzy rule (module doc): drop transitions of ``<= min_frames`` frames.
+    fuzzy : the mode (module doc): ``"transitions"`` (or True; default) drops transitions of
+        ``<= min_frames`` frames on both sides; ``"sets"`` (the thesis's) derives a set of
+        allowed vectors per stable segment (:func:`derive_sets`) and matches it against the
+        exact database segments; ``"adaptive"`` the same sets with runs in one set merged;
+        ``"exact"`` (or False) the exact segments.
     mask : feature names or indices that may take any value.
-    min_frames : transition length under ``fuzzy`` (default :data:`FUZZY_MIN_FRAMES`).
+    min_frames : transition length (default :data:`FUZZY_MIN_FRAMES`; ignored by ``"exact"``).
 
     Raises ValueError when nothing stable is left (every segment a transition).
     """
+    mode = fuzzy_mode(fuzzy)
     fs = _resolve_set(feature_set, registry)
     vals = np.asarray(values)
     if vals.ndim != 2 or vals.shape[1] != len(fs.features) or vals.shape[0] == 0:
         raise ValueError(f"values: expected shape (frames >= 1, {len(fs.features)}) for set {fs.name!r}, got {vals.shape}")
     kept = _kept_features(fs, mask)
+    masked = tuple(f for f in fs.features if f not in kept)
     cols = [fs.features.index(f) for f in kept]
     card = np.asarray(fs.cardinalities, dtype=np.int64)[cols]
     sub = vals[:, cols]
     codes = encode_vectors(sub, card)
     starts, ends = run_lengths(codes)
-    mf = (FUZZY_MIN_FRAMES if min_frames is None else int(min_frames)) if fuzzy else 0
+    mf = (FUZZY_MIN_FRAMES if min_frames is None else int(min_frames)) if mode != "exact" else 0
     if mf < 0:
         raise ValueError(f"min_frames = {mf}: must be >= 0")
-    first, last, gcode = smooth_runs(codes[starts], ends - starts + 1, np.zeros(starts.size, np.int64), mf)
+    first, last, gcode, kept_sets = derive_sets(codes[starts], ends - starts + 1, mf)
     if gcode.size == 0:
         raise ValueError(f"query ({description or 'motion'}, set {fs.name!r}): every segment lasts <= {mf} "
-                         "analysis frames, nothing stable to search for; use a longer excerpt or fuzzy=False")
+                         "analysis frames, nothing stable to search for; use a longer excerpt or fuzzy='exact'")
     seg = pd.DataFrame({"seg_no": np.arange(gcode.size), "start_frame": starts[first], "end_frame": ends[last]})
     seg["frames"] = seg["end_frame"] - seg["start_frame"] + 1
     seg["code"] = gcode
     stable = decode_codes(gcode, card)
     for j, f in enumerate(kept):
         seg[f] = stable[:, j]
-    return RetrievalQuery([[int(c)] for c in gcode], card, kept, fs.name, min_frames=mf,
-                          analysis_fps=analysis_fps, segments=seg, clip_id=clip_id, description=description)
+    common = dict(analysis_fps=analysis_fps, segments=seg, clip_id=clip_id, description=description, mask=masked)
+    if mode in ("transitions", "exact"):
+        return RetrievalQuery([[int(c)] for c in gcode], card, kept, fs.name, min_frames=mf, fuzzy=mode, **common)
+    # sets / adaptive: the kept-feature sets, masked features expanded, over the whole set
+    full_sets = []
+    for codes_l in kept_sets:                      # loop over query sets: few
+        vecs = decode_codes(codes_l, card)
+        full = np.full((vecs.shape[0], len(fs.features)), None, dtype=object)
+        full[:, cols] = vecs
+        full_sets.append([list(v) for v in full])
+    q = Query.from_vectors(full_sets, fs.cardinalities, fs.features, fs.name)
+    return RetrievalQuery(q.sets, fs.cardinalities, fs.features, fs.name, min_frames=mf, fuzzy=mode, **common)
+
+
+def query_from_sets(
+    vectors: Sequence[object],
+    feature_set: str | FeatureSet,
+    fuzzy: FuzzyArg = "sets",
+    *,
+    analysis_fps: float = ANALYSIS_FPS,
+    description: str = "",
+    registry: FeatureRegistry = DEFAULT_REGISTRY,
+) -> RetrievalQuery:
+    """Query from hand-written sets of allowed vectors (thesis 3.1.2), matched on the exact
+    database segments.
+
+    Parameters
+    ----------
+    vectors : ``vectors[l]`` is ``V_l``: one vector (entries are values, ``None``/``-1`` for
+        any value) or a list of such vectors, as :meth:`~workbench.retrieval.index.Query.
+        from_vectors`; consecutive sets must be disjoint.
+    feature_set : the set the vectors are over (all its features, in its order).
+    fuzzy : ``"sets"`` (the thesis's formula, one database segment per set; default) or
+        ``"adaptive"`` (database runs within one set merged first).
+
+    Example: the thesis's walk with the passing pose allowed in either step,
+    ``query_from_sets([[(1, 0), (0, 0)], (0, 1), (1, 0)], "legs", "adaptive")``.
+    """
+    mode = fuzzy_mode(fuzzy)
+    if mode not in ("sets", "adaptive"):
+        raise ValueError(f"fuzzy={fuzzy!r}: given sets are matched as 'sets' or 'adaptive'")
+    fs = _resolve_set(feature_set, registry)
+    q = Query.from_vectors(list(vectors), fs.cardinalities, fs.features, fs.name)
+    return RetrievalQuery(q.sets, fs.cardinalities, fs.features, fs.name, min_frames=0, fuzzy=mode,
+                          analysis_fps=analysis_fps, description=description)
 
 
 def _femur_length_m(global_pos: np.ndarray, joint_names: Sequence[str], bm: BodyMap) -> float:
@@ -433,7 +621,7 @@ def _motion_positions(
 def query_from_motion(
     motion: Motion | np.ndarray,
     feature_set: str | FeatureSet = "legs",
-    fuzzy: bool = True,
+    fuzzy: FuzzyArg = "transitions",
     *,
     body_map: BodyMap | None = None,
     source: str | None = None,
@@ -451,14 +639,15 @@ def query_from_motion(
     motion : a :class:`~workbench.motion.Motion` (native skeleton), or canonical positions
         (F, len(ROLES), 3) float, Y-up, metres (at ``fps``, default ``analysis_fps``).
     feature_set : the feature set to query with, e.g. ``"legs"`` or ``"arms"``.
-    fuzzy : apply the fuzzy rule (module doc).
+    fuzzy : the mode (module doc; :func:`query_from_values`): ``"transitions"`` (or True;
+        default), ``"sets"`` (the thesis's), ``"adaptive"``, ``"exact"`` (or False).
     body_map : how the motion's joints map to canonical roles; default: the manifest
         source named by ``source``, else the one inferred from the joint names
         (:func:`infer_body_map`).
     manifest : manifest (or its path) for ``source`` / inference; default: the project's.
     fps : frame rate of a position array (ignored for a Motion, which knows its own).
     mask : feature names (or indices) of the set that may take any value.
-    min_frames : transition length under ``fuzzy`` (default :data:`FUZZY_MIN_FRAMES`).
+    min_frames : transition length (default :data:`FUZZY_MIN_FRAMES`).
     analysis_fps : the database's analysis rate (30 fps by default).
 
     Returns
