@@ -47,11 +47,18 @@ numbers of the stored (exact) segments. Because both sides smooth alike, a query
 database clip always finds its own place again: its smoothed sequence is a contiguous piece
 of the clip's (only pieces truncated to <= ``min_frames`` at the excerpt's ends can drop out).
 
-Why it is the default: the sets modes can only accept, in the database, the transition
+Why it is the default: derived sets can only accept, in the database, the transition
 vectors the example itself shows; a CMU walk's one-frame ``(1, 1)`` that a Bandai example
 never passes through still breaks every hit. Dropping short segments on the database side
-too is what lets one source's example find the other's walks (the walk query of the
-acceptance test finds CMU walks only this way).
+too is what lets one source's example find the other's walks. Measured on the shared corpus
+(Bandai ``dataset-1_walk_normal_001`` frames 3-51, legs, own clip excluded): 568 hits in
+182 clips, 22 of them CMU walks, under ``"transitions"``; 316 hits and 1 CMU walk clip
+under ``"sets"``, ``"adaptive"`` and ``"exact"`` alike (the excerpt shows no transition,
+so its derived sets are single vectors). Hand-written sets
+allowing each step's passing pose (``[[(0,1), (1,1)], [(1,0), (0,0)], [(0,1), (1,1)]]``)
+reach 32 CMU walk clips under ``"sets"`` (602 hits) and 35 under ``"adaptive"`` (874 hits,
+414 of them walks). The arm query (Bandai punch 002, frames 40-120): 42 hits under
+``"transitions"``, 52 under the other three.
 
 Sets derived from the query (``fuzzy="sets"`` / ``"adaptive"``)
 ----------------------------------------------------------------
