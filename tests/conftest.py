@@ -1,30 +1,32 @@
 """Shared test fixtures: where the real data is, and a database built once per session."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
-
-REPO = Path(__file__).resolve().parents[1]
-MOCAP = REPO.parent / "shared" / "mocap"
+from _mocap import MOCAP, REPO, in_ci, missing_data
 
 
-def pytest_collection_modifyitems(config, items):
-    # In CI the shared corpus must be there: a missing folder fails instead of skipping.
-    if MOCAP.is_dir() or os.environ.get("CI"):
+def require_data() -> None:
+    """Every file data_manifest.yaml lists must be in MOCAP: in CI a missing file or source
+    folder fails, naming what is missing; elsewhere the test skips with that reason."""
+    missing = missing_data()
+    if missing is None:
         return
-    skip = pytest.mark.skip(reason=f"real data not found at {MOCAP}")
-    for item in items:
-        if "realdata" in item.keywords:
-            item.add_marker(skip)
+    if in_ci():
+        pytest.fail(f"CI: {missing}", pytrace=False)
+    pytest.skip(missing)
+
+
+def pytest_runtest_setup(item):
+    if "realdata" in item.keywords:
+        require_data()
 
 
 @pytest.fixture(scope="session")
 def mocap_dir() -> Path:
-    """The shared corpus (../shared/mocap beside the repo)."""
-    if not MOCAP.is_dir():
-        pytest.fail(f"real data not found at {MOCAP}")
+    """The shared corpus (../shared/mocap beside the repo, or ``$WORKBENCH_MOCAP``)."""
+    require_data()
     return MOCAP
 
 

@@ -23,7 +23,6 @@ import workbench as wb
 from workbench.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
-MOCAP = REPO.parent / "shared" / "mocap"
 _SCRIPT = Path(sys.executable).with_name("workbench")
 WORKBENCH = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, "-m", "workbench.cli"]
 

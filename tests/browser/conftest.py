@@ -14,8 +14,8 @@
 - ``lab_page`` (function): a new page in that context, closed afterwards; console errors are
   collected in ``page.console_errors`` (list of str).
 
-Tests here are skipped, with the reason, only when /usr/bin/chromium or the playwright
-package is missing.
+When /usr/bin/chromium or the playwright package is missing, tests here fail under ``CI``
+(naming what is missing) and are skipped with that reason otherwise.
 """
 from __future__ import annotations
 
@@ -33,8 +33,10 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import pytest
+from _mocap import in_ci
 
-CHROMIUM = Path("/usr/bin/chromium")
+# WORKBENCH_CHROMIUM overrides the path (e.g. to check that a missing browser fails under CI).
+CHROMIUM = Path(os.environ.get("WORKBENCH_CHROMIUM") or "/usr/bin/chromium")
 CHROMIUM_FLAGS = [
     "--headless",
     "--no-sandbox",
@@ -71,13 +73,24 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.browser)
 
 
-def _require_browser() -> None:
+def _browser_missing() -> str | None:
+    """What the browser tests lack, or None."""
     if not CHROMIUM.exists():
-        pytest.skip(f"{CHROMIUM} not found (apt-get install -y chromium)")
+        return f"{CHROMIUM} not found (apt-get install -y chromium, or make browser)"
     try:
         import playwright.sync_api  # noqa: F401
     except ImportError:
-        pytest.skip("python package 'playwright' not installed (pip install playwright)")
+        return "python package 'playwright' not installed (pip install playwright)"
+    return None
+
+
+def _require_browser() -> None:
+    missing = _browser_missing()
+    if missing is None:
+        return
+    if in_ci():
+        pytest.fail(f"CI: browser tests cannot run: {missing}", pytrace=False)
+    pytest.skip(missing)
 
 
 def _free_port() -> int:

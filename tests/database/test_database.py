@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from _mocap import MOCAP
 
 import workbench as wb
 from workbench.core.body import ANALYSIS_FPS, ROLE_INDEX, ROLES
@@ -34,7 +35,6 @@ from workbench.database.build import build_database
 from workbench.errors import BuildError, DatabaseError
 
 REPO = Path(__file__).resolve().parents[2]
-MOCAP = REPO.parent / "shared" / "mocap"
 MANIFEST = REPO / "data_manifest.yaml"
 
 pytestmark = pytest.mark.realdata

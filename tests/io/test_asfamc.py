@@ -7,12 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _mocap import MOCAP
+from conftest import require_data
 from scipy.spatial.transform import Rotation
 
 import workbench as wb
 from workbench.io.asfamc import AsfSkeleton, asf_for_amc, asf_length_to_metres, parse_asf, read_amc, read_asf
 
-MOCAP = Path(__file__).resolve().parents[2].parent / "shared" / "mocap"
 CMU = MOCAP / "cmu_asfamc"
 realdata = pytest.mark.realdata
 
@@ -330,8 +331,7 @@ EXTREMITIES = ("hand", "finger", "thumb", "toes", "wrist")
 
 @pytest.fixture(scope="module")
 def cmu() -> dict[str, tuple[wb.Motion, AsfSkeleton]]:
-    if not CMU.is_dir():
-        pytest.skip(f"real data not found at {CMU}")
+    require_data()
     out = {}
     for stem in CMU_CLIPS:
         asf = read_asf(CMU / f"{stem.split('_')[0]}.asf")

@@ -8,37 +8,34 @@ checked on every frame.
 from __future__ import annotations
 
 import csv
+import functools
 from pathlib import Path
 
 import _reference as ref
 import numpy as np
 import pytest
+from _mocap import MOCAP, motion_paths
 from scipy.spatial.transform import Rotation
 
 import workbench as wb
 
-MOCAP = Path(__file__).resolve().parents[2].parent / "shared" / "mocap"
 FPS_FOR_ZERO_FRAME_TIME = 100.0      # hachaj_karate is captured at 100 fps (DESIGN.md)
 
-
-def _clips() -> dict[str, dict[str, str]]:
-    table = MOCAP / "clips.csv"
-    if not table.is_file():
-        return {}
-    with open(table, newline="") as f:
-        return {row["path"]: row for row in csv.DictReader(f) if row["format"] == "bvh"}
-
-
-CLIPS = _clips()
-BVH_FILES = sorted(CLIPS)
+# What must be there comes from the manifest, not from the folder: a missing file is a
+# failing case (see tests/_mocap.py).
+BVH_FILES = motion_paths(fmt="bvh")
+KARATE_FILES = motion_paths("hachaj_karate")
 realdata = pytest.mark.realdata
 
 
+@functools.lru_cache(maxsize=1)
+def _clips() -> dict[str, dict[str, str]]:
+    with open(MOCAP / "clips.csv", newline="") as f:
+        return {row["path"]: row for row in csv.DictReader(f) if row["format"] == "bvh"}
+
+
 def _zero_frame_time(rel: str) -> bool:
-    return float(CLIPS[rel]["frame_time"]) == 0.0
-
-
-ZERO_FRAME_TIME_FILES = [rel for rel in BVH_FILES if _zero_frame_time(rel)]
+    return float(_clips()[rel]["frame_time"]) == 0.0
 
 
 def _load(rel: str) -> wb.Motion:
@@ -60,14 +57,14 @@ def motion(rel: str) -> wb.Motion:
 
 @realdata
 def test_corpus_is_complete():
-    assert len(BVH_FILES) == 606
+    assert len(BVH_FILES) == 606 and sorted(_clips()) == BVH_FILES
     assert all((MOCAP / rel).is_file() for rel in BVH_FILES)
 
 
 @realdata
 def test_reads_and_matches_reference_fk(rel: str, motion: wb.Motion):
     path = MOCAP / rel
-    row = CLIPS[rel]
+    row = _clips()[rel]
     assert motion.n_frames == int(row["frames"])
     assert motion.n_joints == int(row["joints"])
     frames = ref.sample_frames(motion.n_frames)
@@ -82,16 +79,23 @@ def test_reads_and_matches_reference_fk(rel: str, motion: wb.Motion):
 
 @realdata
 def test_zero_frame_time_files_are_the_karate_ones():
-    assert len(ZERO_FRAME_TIME_FILES) == 340
-    assert all(rel.startswith("hachaj_karate/") for rel in ZERO_FRAME_TIME_FILES)
+    zero = [rel for rel in BVH_FILES if _zero_frame_time(rel)]
+    assert len(zero) == 340
+    assert all(rel.startswith("hachaj_karate/") for rel in zero)
 
 
 @realdata
-@pytest.mark.parametrize("rel", ZERO_FRAME_TIME_FILES, ids=ZERO_FRAME_TIME_FILES)
+@pytest.mark.parametrize("rel", KARATE_FILES, ids=KARATE_FILES)
 def test_zero_frame_time_needs_fps(rel: str):
+    # Every karate file of the manifest: the 340 saying "Frame Time: 0" need fps=, the 20
+    # saying 0.01 read at their own 100 fps.
     path = MOCAP / rel
     lines = path.read_text().splitlines()
     frame_time_line = next(k for k, line in enumerate(lines, 1) if line.startswith("Frame Time"))
+    if not _zero_frame_time(rel):
+        assert float(lines[frame_time_line - 1].split(":")[1]) == pytest.approx(0.01)
+        assert wb.load_motion(path).fps == pytest.approx(100.0)
+        return
     with pytest.raises(wb.MotionFileError) as info:
         wb.load_motion(path)
     assert type(info.value) is wb.MotionFileError
@@ -99,7 +103,7 @@ def test_zero_frame_time_needs_fps(rel: str):
     assert "Frame Time" in str(info.value) and "fps" in str(info.value)
     motion = wb.load_motion(path, fps=100)
     assert motion.fps == 100.0
-    assert motion.n_frames == int(CLIPS[rel]["frames"])
+    assert motion.n_frames == int(_clips()[rel]["frames"])
 
 
 @realdata
