@@ -13,7 +13,7 @@ import pytest
 from workbench.core.geometry import native_to_analysis
 from workbench.database import open_database
 from workbench.database.search import database_segments
-from workbench.features.catalogue import F1
+from workbench.features.catalogue import F1, F2
 from workbench.features.registry import DEFAULT_REGISTRY, compute_features
 from workbench.features.synthetic import synthetic_walk
 from workbench.retrieval.cache import feature_digest, feature_set_digest
@@ -248,8 +248,16 @@ def test_build_without_bodies_writes_empty_tables(tmp_path) -> None:
 
 
 def test_feature_digest_pins_code_and_partial_arguments() -> None:
-    assert feature_digest("F1") == feature_digest("F1")
+    # A digest names a definition, not an object: 32 hex characters, the same in a copy of the
+    # registry, different for another feature and for F1 re-registered with F2's function.
+    f1 = feature_digest("F1")
+    assert isinstance(f1, str) and len(f1) == 32 and int(f1, 16) >= 0
+    assert f1 != feature_digest("F2")
     reg = DEFAULT_REGISTRY.copy()
+    assert feature_digest("F1", reg) == f1
+    other = DEFAULT_REGISTRY.copy()
+    other.register_feature("F1", F2, joints=DEFAULT_REGISTRY.feature("F1").joints, replace=True)
+    assert feature_digest("F1", other) not in (None, f1)
     reg.register_feature("F1_tight", functools.partial(F1, on=0.3, off=0.1), joints=("root",))
     reg.register_feature("F1_loose", functools.partial(F1, on=0.05, off=0.0), joints=("root",))
     assert None not in (feature_digest("F1_tight", reg), feature_digest("F1_loose", reg))
