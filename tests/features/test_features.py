@@ -5,6 +5,7 @@ humerus 0.30, forearm 0.25, shoulder width 0.40, hip width 0.20, femur 0.45.
 """
 from __future__ import annotations
 
+import _feature_oracle as feature_oracle
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -481,5 +482,8 @@ def test_features_invariant_to_vertical_rotation_and_translation(n_frames, speed
     pos = synthetic_walk(n_frames, FPS, speed=speed, heading_deg=heading, turn_deg_per_s=turn,
                          noise_m=0.01, seed=seed, dtype=np.float64)
     moved = rotate_y(pos, angle, shift)
-    expected = wf.compute_features(pos, FPS, "catalogue")
+    # Expected values from the independent per-frame oracle, so a feature that is constant
+    # (trivially invariant) or wrong fails too; the moved body must give the same values.
+    expected = feature_oracle.reference_table(pos, FPS, wf.feature_set("catalogue").features)
+    assert wf.compute_features(pos, FPS, "catalogue").tolist() == expected.tolist()
     assert wf.compute_features(moved, FPS, "catalogue").tolist() == expected.tolist()
