@@ -35,7 +35,7 @@ def walking_figure(n_frames: int = 60, fps: float = 30.0, stride_hz: float = 1.0
         return length * np.stack([np.sin(angle), -np.cos(angle), np.zeros_like(angle)], axis=-1)
 
     up = np.array([0.0, 1.0, 0.0])
-    side = np.array([0.0, 0.0, 1.0])  # +Z is the figure's left
+    side = np.array([0.0, 0.0, -1.0])  # -Z is the left of a figure walking along +X (Y up, right-handed)
     pos[:, 0] = root
     pos[:, 1] = root + 0.15 * up
     pos[:, 2] = root + 0.38 * up
@@ -58,6 +58,16 @@ def walking_figure(n_frames: int = 60, fps: float = 30.0, stride_hz: float = 1.0
         pos[:, ankle] = pos[:, knee] + down(shank, 0.43)
         pos[:, toes] = pos[:, ankle] + np.array([0.14, -0.05, 0.0])
     return pos
+
+
+def facing_figure(n_frames: int = 60, fps: float = 30.0, heading_deg: float = 0.0) -> np.ndarray:
+    """:func:`walking_figure` turned to walk along +Z (towards the player's default camera, its
+    left at +X) and then ``heading_deg`` about +Y (180: walking away, its back to the camera)."""
+    walk = walking_figure(n_frames, fps)
+    toward_z = np.stack([-walk[..., 2], walk[..., 1], walk[..., 0]], axis=-1)   # -90 deg about +Y
+    a = np.radians(heading_deg)
+    x, z = toward_z[..., 0], toward_z[..., 2]
+    return np.stack([np.cos(a) * x + np.sin(a) * z, toward_z[..., 1], -np.sin(a) * x + np.cos(a) * z], axis=-1)
 
 
 @dataclass

@@ -8,6 +8,9 @@ from pathlib import Path
 import nbformat
 import numpy as np
 import pytest
+from _projection import project
+
+from workbench.viz import play
 
 from . import synthetic
 from .lab import (
@@ -134,3 +137,50 @@ def test_run_all_reports_a_failing_cell(jupyter_server, lab_page):
     with pytest.raises(NotebookError, match="ZeroDivisionError"):
         run_all(lab_page)
     assert time.monotonic() - started < 60  # reported at once, not at the Run All timeout
+
+
+FACING = (
+    "from workbench.viz import play\n"
+    "walker = FakeMotion(facing_figure(60, 30.0), fps=30.0)\n"
+    "player = play(walker)\n"
+    "player"
+)
+
+
+def _centroid(mask: np.ndarray) -> np.ndarray:
+    ys, xs = np.nonzero(mask)
+    return np.array([xs.mean(), ys.mean()])
+
+
+def test_screen_shows_left_blue_where_the_camera_sees_it_and_the_root_moving(jupyter_server, lab_page, tmp_path):
+    # A figure walking towards the camera: its left (blue) is on the viewer's right, as a
+    # person facing you; expected pixel positions from the same player built here, projected
+    # with its camera (tests/_projection.py), compared with the screenshot by meaning only.
+    write_player_notebook(jupyter_server.root / "player_facing.ipynb", code=FACING)
+    first, second = notebook_canvas_screenshots(
+        lab_page, jupyter_server, "player_facing.ipynb", frames=(0, 45), save_dir=tmp_path)
+    walk = synthetic.facing_figure(60, 30.0)
+    player = play(synthetic.FakeMotion(walk, fps=30.0))
+    left = [i for i, n in enumerate(synthetic.WALKER_JOINTS) if n.startswith("Left")]
+    right = [i for i, n in enumerate(synthetic.WALKER_JOINTS) if n.startswith("Right")]
+    shift = np.zeros(2)
+    for shot, frame in ((first, 0), (second, 45)):
+        size = (shot.width, shot.height)
+        rgb = np.asarray(shot).astype(int)
+        r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+        blue, red = (b - r > 60) & (b - g > 30), (r - b > 60) & (r - g > 60)
+        assert blue.sum() > 300 and red.sum() > 300
+        want_left = project(player, walk[frame, left], *size).mean(axis=0)
+        want_right = project(player, walk[frame, right], *size).mean(axis=0)
+        assert want_left[0] > want_right[0]                    # the figure's left on the viewer's right
+        got_left, got_right = _centroid(blue), _centroid(red)
+        assert got_left[0] > got_right[0], f"frame {frame}: blue at x {got_left[0]:.0f}, red at {got_right[0]:.0f}"
+        gap = abs(want_left[0] - want_right[0])
+        assert abs(got_left[0] - want_left[0]) < 0.5 * gap and abs(got_right[0] - want_right[0]) < 0.5 * gap
+        shift = _centroid(blue | red) - shift
+    # the figure moved on screen as its root did (walking 1.5 s towards the camera)
+    roots = project(player, walk[[0, 45], synthetic.WALKER_JOINTS.index("Hips")], *first.size)
+    want_shift = roots[1] - roots[0]
+    assert want_shift[1] > 20
+    assert shift[1] > 0.5 * want_shift[1] and abs(shift[1] - want_shift[1]) < 0.5 * abs(want_shift[1]) + 10
+    assert lab_page.console_errors == []
