@@ -1,9 +1,27 @@
 """Every error the workbench raises on purpose, under one base class.
 
 ``except workbench.WorkbenchError`` catches them all. Each also derives from the built-in
-exception it used to be (``ValueError``, ``RuntimeError``), so code written against those
-keeps working. Messages name the file and line, the manifest field, the clip or the
-role that is wrong, and say what to do where one call fixes it.
+exception it used to be (``ValueError``, ``KeyError``, ``IndexError``, ``TypeError``,
+``RuntimeError``, ``FileNotFoundError``), so code written against those keeps working.
+Messages name the file and line, the manifest field, the clip or the role that is wrong,
+and say what to do where one call fixes it.
+
+The rule for which error a ``raise`` uses:
+
+* Anything that reports what the caller handed in -- an argument's value *or type*, a file,
+  a table, a name, a folder -- raises a class from this module, chosen by what is wrong
+  (a motion file, a manifest, a body map, a feature, a query, a table, a database, a fetch,
+  a display option), or by the kind of look-up that failed (:class:`UnknownNameError`,
+  :class:`OutOfRangeError`, :class:`WrongTypeError`, :class:`MissingPathError`). A wrong
+  type from a user is a user's mistake like a wrong value, so it is a workbench error too.
+* Built-in exceptions are raised directly only where a Python protocol demands them
+  (``AttributeError`` from a module's ``__getattr__``, ``StopIteration``) or for a broken
+  invariant that only a bug in the workbench itself can cause (``assert``).
+* An ``OSError`` from the operating system (permission denied, disk full) passes through
+  unchanged: it is not the workbench's to rename.
+
+``tests/test_errors.py`` checks that every exception class in the package derives from
+:class:`WorkbenchError` and that no module raises a bare built-in outside that rule.
 """
 from __future__ import annotations
 
@@ -13,6 +31,47 @@ from typing import Any
 
 class WorkbenchError(Exception):
     """Base of every error the workbench raises on purpose."""
+
+
+class UnknownNameError(WorkbenchError, KeyError):
+    """A name that is not there: a clip id, joint, bone, feature or feature set.
+
+    A ``KeyError`` too (``except KeyError`` and ``dict``-like look-ups keep working), but its
+    message prints as plain text, not as the quoted repr ``KeyError`` gives.
+    """
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if len(self.args) == 1 else super().__str__()
+
+
+class OutOfRangeError(WorkbenchError, IndexError):
+    """A frame, segment or position outside the range there is (an ``IndexError`` too)."""
+
+
+class WrongTypeError(WorkbenchError, TypeError):
+    """An argument of the wrong kind, e.g. a file path where a frame rate belongs, or an array
+    where a :class:`~workbench.Motion` belongs (a ``TypeError`` too)."""
+
+
+class MissingPathError(WorkbenchError, FileNotFoundError):
+    """A folder or file the workbench needs is not there: the data folder (or it holds no
+    motion files), the folder an export or cache file should be written into. The message
+    names the missing folder (a ``FileNotFoundError`` too)."""
+
+
+class MotionError(WorkbenchError, ValueError):
+    """A motion, skeleton or position array whose parts do not fit together (array shapes,
+    frame rates, joint names, parents), or a motion operation asked for what it cannot do."""
+
+
+class TableError(WorkbenchError, ValueError):
+    """A table or array handed between stages -- segments, hits or clips table, feature values
+    or codes, clip start rows, an inverted index or its file -- that lacks a column, has the
+    wrong shape, or whose parts disagree."""
+
+
+class DisplayError(WorkbenchError, ValueError):
+    """A plot or player option that cannot be shown as asked (up axis, frame rate, counts)."""
 
 
 class MotionFileError(WorkbenchError, ValueError):
@@ -87,4 +146,5 @@ class BuildError(DatabaseError):
 
 
 class FetchError(WorkbenchError, RuntimeError):
-    """The fetch cannot start (unknown source, no such mirror, destination not writable)."""
+    """The fetch cannot start (unknown source, no such mirror, destination not writable), or
+    some files could not be fetched (``workbench data fetch`` exits with it)."""

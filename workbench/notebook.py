@@ -6,6 +6,7 @@ from pathlib import Path
 
 from .database.build import build_database
 from .database.db import MotionDatabase, open_database
+from .errors import MissingPathError
 
 
 def project_root(start: Path | None = None) -> Path:
@@ -27,6 +28,6 @@ def notebook_database(progress: bool = False) -> MotionDatabase:
         candidates = [os.environ.get("WORKBENCH_DATA"), root / "data", root.parent / "shared" / "mocap"]
         data = next((Path(c) for c in candidates if c and Path(c).is_dir()), None)
         if data is None:
-            raise FileNotFoundError("no database and no data: run `make lab` (or `workbench data fetch`) first")
+            raise MissingPathError("no database and no data: run `make lab` (or `workbench data fetch`) first")
         build_database(data, db_dir, progress=progress)
     return open_database(db_dir)

@@ -20,9 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import MotionError, QueryError
 from .body import ROLE_INDEX
 
-__all__ = ["analysis_to_native", "body_left", "facing_direction", "mean_facing_direction",
+__all__ = ["analysis_to_native", "excerpt_bounds", "body_left", "facing_direction", "mean_facing_direction",
            "native_to_analysis"]
 
 
@@ -58,6 +59,22 @@ def mean_facing_direction(positions: np.ndarray) -> tuple[float, float]:
     fx, fz = -left[2], left[0]
     norm = float(np.hypot(fx, fz))
     return (0.0, 1.0) if norm == 0 else (float(fx / norm), float(fz / norm))
+
+
+def excerpt_bounds(start_frame: int | None, end_frame: int | None, n_frames: int,
+                   what: str = "motion") -> tuple[int, int]:
+    """Native frames ``(start, end)``, inclusive, of an excerpt of ``n_frames`` frames.
+
+    ``None`` means the first (``start_frame``) or the last (``end_frame``) frame. Raises
+    :class:`~workbench.errors.QueryError` naming ``what`` when the range is outside
+    ``0 .. n_frames - 1`` or starts after it ends.
+    """
+    s = 0 if start_frame is None else int(start_frame)
+    e = n_frames - 1 if end_frame is None else int(end_frame)
+    if not 0 <= s <= e < n_frames:
+        raise QueryError(f"{what}: frames {s}..{e} outside its native frames 0..{n_frames - 1} "
+                         "(or start after end)")
+    return s, e
 
 
 def native_to_analysis(start: int, end: int, native_fps: float, analysis_fps: float,
@@ -99,10 +116,10 @@ def analysis_to_native(
     start_native, end_native : (K,) int64, end inclusive.
     """
     if not analysis_fps > 0:
-        raise ValueError(f"analysis_fps = {analysis_fps}: must be > 0")
+        raise MotionError(f"analysis_fps = {analysis_fps}: must be > 0")
     nfps = np.asarray(native_fps, dtype=np.float64)
     if np.any(~(nfps > 0)):
-        raise ValueError(f"native_fps: every frame rate must be > 0, got {np.unique(nfps[~(nfps > 0)])}")
+        raise MotionError(f"native_fps: every frame rate must be > 0, got {np.unique(nfps[~(nfps > 0)])}")
     s = np.asarray(start, dtype=np.float64)
     e = np.asarray(end, dtype=np.float64)
     ratio = nfps / float(analysis_fps)

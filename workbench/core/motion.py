@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ..errors import MotionError, WrongTypeError
 from . import kinematics
 from .skeleton import Skeleton
 
@@ -21,9 +22,9 @@ from .skeleton import Skeleton
 def _check_motion_arrays(skeleton: Skeleton, rotations: np.ndarray, translations: np.ndarray) -> None:
     n_joints = skeleton.n_joints
     if rotations.ndim != 3 or rotations.shape[1:] != (n_joints, 4):
-        raise ValueError(f"rotations must be (frames, {n_joints}, 4), got {rotations.shape}")
+        raise MotionError(f"rotations must be (frames, {n_joints}, 4), got {rotations.shape}")
     if translations.shape != rotations.shape[:2] + (3,):
-        raise ValueError(f"translations must be (frames, {n_joints}, 3), got {translations.shape}")
+        raise MotionError(f"translations must be (frames, {n_joints}, 3), got {translations.shape}")
 
 
 class Motion:
@@ -55,7 +56,7 @@ class Motion:
 
     def _init(self, skeleton, rotations, euler, translations, fps, source) -> None:
         if not (np.isfinite(fps) and fps > 0):
-            raise ValueError(f"fps must be a positive number, got {fps!r}")
+            raise MotionError(f"fps must be a positive number, got {fps!r}")
         self.skeleton = skeleton
         self._rotations = rotations
         self._euler = euler
@@ -82,9 +83,9 @@ class Motion:
         euler = np.asarray(euler_deg, dtype=np.float64)
         translations = np.asarray(translations, dtype=np.float64)
         if euler.ndim != 3 or euler.shape[1:] != (skeleton.n_joints, 3):
-            raise ValueError(f"euler angles must be (frames, {skeleton.n_joints}, 3), got {euler.shape}")
+            raise MotionError(f"euler angles must be (frames, {skeleton.n_joints}, 3), got {euler.shape}")
         if translations.shape != euler.shape:
-            raise ValueError(f"translations must be {euler.shape}, got {translations.shape}")
+            raise MotionError(f"translations must be {euler.shape}, got {translations.shape}")
         self = cls.__new__(cls)
         self._init(skeleton, None, euler, translations, fps, source)
         return self
@@ -190,12 +191,12 @@ class Motion:
         sl = slice(start, stop, step)
         step_ = sl.indices(self.n_frames)[2]
         if step_ <= 0:
-            raise ValueError("only forward slices are supported")
+            raise MotionError("only forward slices are supported")
         return self._with_frames(sl, self.fps / step_)
 
     def __getitem__(self, item: slice) -> "Motion":
         if not isinstance(item, slice):
-            raise TypeError("index a Motion with a frame slice, e.g. m[10:50]")
+            raise WrongTypeError("index a Motion with a frame slice, e.g. m[10:50]")
         return self.slice(item.start, item.stop, item.step)
 
     def resample(self, fps: float) -> "Motion":
@@ -204,7 +205,7 @@ class Motion:
         The first frame stays; frames are placed every ``1 / fps`` s up to the last sample.
         """
         if not (np.isfinite(fps) and fps > 0):
-            raise ValueError(f"fps must be a positive number, got {fps!r}")
+            raise MotionError(f"fps must be a positive number, got {fps!r}")
         times = resample_times(self.n_frames, self.fps, fps)
         rot, trans = kinematics.interpolate_frames(self.rotations, self.translations, times * self.fps)
         return Motion(self.skeleton, rot, trans, fps, self.source)

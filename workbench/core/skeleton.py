@@ -10,6 +10,8 @@ from functools import cached_property
 
 import numpy as np
 
+from ..errors import MotionError, UnknownNameError
+
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 
@@ -38,17 +40,17 @@ class Skeleton:
         offsets = np.asarray(self.offsets, dtype=np.float64).reshape(-1, 3)
         n = len(self.joint_names)
         if parents.shape != (n,) or offsets.shape != (n, 3) or len(self.channels) != n:
-            raise ValueError("joint_names, parents, offsets and channels must have one entry per joint")
+            raise MotionError("joint_names, parents, offsets and channels must have one entry per joint")
         if len(set(self.joint_names)) != n:
-            raise ValueError("joint names must be unique")
+            raise MotionError("joint names must be unique")
         if np.any(parents >= np.arange(n)) or np.any(parents < -1):
-            raise ValueError("parents[j] must be -1 (a root) or an earlier joint's index")
+            raise MotionError("parents[j] must be -1 (a root) or an earlier joint's index")
         valid = set(POSITION_CHANNELS) | set(ROTATION_CHANNELS)
         for name, chans in zip(self.joint_names, self.channels):
             bad = [c for c in chans if c not in valid]
             if bad or len(set(chans)) != len(chans):
-                raise ValueError(f"joint {name!r}: channels {list(chans)} must be distinct names from "
-                                 f"{sorted(valid)}")
+                raise MotionError(f"joint {name!r}: channels {list(chans)} must be distinct names from "
+                                  f"{sorted(valid)}")
         object.__setattr__(self, "joint_names", tuple(self.joint_names))
         object.__setattr__(self, "parents", parents)
         object.__setattr__(self, "offsets", offsets)
@@ -65,7 +67,7 @@ class Skeleton:
         try:
             return self.joint_names.index(name)
         except ValueError:
-            raise KeyError(f"no joint named {name!r}; joints are {list(self.joint_names)}") from None
+            raise UnknownNameError(f"no joint named {name!r}; joints are {list(self.joint_names)}") from None
 
     def children(self, j: int) -> list[int]:
         return [int(c) for c in np.flatnonzero(self.parents == j)]

@@ -15,7 +15,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from ..core.geometry import native_to_analysis
+from ..core.geometry import excerpt_bounds, native_to_analysis
+from ..errors import QueryError, WrongTypeError
 from ..retrieval.hits import HitMapper, hits_frame
 from ..retrieval.query import RetrievalQuery, query_from_motion, query_from_values, smooth_segments
 
@@ -123,7 +124,7 @@ def clip_feature_values(db: "MotionDatabase", clip_id: str, feature_set: str | F
     fs = registry.feature_set(feature_set)
     row = db.clip(clip_id)
     if not bool(row["has_body"]):
-        raise ValueError(f"clip {clip_id!r} has no canonical body (its source has no body map), so no features")
+        raise QueryError(f"clip {clip_id!r} has no canonical body (its source has no body map), so no features")
     seg = database_segments(db, fs, registry)
     mine = seg[seg["clip_id"] == clip_id]
     lengths = (mine["end_frame"] - mine["start_frame"] + 1).to_numpy(np.int64)
@@ -135,12 +136,7 @@ def excerpt_frames(db: "MotionDatabase", clip_id: str, start_frame: int | None, 
     """Native frames ``(s, e)`` of an excerpt (default: the whole clip; checked) and the
     analysis frames ``(a, b)`` covering them, all inclusive."""
     row = db.clip(clip_id)
-    n_native = int(row["frames"])
-    s = 0 if start_frame is None else int(start_frame)
-    e = n_native - 1 if end_frame is None else int(end_frame)
-    if not 0 <= s <= e < n_native:
-        raise ValueError(f"clip {clip_id!r}: frames {s}..{e} outside its native frames 0..{n_native - 1} "
-                         "(or start after end)")
+    s, e = excerpt_bounds(start_frame, end_frame, int(row["frames"]), what=f"clip {clip_id!r}")
     a, b = native_to_analysis(s, e, float(row["fps"]), db.analysis_fps, n_analysis)
     return s, e, a, b
 
@@ -203,20 +199,20 @@ def search_database(
     if isinstance(query, (Motion, np.ndarray)):
         query = query_from_motion(query, feature_set or "legs", analysis_fps=db.analysis_fps, registry=registry)
     if not isinstance(query, Query):
-        raise TypeError(f"query: expected a Query, Motion or position array, got {type(query).__name__}")
+        raise WrongTypeError(f"query: expected a Query, Motion or position array, got {type(query).__name__}")
     name = query.feature_set or feature_set
     if name is None:
-        raise ValueError("feature_set: the query names no feature set; pass feature_set=")
+        raise QueryError("feature_set: the query names no feature set; pass feature_set=")
     if feature_set is not None and query.feature_set and feature_set != query.feature_set:
-        raise ValueError(f"feature_set={feature_set!r}, but the query was built for {query.feature_set!r}")
+        raise QueryError(f"feature_set={feature_set!r}, but the query was built for {query.feature_set!r}")
     fs = registry.feature_set(name)
     if isinstance(query, RetrievalQuery):
         if abs(query.analysis_fps - db.analysis_fps) > 1e-9:
-            raise ValueError(f"query computed at {query.analysis_fps} fps, database analysed at {db.analysis_fps} fps")
+            raise QueryError(f"query computed at {query.analysis_fps} fps, database analysed at {db.analysis_fps} fps")
         features, rule = query.features, query.min_frames if min_frames is None else int(min_frames)
     else:
         if query.feature_names is not None and tuple(query.feature_names) != tuple(fs.features):
-            raise ValueError(f"query features {query.feature_names} differ from set {fs.name!r}'s {fs.features}")
+            raise QueryError(f"query features {query.feature_names} differ from set {fs.name!r}'s {fs.features}")
         features, rule = tuple(fs.features), 0 if min_frames is None else int(min_frames)
     # the index's hit mapper, cached under the index's own key: this look-up is most of
     # what a repeated query costs besides the search itself

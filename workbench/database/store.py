@@ -34,7 +34,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from ..errors import DatabaseError
+from ..errors import DatabaseError, UnknownNameError
 
 try:                         # POSIX; elsewhere concurrent builds are not detected
     import fcntl
@@ -181,7 +181,7 @@ class MotionStore:
 
             close = difflib.get_close_matches(clip_id, list(self._row), n=3)
             hint = f"; did you mean {', '.join(close)}?" if close else ""
-            raise KeyError(f"no clip {clip_id!r} in {self.root}{hint}") from None
+            raise UnknownNameError(f"no clip {clip_id!r} in {self.root}{hint}") from None
 
     def motion(self, clip_id: str) -> Motion:
         """The clip's motion (native skeleton, rotations, frame rate; float32-stored)."""

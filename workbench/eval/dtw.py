@@ -30,6 +30,7 @@ from ..core.body import ROLE_INDEX
 from ..core.geometry import analysis_to_native, facing_direction
 from ..database.search import excerpt_frames
 from ..database.store import MotionStore
+from ..errors import MotionError, QueryError, TableError
 from ..features import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
 from ..retrieval.index import clip_labels, filter_sort_hits
 
@@ -74,7 +75,7 @@ def facing_trajectory(positions: np.ndarray, joints: Sequence[int] | None = None
     """
     pos = np.asarray(positions, dtype=np.float64)
     if pos.ndim != 3 or pos.shape[2] != 3 or pos.shape[1] != len(ROLE_INDEX):
-        raise ValueError(f"positions: expected shape (frames, {len(ROLE_INDEX)}, 3), got {pos.shape}")
+        raise MotionError(f"positions: expected shape (frames, {len(ROLE_INDEX)}, 3), got {pos.shape}")
     sel = np.arange(pos.shape[1]) if joints is None else np.asarray(joints, dtype=np.int64)
     forward = facing_direction(pos)                                  # (F, 2): (fx, fz)
     yaw = np.arctan2(forward[:, 0], forward[:, 1])                   # angle from +Z towards +X
@@ -170,13 +171,13 @@ def subsequence_dtw(
     q = np.asarray(query, dtype=np.float64)
     x = np.asarray(database)  # converted to float64 block by block
     if q.ndim != 2 or x.ndim != 2 or q.shape[1] != x.shape[1]:
-        raise ValueError(f"query {q.shape} and database {x.shape} must be (frames, d) with the same d")
+        raise QueryError(f"query {q.shape} and database {x.shape} must be (frames, d) with the same d")
     if q.shape[0] == 0:
-        raise ValueError("query: needs at least one frame")
+        raise QueryError("query: needs at least one frame")
     n = x.shape[0]
     starts = np.zeros(1, np.int64) if clip_starts is None else np.asarray(clip_starts, dtype=np.int64).reshape(-1)
     if n and (starts.size == 0 or starts[0] != 0 or np.any(np.diff(starts) < 0) or starts[-1] > n):
-        raise ValueError("clip_starts: must start at 0 and ascend within the database's frames")
+        raise TableError("clip_starts: must start at 0 and ascend within the database's frames")
     cost = np.full(n, np.inf)
     start = np.zeros(n, dtype=np.int64)
     bounds = np.unique(np.concatenate([starts, [n]]))  # empty clips add nothing
@@ -275,12 +276,12 @@ def dtw_search(
     """
     ids = np.asarray([str(c) for c in clip_ids], dtype=object)
     if len(trajectories) != ids.size:
-        raise ValueError(f"trajectories: {len(trajectories)} trajectories for {ids.size} clip ids")
+        raise TableError(f"trajectories: {len(trajectories)} trajectories for {ids.size} clip ids")
     q = np.asarray(query)
     d = q.shape[1] if q.ndim == 2 else None
     for cid, t in zip(ids, trajectories):
         if np.ndim(t) != 2 or np.shape(t)[1] != d:
-            raise ValueError(f"trajectory of clip {cid!r}: expected shape (frames, {d}), got {np.shape(t)}")
+            raise TableError(f"trajectory of clip {cid!r}: expected shape (frames, {d}), got {np.shape(t)}")
     lengths = np.array([np.shape(t)[0] for t in trajectories], dtype=np.int64)
     clip_starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
     database = np.concatenate([np.asarray(t) for t in trajectories], axis=0) \

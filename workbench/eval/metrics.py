@@ -6,6 +6,8 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 import pandas as pd
 
+from ..errors import TableError
+
 
 def precision_by_class(hits: pd.DataFrame, target_class: str, label_column: str = "action_class") -> pd.DataFrame:
     """Share of retrieved results that belong to ``target_class``.
@@ -23,7 +25,7 @@ def precision_by_class(hits: pd.DataFrame, target_class: str, label_column: str 
     """
     for col in ("clip_id", label_column):
         if col not in hits.columns:
-            raise ValueError(f"hits: missing column {col!r}")
+            raise TableError(f"hits: missing column {col!r}")
     is_target = hits[label_column].to_numpy() == target_class
     clips = hits.drop_duplicates("clip_id")
     rows = []
@@ -64,10 +66,10 @@ def clip_precision_recall(
     """
     missing = [q for q in results if q not in labels]
     if missing:
-        raise ValueError(f"labels: no label for queries {missing}")
+        raise TableError(f"labels: no label for queries {missing}")
     for col in ("clip_id", label_column):
         if col not in clips.columns:
-            raise ValueError(f"clips: missing column {col!r}")
+            raise TableError(f"clips: missing column {col!r}")
     all_ids = clips["clip_id"].astype(str).to_numpy()
     all_labels = clips[label_column].to_numpy()
     rows = []

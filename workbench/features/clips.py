@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import TableError
+
 __all__ = ["check_clip_starts", "clip_lengths", "clip_medians", "edge_frames"]
 
 
@@ -42,24 +44,24 @@ def check_clip_starts(clip_starts: np.ndarray | None, n_frames: int, what: str =
         return np.zeros(1 if n_frames > 0 else 0, dtype=np.int64)
     arr = np.asarray(clip_starts)
     if arr.ndim != 1:
-        raise ValueError(f"{what}: expected a 1-D array of clip start rows, got shape {arr.shape}")
+        raise TableError(f"{what}: expected a 1-D array of clip start rows, got shape {arr.shape}")
     if arr.size and not (np.issubdtype(arr.dtype, np.integer)):
-        raise ValueError(f"{what}: expected integer start rows, got dtype {arr.dtype}")
+        raise TableError(f"{what}: expected integer start rows, got dtype {arr.dtype}")
     starts = arr.astype(np.int64, copy=False)
     if n_frames == 0:
         if starts.size:
-            raise ValueError(f"{what}: {starts.size} clip start(s) given for an array of 0 frames")
+            raise TableError(f"{what}: {starts.size} clip start(s) given for an array of 0 frames")
         return starts
     if starts.size == 0 or starts[0] != 0:
-        raise ValueError(f"{what}: the first clip must start at row 0, got {starts[:1].tolist()}")
+        raise TableError(f"{what}: the first clip must start at row 0, got {starts[:1].tolist()}")
     steps = np.diff(starts)
     if np.any(steps <= 0):
         bad = int(np.flatnonzero(steps <= 0)[0]) + 1
-        raise ValueError(
+        raise TableError(
             f"{what}: start rows must increase strictly (every clip needs >= 1 frame), "
             f"but clip_starts[{bad}] = {int(starts[bad])} follows {int(starts[bad - 1])}")
     if starts[-1] >= n_frames:
-        raise ValueError(f"{what}: last clip starts at row {int(starts[-1])}, beyond the {n_frames} frames")
+        raise TableError(f"{what}: last clip starts at row {int(starts[-1])}, beyond the {n_frames} frames")
     return starts
 
 
@@ -107,7 +109,7 @@ def clip_medians(values: np.ndarray, clip_starts: np.ndarray) -> np.ndarray:
     if values.dtype not in (np.float32, np.float64):
         values = values.astype(np.float64)
     if n >= 2**32 or clip_starts.size >= 2**31:
-        raise ValueError(f"clip_medians: at most 2**32 - 1 frames per call, got {n}")
+        raise TableError(f"clip_medians: at most 2**32 - 1 frames per call, got {n}")
     lengths = clip_lengths(clip_starts, n)
     clip_of_frame = np.repeat(np.arange(clip_starts.size, dtype=np.int64), lengths)
     if n == 0:

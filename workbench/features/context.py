@@ -29,6 +29,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..core.body import ANALYSIS_FPS, ROLE_INDEX, ROLES
+from ..errors import BodyMapError, FeatureError, MotionError
 from .clips import check_clip_starts, clip_lengths, clip_medians, edge_frames
 
 __all__ = [
@@ -61,15 +62,15 @@ def check_positions(pos: np.ndarray, fps: float = ANALYSIS_FPS) -> np.ndarray:
     """
     arr = np.asarray(pos)
     if arr.ndim != 3 or arr.shape[1] != _N_ROLES or arr.shape[2] != 3:
-        raise ValueError(
+        raise MotionError(
             f"pos: expected canonical positions of shape (frames, {_N_ROLES}, 3) "
             f"(roles in workbench.body.ROLES order), got shape {arr.shape}")
     if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
-        raise ValueError(f"pos: expected a float array, got dtype {arr.dtype}")
+        raise MotionError(f"pos: expected a float array, got dtype {arr.dtype}")
     if arr.dtype != np.float32:
         arr = arr.astype(np.float64, copy=False)
     if not (np.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps: expected a positive frame rate, got {fps!r}")
+        raise MotionError(f"fps: expected a positive frame rate, got {fps!r}")
     return arr
 
 
@@ -215,7 +216,7 @@ def centred_velocity(x: np.ndarray, fps: float, window: int = 5,
     velocity of its slice alone.
     """
     if window < 3 or window % 2 == 0:
-        raise ValueError(f"window: expected an odd number of frames >= 3, got {window!r}")
+        raise FeatureError(f"window: expected an odd number of frames >= 3, got {window!r}")
     n = x.shape[-1]
     h = window // 2
     starts = check_clip_starts(clip_starts, n)
@@ -298,7 +299,7 @@ class PoseContext:
         try:
             return self.coords[ROLE_INDEX[role]]
         except KeyError:
-            raise ValueError(f"unknown role {role!r}; roles are {ROLES}") from None
+            raise BodyMapError(f"unknown role {role!r}; roles are {ROLES}") from None
 
     def rel(self, role: str, origin: str) -> np.ndarray:
         """(3, F) vector from ``origin`` to ``role``, metres (a new array each call: caching
@@ -359,7 +360,7 @@ class PoseContext:
         "shoulder_width", "hip_width"; metres. A float for a one-clip context (NaN for an
         empty one), else (C,) float64, one per clip."""
         if kind not in _UNIT_VALUES:
-            raise ValueError(f"unknown body unit {kind!r}; units are {sorted(_UNIT_VALUES)}")
+            raise FeatureError(f"unknown body unit {kind!r}; units are {sorted(_UNIT_VALUES)}")
         if self.n_clips <= 1:
             values = self._clip_unit(kind)
             return float(values[0]) if values.size else float("nan")
@@ -445,10 +446,10 @@ def as_context(pos: np.ndarray, fps: float, ctx: PoseContext | None,
         return PoseContext(pos, fps, clip_starts)
     n = np.shape(pos)[0] if pos is not None else ctx.n_frames
     if n != ctx.n_frames or float(fps) != ctx.fps:
-        raise ValueError(
+        raise FeatureError(
             f"ctx describes {ctx.n_frames} frames at {ctx.fps} fps, but pos has {n} frames at {fps} fps")
     if clip_starts is not None and not ctx.same_clips(clip_starts):
-        raise ValueError(f"ctx describes {ctx.n_clips} clip(s) starting at other rows than clip_starts")
+        raise FeatureError(f"ctx describes {ctx.n_clips} clip(s) starting at other rows than clip_starts")
     return ctx
 
 
@@ -457,5 +458,5 @@ def roles_exist(roles: Sequence[str], what: str) -> tuple[str, ...]:
     roles = tuple(roles)
     unknown = [r for r in roles if r not in ROLE_INDEX]
     if unknown:
-        raise ValueError(f"{what}: unknown role(s) {unknown}; roles are {ROLES}")
+        raise BodyMapError(f"{what}: unknown role(s) {unknown}; roles are {ROLES}")
     return roles

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import FeatureError
 from .clips import check_clip_starts, clip_lengths
 
 __all__ = ["hysteresis", "ternary_hysteresis"]
@@ -28,7 +29,7 @@ def _per_clip(value, n_clips: int, what: str) -> np.ndarray:
     if arr.ndim == 0:
         return np.full(n_clips, float(arr))
     if arr.shape != (n_clips,):
-        raise ValueError(f"hysteresis: {what} must be a number or one per clip ({n_clips},), got shape {arr.shape}")
+        raise FeatureError(f"hysteresis: {what} must be a number or one per clip ({n_clips},), got shape {arr.shape}")
     return arr
 
 
@@ -65,7 +66,7 @@ def hysteresis(x: np.ndarray, on, off, initial=None, clip_starts: np.ndarray | N
     """
     x = np.asarray(x)
     if x.ndim != 1:
-        raise ValueError(f"hysteresis: x must be 1-D (frames,), got shape {x.shape}")
+        raise FeatureError(f"hysteresis: x must be 1-D (frames,), got shape {x.shape}")
     n = x.shape[0]
     starts = check_clip_starts(clip_starts, n)
     n_clips = starts.size
@@ -73,10 +74,10 @@ def hysteresis(x: np.ndarray, on, off, initial=None, clip_starts: np.ndarray | N
         init = np.asarray(initial)
         if init.ndim == 0:
             if initial not in (0, 1):
-                raise ValueError(f"hysteresis: initial must be None, 0 or 1, got {initial!r}")
+                raise FeatureError(f"hysteresis: initial must be None, 0 or 1, got {initial!r}")
             init = np.full(n_clips, bool(initial))
         elif init.shape != (n_clips,) or not np.isin(init, (0, 1)).all():
-            raise ValueError(f"hysteresis: initial must be None, 0, 1 or one 0/1 per clip ({n_clips},)")
+            raise FeatureError(f"hysteresis: initial must be None, 0, 1 or one 0/1 per clip ({n_clips},)")
         init = init.astype(bool)
     if n == 0:
         return np.zeros(0, dtype=np.int8)
@@ -147,10 +148,10 @@ def ternary_hysteresis(x: np.ndarray, on, off, clip_starts: np.ndarray | None = 
     ok = (on_a >= off_a) & (off_a > 0)
     if not np.all(ok):
         if np.ndim(ok) == 0:
-            raise ValueError(f"ternary_hysteresis: need on >= off > 0, got on={on}, off={off}")
+            raise FeatureError(f"ternary_hysteresis: need on >= off > 0, got on={on}, off={off}")
         bad = int(np.flatnonzero(~ok)[0])
-        raise ValueError(f"ternary_hysteresis: need on >= off > 0, got on={on_a[bad]}, off={off_a[bad]} "
-                         f"for clip {bad}")
+        raise FeatureError(f"ternary_hysteresis: need on >= off > 0, got on={on_a[bad]}, off={off_a[bad]} "
+                           f"for clip {bad}")
     if np.ndim(on) != 0 or np.ndim(off) != 0:
         on, off = on_a, off_a
     forward = hysteresis(x, on, off, clip_starts=clip_starts)

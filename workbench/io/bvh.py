@@ -29,7 +29,7 @@ import pyarrow.csv as pa_csv
 from ..core.motion import Motion
 from ..core.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Skeleton
 from ..durable import atomic_open
-from ..errors import MotionFileError
+from ..errors import MotionError, MotionFileError
 
 MAX_DEPTH = 1000          # deeper nesting is not a body; refuse it instead of recursing
 MAX_JOINTS = 10_000
@@ -632,13 +632,13 @@ def _fmt(x: float) -> str:
 def _check_writable(skeleton: Skeleton) -> None:
     for j, name in enumerate(skeleton.joint_names):
         if not name or _BAD_NAME_RE.search(name):
-            raise ValueError(f"joint {j} name {name!r} cannot be written to BVH "
-                             "(empty, a brace, a line break, or white space at either end)")
+            raise MotionError(f"joint {j} name {name!r} cannot be written to BVH "
+                              "(empty, a brace, a line break, or white space at either end)")
     if not np.isfinite(skeleton.offsets).all():
-        raise ValueError("skeleton offsets are not all finite")
+        raise MotionError("skeleton offsets are not all finite")
     for j, e in skeleton.end_sites.items():
         if not np.isfinite(e).all():
-            raise ValueError(f"End Site offset of joint {skeleton.joint_names[j]!r} is not finite")
+            raise MotionError(f"End Site offset of joint {skeleton.joint_names[j]!r} is not finite")
 
 
 def bvh_header(skeleton: Skeleton) -> str:
@@ -696,7 +696,7 @@ def write_bvh(motion: Motion, path: str | PathLike[str]) -> None:
     values = local_to_channels(motion)
     if not np.isfinite(values).all():
         frame, col = np.argwhere(~np.isfinite(values))[0]
-        raise ValueError(f"frame {frame}, channel {col + 1}: {values[frame, col]} cannot be written")
+        raise MotionError(f"frame {frame}, channel {col + 1}: {values[frame, col]} cannot be written")
     with atomic_open(path, "w", newline="\n") as f:
         f.write(header)
         f.write(f"MOTION\nFrames: {motion.n_frames}\nFrame Time: {_frame_time_text(motion.fps)}\n")

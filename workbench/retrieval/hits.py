@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from ..errors import TableError
+
 try:  # pandas >= 3: a DataFrame from ready-made column blocks, without per-column inference
     from pandas.api.internals import create_dataframe_from_blocks as _frame_from_blocks
 except ImportError:  # pragma: no cover - older pandas: the plain constructor
@@ -42,7 +44,7 @@ class HitMapper:
     def __init__(self, index: InvertedIndex, table: pd.DataFrame, clips: pd.DataFrame):
         clip_index = pd.Index(index.clip_ids).get_indexer(table["clip_id"].astype(str))
         if np.any(clip_index < 0):
-            raise ValueError("segments table holds clips the index does not know")
+            raise TableError("segments table holds clips the index does not know")
         position = index.clip_offsets[clip_index] + table["seg_no"].to_numpy(np.int64)
         row = np.empty(index.n_segments, dtype=np.int64)
         row[position] = np.arange(len(table))

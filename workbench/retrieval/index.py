@@ -44,6 +44,7 @@ import numpy as np
 import pandas as pd
 
 from ..durable import atomic_open
+from ..errors import OutOfRangeError, QueryError, TableError, UnknownNameError
 from .segments import SEGMENT_COLUMNS, decode_codes, encode_vectors, radix_weights, run_lengths, validate_cardinalities
 
 __all__ = [
@@ -135,34 +136,34 @@ class InvertedIndex:
         n_seg = self.seg_code.size
         n_feat = self.cardinalities.size
         if len(self.feature_names) != n_feat:
-            raise ValueError(f"{source}: feature_names has {len(self.feature_names)} names for {n_feat} features")
+            raise TableError(f"{source}: feature_names has {len(self.feature_names)} names for {n_feat} features")
         if self.clip_offsets.size != self.clip_ids.size + 1:
-            raise ValueError(f"{source}: clip_offsets has {self.clip_offsets.size} entries for {self.clip_ids.size} clips")
+            raise TableError(f"{source}: clip_offsets has {self.clip_offsets.size} entries for {self.clip_ids.size} clips")
         if self.clip_offsets[0] != 0 or self.clip_offsets[-1] != n_seg or np.any(np.diff(self.clip_offsets) < 0):
-            raise ValueError(f"{source}: clip_offsets must rise from 0 to the segment count {n_seg}")
+            raise TableError(f"{source}: clip_offsets must rise from 0 to the segment count {n_seg}")
         if self.list_offsets.size != self.list_codes.size + 1:
-            raise ValueError(f"{source}: list_offsets has {self.list_offsets.size} entries for {self.list_codes.size} codes")
+            raise TableError(f"{source}: list_offsets has {self.list_offsets.size} entries for {self.list_codes.size} codes")
         if self.list_positions.size != n_seg:
-            raise ValueError(f"{source}: list_positions has {self.list_positions.size} entries for {n_seg} segments")
+            raise TableError(f"{source}: list_positions has {self.list_positions.size} entries for {n_seg} segments")
         if self.list_offsets[0] != 0 or self.list_offsets[-1] != n_seg or np.any(np.diff(self.list_offsets) <= 0):
-            raise ValueError(f"{source}: list_offsets must rise strictly from 0 to {n_seg}")
+            raise TableError(f"{source}: list_offsets must rise strictly from 0 to {n_seg}")
         if np.any(np.diff(self.list_codes) <= 0):
-            raise ValueError(f"{source}: list_codes must be strictly increasing")
+            raise TableError(f"{source}: list_codes must be strictly increasing")
         size = int(np.prod(self.cardinalities))
         if n_seg and (self.seg_code.min() < 0 or self.seg_code.max() >= size):
-            raise ValueError(f"{source}: seg_code outside 0..{size - 1}")
+            raise TableError(f"{source}: seg_code outside 0..{size - 1}")
         if n_seg and (self.list_positions.min() < 0 or self.list_positions.max() >= n_seg):
-            raise ValueError(f"{source}: list_positions outside 0..{n_seg - 1}")
+            raise TableError(f"{source}: list_positions outside 0..{n_seg - 1}")
         # every position appears under its own code, ascending within a code (O(S), cheap)
         expected = np.repeat(self.list_codes, np.diff(self.list_offsets))
         if not np.array_equal(self.seg_code[self.list_positions], expected):
-            raise ValueError(f"{source}: list_positions do not match seg_code")
+            raise TableError(f"{source}: list_positions do not match seg_code")
         step = np.diff(self.list_positions)
         new_list = np.zeros(max(n_seg - 1, 0), dtype=bool)
         inner = self.list_offsets[1:-1] - 1
         new_list[inner] = True
         if np.any((step <= 0) & ~new_list):
-            raise ValueError(f"{source}: list_positions must ascend within each inverted list")
+            raise TableError(f"{source}: list_positions must ascend within each inverted list")
 
     # ---- construction ---------------------------------------------------------------
 
@@ -195,9 +196,9 @@ class InvertedIndex:
         seg_no = np.asarray(seg_no, dtype=np.int64).reshape(-1)
         ids = np.asarray([str(c) for c in clip_ids], dtype=str)
         if not (codes.size == clip_index.size == seg_no.size):
-            raise ValueError(f"codes, clip_index, seg_no: lengths {codes.size}, {clip_index.size}, {seg_no.size} differ")
+            raise TableError(f"codes, clip_index, seg_no: lengths {codes.size}, {clip_index.size}, {seg_no.size} differ")
         if clip_index.size and (clip_index.min() < 0 or clip_index.max() >= ids.size):
-            raise ValueError(f"clip_index outside 0..{ids.size - 1}")
+            raise TableError(f"clip_index outside 0..{ids.size - 1}")
         order = np.lexsort((seg_no, clip_index))
         clip_sorted = clip_index[order]
         counts = np.bincount(clip_sorted, minlength=ids.size)
@@ -206,7 +207,7 @@ class InvertedIndex:
         bad = np.flatnonzero(seg_no[order] != expected)
         if bad.size:
             c = ids[clip_sorted[bad[0]]]
-            raise ValueError(f"seg_no of clip {str(c)!r}: segment numbers must be 0..M-1 without gaps or repeats "
+            raise TableError(f"seg_no of clip {str(c)!r}: segment numbers must be 0..M-1 without gaps or repeats "
                              f"(found {int(seg_no[order][bad[0]])} where {int(expected[bad[0]])} was expected)")
         seg_code = codes[order]
         list_codes, seg_rank, list_counts = np.unique(seg_code, return_inverse=True, return_counts=True)
@@ -239,14 +240,14 @@ class InvertedIndex:
         """
         for col in ("clip_id", "seg_no", "code"):
             if col not in segments.columns:
-                raise ValueError(f"segments: missing column {col!r}")
+                raise TableError(f"segments: missing column {col!r}")
         seg = segments
         if "feature_set" in seg.columns:
             sets = pd.unique(seg["feature_set"])
             if feature_set is not None:
                 seg = seg[seg["feature_set"] == feature_set]
             elif len(sets) > 1:
-                raise ValueError(f"segments: holds feature sets {list(sets)}; pass feature_set=")
+                raise TableError(f"segments: holds feature sets {list(sets)}; pass feature_set=")
             elif len(sets) == 1:
                 feature_set = str(sets[0])
         card = validate_cardinalities(cardinalities)
@@ -254,16 +255,16 @@ class InvertedIndex:
             feature_names = [c for c in segments.columns if c not in SEGMENT_COLUMNS]
         names = [str(x) for x in feature_names]
         if len(names) != card.size:
-            raise ValueError(f"segments: {len(names)} feature columns {names} for {card.size} cardinalities")
+            raise TableError(f"segments: {len(names)} feature columns {names} for {card.size} cardinalities")
         missing = [n for n in names if n not in seg.columns]
         if missing:
-            raise ValueError(f"segments: missing feature columns {missing}")
+            raise TableError(f"segments: missing feature columns {missing}")
         codes = seg["code"].to_numpy(dtype=np.int64)
         recomputed = encode_vectors(seg[names].to_numpy(), card)
         bad = np.flatnonzero(recomputed != codes)
         if bad.size:
             row = seg.index[bad[0]]
-            raise ValueError(f"segments row {row!r}: code {int(codes[bad[0]])} does not encode the vector "
+            raise TableError(f"segments row {row!r}: code {int(codes[bad[0]])} does not encode the vector "
                              f"{seg[names].iloc[bad[0]].tolist()} (expected {int(recomputed[bad[0]])})")
         if clip_ids is None:
             clip_index, uniques = pd.factorize(seg["clip_id"].astype(str), sort=False)
@@ -273,7 +274,7 @@ class InvertedIndex:
             clip_index = pd.Index(ids).get_indexer(seg["clip_id"].astype(str))
             if np.any(clip_index < 0):
                 unknown = seg["clip_id"].to_numpy()[clip_index < 0][0]
-                raise ValueError(f"segments: clip_id {str(unknown)!r} not in clip_ids")
+                raise TableError(f"segments: clip_id {str(unknown)!r} not in clip_ids")
         return cls.from_arrays(codes, clip_index, seg["seg_no"].to_numpy(), ids, card,
                                feature_set=feature_set or "", feature_names=names)
 
@@ -308,15 +309,15 @@ class InvertedIndex:
             with np.load(path, allow_pickle=False) as z:
                 missing = [k for k in required if k not in z.files]
                 if missing:
-                    raise ValueError(f"{path}: not a workbench index, missing fields {missing}")
+                    raise TableError(f"{path}: not a workbench index, missing fields {missing}")
                 data = {k: z[k] for k in required}
         except (OSError, EOFError, ValueError) as exc:
             if isinstance(exc, ValueError) and str(exc).startswith(str(path)):
                 raise
-            raise ValueError(f"{path}: cannot read index ({exc})") from exc
+            raise TableError(f"{path}: cannot read index ({exc})") from exc
         version = int(data["format_version"])
         if version != INDEX_FORMAT_VERSION:
-            raise ValueError(f"{path}: format_version {version}, this code reads {INDEX_FORMAT_VERSION}")
+            raise TableError(f"{path}: format_version {version}, this code reads {INDEX_FORMAT_VERSION}")
         return cls(feature_set=str(data["feature_set"]), feature_names=list(data["feature_names"]),
                    cardinalities=data["cardinalities"], clip_ids=data["clip_ids"],
                    clip_offsets=data["clip_offsets"], seg_code=data["seg_code"],
@@ -375,11 +376,11 @@ class InvertedIndex:
         """Global position of segment ``seg_no`` (0-based) of clip ``clip_id``."""
         where = np.flatnonzero(self.clip_ids == str(clip_id))
         if where.size == 0:
-            raise KeyError(f"clip {clip_id!r} is not in the index")
+            raise UnknownNameError(f"clip {clip_id!r} is not in the index")
         c = int(where[0])
         n = int(self.clip_offsets[c + 1] - self.clip_offsets[c])
         if not 0 <= seg_no < n:
-            raise IndexError(f"clip {clip_id!r} has segments 0..{n - 1}, not {seg_no}")
+            raise OutOfRangeError(f"clip {clip_id!r} has segments 0..{n - 1}, not {seg_no}")
         return int(self.clip_offsets[c] + seg_no)
 
 
@@ -392,7 +393,7 @@ def _expand_masked(vector: np.ndarray, card: np.ndarray, weights: np.ndarray) ->
     masked = vector < 0
     if np.any(vector[~masked] >= card[~masked]):
         j = int(np.flatnonzero(~masked & (vector >= card))[0])
-        raise ValueError(f"feature {j}: value {int(vector[j])} outside 0..{int(card[j]) - 1}")
+        raise QueryError(f"feature {j}: value {int(vector[j])} outside 0..{int(card[j]) - 1}")
     codes = np.array([int(np.where(masked, 0, vector) @ weights)], dtype=np.int64)
     for j in np.flatnonzero(masked):  # loop over masked features only: few
         codes = (codes[:, None] + np.arange(card[j], dtype=np.int64) * weights[j]).ravel()
@@ -409,17 +410,17 @@ def _resolve_mask(mask: object, n_sets: int, names: Sequence[str] | None, n_feat
             return np.broadcast_to(arr, (n_sets, n_feat)).copy()
         if arr.shape == (n_sets, n_feat):
             return arr.copy()
-        raise ValueError(f"mask: boolean mask must have shape ({n_feat},) or ({n_sets}, {n_feat}), got {arr.shape}")
+        raise QueryError(f"mask: boolean mask must have shape ({n_feat},) or ({n_sets}, {n_feat}), got {arr.shape}")
     out = np.zeros(n_feat, dtype=bool)
     for m in (mask if isinstance(mask, Iterable) and not isinstance(mask, str) else [mask]):
         if isinstance(m, str):
             if names is None or m not in names:
-                raise ValueError(f"mask: unknown feature {m!r} (features: {list(names or [])})")
+                raise QueryError(f"mask: unknown feature {m!r} (features: {list(names or [])})")
             out[list(names).index(m)] = True
         else:
             j = int(m)
             if not 0 <= j < n_feat:
-                raise ValueError(f"mask: feature index {j} outside 0..{n_feat - 1}")
+                raise QueryError(f"mask: feature index {j} outside 0..{n_feat - 1}")
             out[j] = True
     return np.broadcast_to(out, (n_sets, n_feat)).copy()
 
@@ -450,19 +451,19 @@ class Query:
         self.cardinalities = validate_cardinalities(cardinalities)
         self.feature_names = None if feature_names is None else tuple(str(x) for x in feature_names)
         if self.feature_names is not None and len(self.feature_names) != self.cardinalities.size:
-            raise ValueError(f"feature_names: {len(self.feature_names)} names for {self.cardinalities.size} features")
+            raise QueryError(f"feature_names: {len(self.feature_names)} names for {self.cardinalities.size} features")
         self.feature_set = feature_set
         size = int(np.prod(self.cardinalities))
         clean: list[np.ndarray] = []
         for l, s in enumerate(sets):
             a = np.unique(np.asarray(list(s) if not isinstance(s, np.ndarray) else s, dtype=np.int64))
             if a.size == 0:
-                raise ValueError(f"query set V_{l + 1} is empty")
+                raise QueryError(f"query set V_{l + 1} is empty")
             if a[0] < 0 or a[-1] >= size:
-                raise ValueError(f"query set V_{l + 1}: codes must lie in 0..{size - 1}")
+                raise QueryError(f"query set V_{l + 1}: codes must lie in 0..{size - 1}")
             clean.append(a)
         if not clean:
-            raise ValueError("a query needs at least one set of vectors")
+            raise QueryError("a query needs at least one set of vectors")
         if overlap == "merge":
             merged = [clean[0]]
             for a in clean[1:]:
@@ -476,11 +477,11 @@ class Query:
                 common = np.intersect1d(clean[l], clean[l + 1], assume_unique=True)
                 if common.size:
                     vecs = [tuple(int(x) for x in v) for v in decode_codes(common, self.cardinalities)]
-                    raise ValueError(
+                    raise QueryError(
                         f"query sets V_{l + 1} and V_{l + 2} share vectors {vecs}; consecutive sets must be "
                         "disjoint (thesis 3.1.2) -- merge them or use overlap='merge'")
         else:
-            raise ValueError(f"overlap={overlap!r}: expected 'error' or 'merge'")
+            raise QueryError(f"overlap={overlap!r}: expected 'error' or 'merge'")
         self.sets: tuple[np.ndarray, ...] = tuple(clean)
 
     # ---- builders -------------------------------------------------------------------
@@ -512,11 +513,11 @@ class Query:
             for vec in members:
                 v = np.array([-1 if x is None else int(x) for x in vec], dtype=np.int64)
                 if v.size != card.size:
-                    raise ValueError(f"query vector {l + 1}: {v.size} entries for {card.size} features")
+                    raise QueryError(f"query vector {l + 1}: {v.size} entries for {card.size} features")
                 try:
                     codes.append(_expand_masked(v, card, weights))
                 except ValueError as exc:
-                    raise ValueError(f"query vector {l + 1}: {exc}") from None
+                    raise QueryError(f"query vector {l + 1}: {exc}") from None
             sets.append(np.concatenate(codes))
         return cls(sets, card, feature_names, feature_set, overlap)
 
@@ -551,7 +552,7 @@ class Query:
         else:
             vecs = np.asarray(segments, dtype=np.int64)
         if vecs.ndim != 2 or vecs.shape[1] != card.size:
-            raise ValueError(f"segments: expected shape (K, {card.size}), got {vecs.shape}")
+            raise QueryError(f"segments: expected shape (K, {card.size}), got {vecs.shape}")
         m = _resolve_mask(mask, vecs.shape[0], feature_names, card.size)
         vecs = np.where(m, -1, vecs)
         weights = radix_weights(card)
@@ -581,12 +582,13 @@ class Query:
     ) -> "Query":
         """Query from the excerpt ``position .. position+length-1`` of the index (one clip)."""
         if length < 1:
-            raise ValueError(f"length = {length}: must be >= 1")
+            raise QueryError(f"length = {length}: must be >= 1")
         if not 0 <= position < index.n_segments:
-            raise IndexError(f"position {position} outside 0..{index.n_segments - 1}")
+            raise OutOfRangeError(f"position {position} outside 0..{index.n_segments - 1}")
         if index.seg_left[position] < length - 1:
             clip = index.clip_ids[index.seg_clip[position]]
-            raise IndexError(f"excerpt of {length} segments from position {position} runs past the end of clip {str(clip)!r}")
+            raise OutOfRangeError(f"excerpt of {length} segments from position {position} "
+                                  f"runs past the end of clip {str(clip)!r}")
         vecs = index.vectors_at(np.arange(position, position + length))
         return cls.from_segments(vecs, index.cardinalities, mask, index.feature_names, index.feature_set)
 
@@ -662,10 +664,10 @@ class Hits:
 
 def _check_compatible(index: InvertedIndex, query: Query) -> None:
     if not np.array_equal(index.cardinalities, query.cardinalities):
-        raise ValueError(f"query cardinalities {query.cardinalities.tolist()} differ from the index's "
+        raise QueryError(f"query cardinalities {query.cardinalities.tolist()} differ from the index's "
                          f"{index.cardinalities.tolist()} (feature set {index.feature_set!r})")
     if query.feature_set and index.feature_set and query.feature_set != index.feature_set:
-        raise ValueError(f"query is for feature set {query.feature_set!r}, index for {index.feature_set!r}")
+        raise QueryError(f"query is for feature set {query.feature_set!r}, index for {index.feature_set!r}")
 
 
 def _make_hits(index: InvertedIndex, positions: np.ndarray, length: int) -> Hits:
@@ -785,12 +787,12 @@ def clip_labels(clip_id: np.ndarray, clips: pd.DataFrame) -> pd.DataFrame:
     """
     for col in ("clip_id", "action_class", "style", "source", "fps"):
         if col not in clips.columns:
-            raise ValueError(f"clips: missing column {col!r}")
+            raise TableError(f"clips: missing column {col!r}")
     table = clips.drop_duplicates("clip_id")
     pos = pd.Index(table["clip_id"].astype(str)).get_indexer(pd.Index(np.asarray(clip_id, dtype=str)))
     if np.any(pos < 0):
         missing = sorted({str(c) for c in np.asarray(clip_id, dtype=str)[pos < 0]})
-        raise ValueError(f"clips: no row for clip_id {missing[:5]}{' ...' if len(missing) > 5 else ''}")
+        raise TableError(f"clips: no row for clip_id {missing[:5]}{' ...' if len(missing) > 5 else ''}")
     return table.iloc[pos][["action_class", "style", "source", "fps"]].reset_index(drop=True)
 
 
@@ -843,7 +845,7 @@ def hits_table(
         seg = seg[seg["feature_set"] == index_hits.feature_set]
     for col in ("clip_id", "seg_no", "start_frame_native", "end_frame_native"):
         if col not in seg.columns:
-            raise ValueError(f"segments: missing column {col!r}")
+            raise TableError(f"segments: missing column {col!r}")
     clip_id = index_hits.clip_id.astype(str)
     start_seg = index_hits.start_segment
     end_seg = index_hits.end_segment
@@ -853,7 +855,7 @@ def hits_table(
     last = key.get_indexer(pd.MultiIndex.from_arrays([clip_id, end_seg]))
     if np.any(first < 0) or np.any(last < 0):
         i = int(np.flatnonzero((first < 0) | (last < 0))[0])
-        raise ValueError(f"segments: no rows for clip {str(clip_id[i])!r} segments {int(start_seg[i])}..{int(end_seg[i])}"
+        raise TableError(f"segments: no rows for clip {str(clip_id[i])!r} segments {int(start_seg[i])}..{int(end_seg[i])}"
                          " -- was the index built from this table?")
     start_frame = seg["start_frame_native"].to_numpy(np.int64)[first]
     end_frame = seg["end_frame_native"].to_numpy(np.int64)[last]
@@ -875,7 +877,7 @@ def hits_table(
 def counts_by_class(hits: pd.DataFrame) -> pd.DataFrame:
     """Hits and distinct clips per action class: columns action_class, hits, clips; most hits first."""
     if "action_class" not in hits.columns or "clip_id" not in hits.columns:
-        raise ValueError("hits: needs columns 'action_class' and 'clip_id'")
+        raise TableError("hits: needs columns 'action_class' and 'clip_id'")
     g = hits.groupby("action_class", dropna=False, sort=True)
     out = pd.DataFrame({"hits": g.size(), "clips": g["clip_id"].nunique()}).reset_index()
     return out.sort_values(["hits", "action_class"], ascending=[False, True], kind="stable").reset_index(drop=True)

@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from ..core.geometry import analysis_to_native
+from ..errors import FeatureError, TableError
 
 __all__ = [
     "SEGMENT_COLUMNS",
@@ -47,13 +48,13 @@ def validate_cardinalities(cardinalities: Sequence[int] | np.ndarray) -> np.ndar
     """Cardinalities as int64 ``(n,)``; raises ValueError unless each is >= 2 and their product < 2**62."""
     card = np.asarray(cardinalities, dtype=np.int64).reshape(-1)
     if card.size == 0:
-        raise ValueError("cardinalities: a feature set needs at least one feature")
+        raise FeatureError("cardinalities: a feature set needs at least one feature")
     if np.any(card < 2):
         bad = int(np.flatnonzero(card < 2)[0])
-        raise ValueError(f"cardinalities[{bad}] = {int(card[bad])}: each feature needs >= 2 values")
+        raise FeatureError(f"cardinalities[{bad}] = {int(card[bad])}: each feature needs >= 2 values")
     # Python ints: the product must not overflow int64 (codes are int64).
     if int(np.prod([int(c) for c in card], dtype=object)) >= 2**62:
-        raise ValueError(f"cardinalities {card.tolist()}: code space exceeds 2**62, split the feature set")
+        raise FeatureError(f"cardinalities {card.tolist()}: code space exceeds 2**62, split the feature set")
     return card
 
 
@@ -84,15 +85,15 @@ def encode_vectors(values: np.ndarray, cardinalities: Sequence[int] | np.ndarray
     card = validate_cardinalities(cardinalities)
     vals = np.asarray(values)
     if vals.ndim != 2 or vals.shape[1] != card.size:
-        raise ValueError(
+        raise TableError(
             f"values: expected shape (frames, {card.size}) for {card.size} features, got {vals.shape}")
     if not np.issubdtype(vals.dtype, np.integer):
-        raise ValueError(f"values: expected an integer array, got dtype {vals.dtype}")
+        raise TableError(f"values: expected an integer array, got dtype {vals.dtype}")
     if vals.size:
         bad = (vals < 0) | (vals >= card)
         if bad.any():
             frame, feat = (int(i) for i in np.argwhere(bad)[0])
-            raise ValueError(
+            raise TableError(
                 f"values[{frame}, {feat}] = {int(vals[frame, feat])} outside 0..{int(card[feat]) - 1}")
     return vals.astype(np.int64) @ radix_weights(card)
 
@@ -114,7 +115,7 @@ def decode_codes(codes: np.ndarray, cardinalities: Sequence[int] | np.ndarray) -
     size = int(np.prod(card))
     if c.size and (c.min() < 0 or c.max() >= size):
         bad = int(np.flatnonzero((c < 0) | (c >= size))[0])
-        raise ValueError(f"codes[{bad}] = {int(c[bad])} outside 0..{size - 1} for cardinalities {card.tolist()}")
+        raise TableError(f"codes[{bad}] = {int(c[bad])} outside 0..{size - 1} for cardinalities {card.tolist()}")
     return ((c[:, None] // radix_weights(card)) % card).astype(np.int8)
 
 
@@ -152,12 +153,12 @@ def run_lengths(codes: np.ndarray, breaks: np.ndarray | None = None) -> tuple[np
 def _feature_names(feature_names: Sequence[str], n: int) -> list[str]:
     names = [str(x) for x in feature_names]
     if len(names) != n:
-        raise ValueError(f"feature_names: {len(names)} names for {n} features")
+        raise FeatureError(f"feature_names: {len(names)} names for {n} features")
     if len(set(names)) != n:
-        raise ValueError(f"feature_names: duplicate names in {names}")
+        raise FeatureError(f"feature_names: duplicate names in {names}")
     clash = sorted(set(names) & set(SEGMENT_COLUMNS))
     if clash:
-        raise ValueError(f"feature_names: {clash} clash with the segments table's fixed columns")
+        raise FeatureError(f"feature_names: {clash} clash with the segments table's fixed columns")
     return names
 
 
@@ -255,18 +256,18 @@ def segments_from_clips(
     names = _feature_names(feature_names, card.size)
     ids = np.asarray([str(c) for c in clip_ids], dtype=object)
     if len(values) != ids.size:
-        raise ValueError(f"values: {len(values)} feature matrices for {ids.size} clip ids")
+        raise TableError(f"values: {len(values)} feature matrices for {ids.size} clip ids")
     for c, v in zip(ids, values):
         shape = np.shape(v)
         if len(shape) != 2 or shape[1] != card.size:
-            raise ValueError(f"values for clip {c!r}: expected shape (frames, {card.size}), got {shape}")
+            raise TableError(f"values for clip {c!r}: expected shape (frames, {card.size}), got {shape}")
     lengths = np.array([np.shape(v)[0] for v in values], dtype=np.int64)
     nfps = np.broadcast_to(np.asarray(native_fps, dtype=np.float64), ids.shape)
     nframes = None
     if native_frames is not None:
         nframes = np.asarray(native_frames, dtype=np.int64).reshape(-1)
         if nframes.size != ids.size:
-            raise ValueError(f"native_frames: {nframes.size} counts for {ids.size} clips")
+            raise TableError(f"native_frames: {nframes.size} counts for {ids.size} clips")
     if ids.size == 0 or lengths.sum() == 0:
         empty = np.zeros(0, dtype=np.int64)
         return _table(np.zeros(0, dtype=object), feature_set, empty, empty, empty, empty, empty,

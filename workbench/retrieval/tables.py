@@ -49,6 +49,7 @@ import pandas as pd
 
 from ..core.body import ROLES
 from ..durable import atomic_open
+from ..errors import FeatureError
 from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
 from .cache import (
     clip_content_keys,
@@ -152,7 +153,7 @@ def compute_clip_features(
     if not names:
         return out
     if batch_frames < 1:
-        raise ValueError(f"batch_frames: expected a positive number of frames, got {batch_frames!r}")
+        raise FeatureError(f"batch_frames: expected a positive number of frames, got {batch_frames!r}")
     specs = [registry.feature(n) for n in names]
     fs = FeatureSet(name="_build", features=names, joints=ROLES,
                     cardinalities=tuple(s.cardinality for s in specs))

@@ -41,6 +41,8 @@ import numpy as np
 import pythreejs as three
 from scipy.spatial.transform import Rotation
 
+from ..errors import DisplayError, MotionError, OutOfRangeError, WrongTypeError
+
 MAX_TICK_HZ: float = 30.0
 """Upper bound on Play ticks per second (kernel round trips per second while playing)."""
 
@@ -86,7 +88,7 @@ def to_y_up(positions: np.ndarray, up: str) -> np.ndarray:
         return positions
     if up == "z":
         return np.stack([positions[..., 0], positions[..., 2], -positions[..., 1]], axis=-1)
-    raise ValueError(f"up: expected 'y' or 'z', got {up!r}")
+    raise DisplayError(f"up: expected 'y' or 'z', got {up!r}")
 
 
 def drawn_parts(positions: np.ndarray, parents: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
@@ -175,7 +177,7 @@ def playback_timing(fps: float, max_tick_hz: float = MAX_TICK_HZ) -> tuple[int, 
     round(1000 * step / fps)``; e.g. 30 -> (1, 33), 25 -> (1, 40), 120 -> (4, 33).
     """
     if not fps > 0:
-        raise ValueError(f"fps must be > 0, got {fps!r}")
+        raise DisplayError(f"fps must be > 0, got {fps!r}")
     step = max(1, int(round(fps / max_tick_hz)))
     return step, max(1, int(round(1000.0 * step / fps)))
 
@@ -325,26 +327,26 @@ class _Clip:
 def _check_clip(positions: Any, parents: Any, fps: Any, what: str) -> tuple[np.ndarray, np.ndarray, float]:
     pos = np.asarray(positions, dtype=np.float64)
     if pos.ndim != 3 or pos.shape[2] != 3 or pos.shape[0] < 1 or pos.shape[1] < 1:
-        raise ValueError(f"{what}: positions must have shape (frames, joints, 3), got {pos.shape}")
+        raise MotionError(f"{what}: positions must have shape (frames, joints, 3), got {pos.shape}")
     if not np.all(np.isfinite(pos)):
         frame = int(np.flatnonzero(~np.isfinite(pos).all(axis=(1, 2)))[0])
-        raise ValueError(f"{what}: positions contain NaN/inf (first at frame {frame})")
+        raise MotionError(f"{what}: positions contain NaN/inf (first at frame {frame})")
     par = np.asarray(parents)
     if par.shape != (pos.shape[1],) or not np.issubdtype(par.dtype, np.integer):
-        raise ValueError(
+        raise MotionError(
             f"{what}: parents must be an integer array of shape ({pos.shape[1]},), got "
             f"{par.dtype} {par.shape}"
         )
     par = par.astype(np.int64)
     bad = np.flatnonzero((par < -1) | (par >= len(par)) | (par == np.arange(len(par))))
     if bad.size:
-        raise ValueError(f"{what}: parents[{bad[0]}] = {par[bad[0]]} is not -1 or another joint index")
+        raise MotionError(f"{what}: parents[{bad[0]}] = {par[bad[0]]} is not -1 or another joint index")
     try:
         rate = float(fps)
     except (TypeError, ValueError):
-        raise ValueError(f"{what}: fps must be a number, got {fps!r}") from None
+        raise MotionError(f"{what}: fps must be a number, got {fps!r}") from None
     if not (np.isfinite(rate) and rate > 0):
-        raise ValueError(f"{what}: fps must be > 0, got {fps!r}")
+        raise MotionError(f"{what}: fps must be > 0, got {fps!r}")
     return pos, par, rate
 
 
@@ -358,14 +360,14 @@ def _gather_clips(
     clips: list[_Clip] = []
     for k, m in enumerate(motions):
         if not callable(getattr(m, "global_positions", None)):
-            raise TypeError(
+            raise WrongTypeError(
                 f"play(): argument {k} is a {type(m).__name__}, expected a Motion "
                 "(with global_positions(), parents, fps); pass raw arrays as positions=, parents=, fps="
             )
         pos, par, rate = _check_clip(m.global_positions(), m.parents, m.fps, f"motion {k}")
         names = list(getattr(m, "joint_names", None) or []) or None
         if names is not None and len(names) != pos.shape[1]:
-            raise ValueError(f"motion {k}: {len(names)} joint_names for {pos.shape[1]} joints")
+            raise MotionError(f"motion {k}: {len(names)} joint_names for {pos.shape[1]} joints")
         source = getattr(m, "source", None)
         clips.append(_Clip(pos, par, rate, names, Path(source).stem if source else f"clip {k}"))
     if positions is not None:
@@ -373,27 +375,27 @@ def _gather_clips(
             positions = [positions]
         n = len(positions)
         if parents is None or fps is None:
-            raise ValueError("play(): positions= needs parents= and fps=")
+            raise DisplayError("play(): positions= needs parents= and fps=")
         par_list = [parents] * n if np.ndim(parents[0] if len(parents) else 0) == 0 else list(parents)
         fps_list = [fps] * n if np.ndim(fps) == 0 else list(fps)
         if len(par_list) != n or len(fps_list) != n:
-            raise ValueError(
+            raise DisplayError(
                 f"play(): {n} positions arrays but {len(par_list)} parents and {len(fps_list)} fps"
             )
         for k, (p, q, r) in enumerate(zip(positions, par_list, fps_list)):
             pos, par, rate = _check_clip(p, q, r, f"positions[{k}]")
             clips.append(_Clip(pos, par, rate, None, f"clip {len(clips)}"))
     elif parents is not None or fps is not None:
-        raise ValueError(
+        raise DisplayError(
             "play(): parents=/fps= only apply to positions= arrays; Motion objects carry their own "
             "(use m.resample(fps) to change a Motion's rate)"
         )
     if not clips:
-        raise ValueError("play(): nothing to show; pass Motion objects or positions=, parents=, fps=")
+        raise DisplayError("play(): nothing to show; pass Motion objects or positions=, parents=, fps=")
     if labels is not None:
         labels = list(labels)
         if len(labels) != len(clips):
-            raise ValueError(f"play(): {len(labels)} labels for {len(clips)} clips")
+            raise DisplayError(f"play(): {len(labels)} labels for {len(clips)} clips")
         for clip, label in zip(clips, labels):
             clip.label = str(label)
     return clips
@@ -604,7 +606,7 @@ class Player(widgets.VBox):
         """Show timeline frame ``i`` (0 .. ``slider.max``); moves the slider too."""
         i = int(i)
         if not 0 <= i < len(self.frame_map):
-            raise IndexError(f"frame {i} out of range 0..{len(self.frame_map) - 1}")
+            raise OutOfRangeError(f"frame {i} out of range 0..{len(self.frame_map) - 1}")
         if self.slider.value != i:
             self.slider.value = i  # the observer draws it
         else:
@@ -716,12 +718,12 @@ def play(
     ups = [up] * len(clips) if isinstance(up, str) else list(up)
     scales = [unit_scale] * len(clips) if np.ndim(unit_scale) == 0 else list(unit_scale)
     if len(ups) != len(clips) or len(scales) != len(clips):
-        raise ValueError(f"play(): {len(clips)} clips but {len(ups)} up axes and {len(scales)} unit_scales")
+        raise DisplayError(f"play(): {len(clips)} clips but {len(ups)} up axes and {len(scales)} unit_scales")
     for clip, clip_up, scale in zip(clips, ups, scales):
         if clip_up.lower() not in ("y", "z"):
-            raise ValueError(f"play(): up must be 'y' or 'z', got {clip_up!r} for {clip.label}")
+            raise DisplayError(f"play(): up must be 'y' or 'z', got {clip_up!r} for {clip.label}")
         if not (np.isfinite(scale) and scale > 0):
-            raise ValueError(f"play(): unit_scale must be > 0, got {scale!r} for {clip.label}")
+            raise DisplayError(f"play(): unit_scale must be > 0, got {scale!r} for {clip.label}")
         clip.up, clip.unit_scale = clip_up, float(scale)
     return Player(
         clips,

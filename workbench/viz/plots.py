@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch, Rectangle
 
 from ..core.body import ROLE_INDEX
+from ..errors import DisplayError, TableError
 
 __all__ = ["BONE_CHAINS", "plot_feature_matrix", "plot_hits", "plot_segmentation"]
 
@@ -74,11 +75,11 @@ def plot_feature_matrix(
     vals = np.asarray(values)
     names = [str(n) for n in feature_names]
     if vals.ndim != 2 or vals.shape[1] != len(names):
-        raise ValueError(f"values: expected shape (frames, {len(names)}) for {len(names)} feature names, got {vals.shape}")
+        raise TableError(f"values: expected shape (frames, {len(names)}) for {len(names)} feature names, got {vals.shape}")
     if vals.size and (vals.min() < 0 or vals.max() > 2):
-        raise ValueError(f"values: expected 0, 1 or 2 (boolean or ternary features), found {int(vals.min())}..{int(vals.max())}")
+        raise TableError(f"values: expected 0, 1 or 2 (boolean or ternary features), found {int(vals.min())}..{int(vals.max())}")
     if not fps > 0:
-        raise ValueError(f"fps = {fps}: must be > 0")
+        raise DisplayError(f"fps = {fps}: must be > 0")
     fig, ax = _new_axes(ax, (9.0, 0.9 + 0.32 * len(names)))
     t0 = start_frame / fps
     t1 = (start_frame + vals.shape[0]) / fps
@@ -103,11 +104,11 @@ def _vector_columns(segments: pd.DataFrame, feature_names: Sequence[str] | None)
         cols = [str(c) for c in feature_names]
         missing = [c for c in cols if c not in segments.columns]
         if missing:
-            raise ValueError(f"segments: missing feature columns {missing}")
+            raise TableError(f"segments: missing feature columns {missing}")
         return cols
     cols = [c for c in segments.columns if c not in _VECTOR_COLUMNS_EXCLUDED]
     if not cols:
-        raise ValueError("segments: no feature columns (expected one int column per feature)")
+        raise TableError("segments: no feature columns (expected one int column per feature)")
     return cols
 
 
@@ -135,9 +136,9 @@ def plot_segmentation(
     """
     for col in ("clip_id", "start_frame", "end_frame"):
         if col not in segments.columns:
-            raise ValueError(f"segments: missing column {col!r}")
+            raise TableError(f"segments: missing column {col!r}")
     if not fps > 0:
-        raise ValueError(f"fps = {fps}: must be > 0")
+        raise DisplayError(f"fps = {fps}: must be > 0")
     cols = _vector_columns(segments, feature_names)
     clip_order = list(pd.unique(segments["clip_id"].astype(str)))[:max(int(max_clips), 1)]
     seg = segments[segments["clip_id"].astype(str).isin(clip_order)]
@@ -223,9 +224,9 @@ def plot_hits(
     """
     for col in ("clip_id", "start_frame", "end_frame"):
         if col not in hits.columns:
-            raise ValueError(f"hits: missing column {col!r}")
+            raise TableError(f"hits: missing column {col!r}")
     if poses < 1 or n < 1:
-        raise ValueError(f"n = {n}, poses = {poses}: both must be >= 1")
+        raise DisplayError(f"n = {n}, poses = {poses}: both must be >= 1")
     shown = hits.head(int(n))
     # about 0.8 inch per metre: five 1.8 m figures 0.9 m apart fill a 5.5 inch strip
     fig = Figure(figsize=(max(5.5, 0.8 * poses * spacing_m + 1.6), 1.75 * max(len(shown), 1)), layout="constrained")
