@@ -147,6 +147,30 @@ def test_copies_when_hard_links_fail(mocap_dir, tmp_path, monkeypatch):
     _no_stray_files(dest, set(ASFAMC))
 
 
+@pytest.mark.realdata
+def test_installs_across_filesystems_by_copying_through_a_temp(mocap_dir, tmp_path, monkeypatch):
+    """The rename from DEST/.partial fails with EXDEV when a source folder at the destination
+    is another mount: the file is copied beside its target, fsynced and renamed there."""
+    def cross_device(src, dst):
+        raise OSError(errno.EXDEV, "Invalid cross-device link")
+
+    monkeypatch.setattr(fetch_mod, "durable_replace", cross_device)
+    dest = tmp_path / "data"
+    report = fetch(load_manifest(MANIFEST), dest, from_dir=mocap_dir, source="cmu_asfamc", progress=False)
+    assert report.counts() == {Status.FETCHED: 7}
+    for rel in ASFAMC:
+        assert (dest / rel).read_bytes() == (mocap_dir / rel).read_bytes()
+    _no_stray_files(dest, set(ASFAMC))
+
+
+def test_default_destination_is_data_mocap_of_the_checkout(monkeypatch):
+    monkeypatch.delenv("WORKBENCH_DATA", raising=False)
+    checkout = Path(__file__).resolve().parents[2]
+    assert fetch_mod.default_data_dir() == checkout / "data" / "mocap"
+    monkeypatch.setenv("WORKBENCH_DATA", "/somewhere/else")
+    assert fetch_mod.default_data_dir() == Path("/somewhere/else")
+
+
 def test_usage_errors(tmp_path):
     files = {"src/a.bvh": b"a", "src/LICENCE.txt": b"t"}
     manifest = parse_manifest(_synthetic_manifest(files, "http://127.0.0.1:9"))

@@ -8,7 +8,8 @@ Two ways to get the files, both verified against the manifest:
 
 Nothing half-written is ever left under a file's final name: data goes to a staging folder
 ``DEST/.partial/`` on the same filesystem, is fsynced, checked, and only then moved into place
-with :func:`os.replace`; failed temporaries are deleted. Files already at the destination are
+(:mod:`workbench.durable`: ``os.replace`` and an fsync of the folder); failed temporaries are
+deleted. Files already at the destination are
 checked by size and sha256; the verified hashes are cached in ``DEST/.fetch-state.json`` keyed
 by size and mtime, so a second run reads nothing and writes nothing.
 
@@ -38,7 +39,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from ..durable import fsync_dir, sha256_file
+from ..durable import atomic_open, atomic_write_text, durable_replace, fsync_file, sha256_file
 from ..errors import FetchError, ManifestError
 from ..io.manifest import FileEntry, Manifest, default_manifest_path, load_manifest
 
@@ -118,11 +119,6 @@ class FetchReport:
 
 # ------------------------------------------------------------------------------- helpers
 
-def _fsync_file(path: Path) -> None:
-    with open(path, "rb+") as fh:
-        os.fsync(fh.fileno())
-
-
 def _unlink_quietly(path: Path | None) -> None:
     if path is not None:
         try:
@@ -164,21 +160,15 @@ class _State:
         if not self.changed:
             return
         text = json.dumps({"version": 1, "files": dict(sorted(self.files.items()))}, indent=1)
-        _atomic_write_text(self.path, text, staging)
+        _write_text(self.path, text, staging)
         self.changed = False
 
 
-def _atomic_write_text(path: Path, text: str, staging: Path) -> None:
+def _write_text(path: Path, text: str, staging: Path) -> None:
+    """Atomic, durable text file at the destination; its temp file lives in ``staging``, so a
+    killed run leaves nothing stray beside the data."""
     staging.mkdir(parents=True, exist_ok=True)
-    tmp = staging / f"{path.name}.{uuid.uuid4().hex}.tmp"
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        _unlink_quietly(tmp)
+    atomic_write_text(path, text, temp_dir=staging)
 
 
 # ------------------------------------------------------------------------ one file
@@ -206,22 +196,17 @@ def _already_there(job: _Job, state: _State) -> tuple[bool, os.stat_result | Non
 
 
 def _install(tmp: Path, job: _Job) -> os.stat_result:
-    """Move a verified temporary into place (same filesystem) and sync the directory."""
+    """Move a verified, fsynced temporary into place and sync the folders."""
     job.target.parent.mkdir(parents=True, exist_ok=True)
     try:
-        os.replace(tmp, job.target)
+        durable_replace(tmp, job.target)
     except OSError as exc:
         if exc.errno != errno.EXDEV:
             raise
-        # the source folder at dest is a mount point elsewhere: stage beside the target
-        local = job.target.with_name(f".{job.target.name}.{uuid.uuid4().hex}.part")
-        try:
-            shutil.copyfile(tmp, local)
-            _fsync_file(local)
-            os.replace(local, job.target)
-        finally:
-            _unlink_quietly(local)
-    fsync_dir(job.target.parent)
+        # the source folder at dest is a mount point elsewhere: copy through a temp beside
+        # the target (written, fsynced and renamed by atomic_open)
+        with open(tmp, "rb") as fin, atomic_open(job.target, "wb") as fout:
+            shutil.copyfileobj(fin, fout, _BLOCK)
     return job.target.stat()
 
 
@@ -247,13 +232,12 @@ def _from_mirror(job: _Job, mirror: Path) -> tuple[FileResult, os.stat_result | 
             for block in iter(lambda: fin.read(_BLOCK), b""):
                 digest.update(block)
                 fout.write(block)
-            fout.flush()
-            os.fsync(fout.fileno())
         sha = digest.hexdigest()
         if sha != entry.sha256:
             return FileResult(entry.path, entry.source, Status.MISMATCH,
                               f"{src} has sha256 {_short(sha)}, the manifest says "
                               f"{_short(entry.sha256)}"), None
+        fsync_file(tmp)
         st = _install(tmp, job)
         return FileResult(entry.path, entry.source, Status.FETCHED), st
     except OSError as exc:  # unreadable mirror file, full disk: this file only
@@ -282,7 +266,7 @@ def _download(job: _Job) -> tuple[FileResult, os.stat_result | None]:
         if size != entry.size:  # pooch checked the hash; a size mismatch means a bad manifest
             return FileResult(entry.path, entry.source, Status.MISMATCH,
                               f"downloaded {size} bytes, the manifest says {entry.size}"), None
-        _fsync_file(tmp)
+        fsync_file(tmp)
         st = _install(tmp, job)
         return FileResult(entry.path, entry.source, Status.FETCHED), st
     except ValueError as exc:  # pooch's hash check raises ValueError
@@ -413,7 +397,7 @@ def fetch(manifest: Manifest, dest: str | PathLike[str], from_dir: str | PathLik
         text = _licences_markdown(manifest, dest)
         target = dest / LICENCES_FILE
         if text is not None and (not target.is_file() or target.read_text(encoding="utf-8") != text):
-            _atomic_write_text(target, text, staging)
+            _write_text(target, text, staging)
         shutil.rmtree(staging, ignore_errors=True)
 
     report = FetchReport(dest=dest, origin=str(mirror) if mirror else "source URLs",
@@ -459,7 +443,8 @@ class _QuietPooch:
 def default_data_dir() -> Path:
     """``$WORKBENCH_DATA`` if set, else ``data/mocap`` in the repository (git-ignored)."""
     env = os.environ.get("WORKBENCH_DATA")
-    return Path(env) if env else Path(__file__).resolve().parents[1] / "data" / "mocap"
+    # parents[2]: the checkout (this file is workbench/database/fetch.py), never the package
+    return Path(env) if env else Path(__file__).resolve().parents[2] / "data" / "mocap"
 
 
 def add_fetch_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
