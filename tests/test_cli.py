@@ -93,6 +93,13 @@ def test_help_of_the_installed_command():
         assert re.search(rf"^\s+{command}\s", proc.stdout, re.M), command
 
 
+def test_version_prints_the_package_version():
+    proc = run("--version")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == f"workbench {wb.__version__}\n"
+    assert re.fullmatch(r"\d+\.\d+\.\d+\S*", wb.__version__)
+
+
 def test_usage_error_exits_2():
     proc = run("frobnicate")
     assert proc.returncode == 2
@@ -222,6 +229,11 @@ def test_errors_are_one_line_without_traceback(workspace, tmp_path):
     assert not (tmp_path / "x.bvh").exists()
     line = _one_error_line(run("export", "--db", str(missing_db), "cmu_asfamc/07_05", str(tmp_path / "x.bvh")))
     assert "no database here" in line
+    no_folder = tmp_path / "no_such_folder"
+    line = _one_error_line(run("export", "--db", str(db_dir), "cmu_asfamc/07_05", str(no_folder / "walk.bvh")))
+    assert line == (f"workbench: error: folder {no_folder} does not exist (cannot write walk.bvh into it); "
+                    "create it first or choose another path")
+    assert not no_folder.exists()
     no_data = tmp_path / "no_data"
     line = _one_error_line(run("build", "--data", str(no_data), "--db", str(tmp_path / "db")))
     assert line == f"workbench: error: data folder {no_data} does not exist (run `workbench data fetch` first)"

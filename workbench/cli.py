@@ -11,6 +11,8 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from .errors import FetchError
+
 
 def _cmd_build(args: argparse.Namespace) -> int:
     from .database.build import build_database
@@ -25,9 +27,11 @@ def _cmd_build(args: argparse.Namespace) -> int:
         shown = ", ".join(report.missing[:3]) + (" ..." if len(report.missing) > 3 else "")
         print(f"  {len(report.missing)} files of the manifest are not in {args.data} (partial fetch?): {shown}")
     if args.report:
+        from .durable import atomic_write_text
+
         out = Path(args.report)
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(report.to_json(), indent=1))
+        atomic_write_text(out, json.dumps(report.to_json(), indent=1))
         print(f"report: {out}")
     return 0
 
@@ -82,8 +86,8 @@ def _cmd_fetch(args: argparse.Namespace) -> int:
         print(report.summary_line())
     if not report.ok:
         bad = report.failures
-        raise RuntimeError(f"{len(bad)} file(s) not fetched, first {bad[0].path}: {bad[0].status.value}"
-                           + (f" ({bad[0].detail})" if bad[0].detail else ""))
+        raise FetchError(f"{len(bad)} file(s) not fetched, first {bad[0].path}: {bad[0].status.value}"
+                         + (f" ({bad[0].detail})" if bad[0].detail else ""))
     return 0
 
 
@@ -100,6 +104,9 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="workbench", description="Motion Workbench: partial-figure motion retrieval and assembly.")
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"workbench {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     data = sub.add_parser("data", help="fetch the motion data named in data_manifest.yaml")

@@ -201,6 +201,8 @@ def test_labels_equal_clips_csv_for_every_file(corpus_db):
     assert list(ours.index) == list(expected.index)
     for col in LABELS:
         want = expected[col].replace("", np.nan)
+        if col in ("action_class", "style", "side"):      # one spelling per word: lower case
+            want = want.str.lower()
         got = ours[col]
         differ = ~((got == want) | (got.isna() & want.isna()))
         assert not differ.any(), f"{col}: {list(ours.index[differ])[:5]}"
@@ -208,6 +210,21 @@ def test_labels_equal_clips_csv_for_every_file(corpus_db):
     bvh = expected["format"] == "bvh"
     np.testing.assert_array_equal(ours.loc[bvh, "frames"], expected.loc[bvh, "frames"].astype(int))
     np.testing.assert_array_equal(ours.loc[bvh, "joints"], expected.loc[bvh, "joints"].astype(int))
+
+
+def test_no_label_is_spelt_two_ways(corpus_db):
+    """"Sad" (CMU BFA) and "sad" (Bandai) are one style: a filter on the clips table finds both."""
+    clips = corpus_db.clips
+    for col in ("action_class", "content", "style", "side", "subject"):
+        values = pd.Series(clips[col].dropna().unique())
+        spellings = values.groupby(values.str.lower()).nunique()
+        assert (spellings == 1).all(), f"{col}: {list(spellings[spellings > 1].index)}"
+    assert (clips["style"].dropna() == clips["style"].dropna().str.lower()).all()
+    csv_styles = _csv_motion_rows()["style"]
+    for word in ("sad", "zombie", "happy", "childish", "depressed", "sneaky"):
+        in_csv = csv_styles.str.lower() == word
+        assert in_csv.sum() > (csv_styles == word).sum() > 0, word     # both spellings in the sources
+        assert (clips["style"] == word).sum() == in_csv.sum(), word
 
 
 def test_frame_rate_of_each_source(corpus_db):

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Iterable, Iterator
 
 from ..core.body import body_map_for
-from ..errors import BuildError, DatabaseError
+from ..errors import BuildError, DatabaseError, MissingPathError
 from .store import CACHE_FORMAT, CLIP_COLUMNS, DB_FORMAT, current_generation, read_cache_entry, write_cache_entry
 
 try:                         # POSIX; elsewhere concurrent builds are not detected
@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from ..core.body import ANALYSIS_FPS, ROLES, body_problem, canonical_positions
-from ..durable import atomic_write_bytes, fsync_dir, sha256_file
+from ..durable import atomic_write_bytes, durable_replace, fsync_files, fsync_tree, sha256_file
 from ..errors import MotionFileError
 from ..io import load_motion
 from ..io.manifest import FileEntry, Manifest, SourceSpec, default_manifest_path, load_manifest
@@ -34,22 +34,6 @@ MOTION_SUFFIXES = (".bvh", ".amc")
 
 
 LOCK_FILE = ".build.lock"
-
-
-# ----------------------------------------------------------------------------------------
-# small durable-file helpers
-# ----------------------------------------------------------------------------------------
-def _fsync_files(paths: Iterable[Path]) -> None:
-    """fsync files written earlier without it, then their folders. Done once per build
-    before the commit, the kernel has meanwhile written most of the data back, so this
-    costs far less than an fsync per file at write time."""
-    folders = set()
-    for p in paths:
-        with open(p, "rb") as f:
-            os.fsync(f.fileno())
-        folders.add(p.parent)
-    for folder in folders:
-        fsync_dir(folder)
 
 
 # ----------------------------------------------------------------------------------------
@@ -82,6 +66,23 @@ class BuildReport:
         return (f"{self.clips} clips ({len(self.built)} read, {len(self.reused)} unchanged), "
                 f"{len(self.skipped)} skipped{missing}, {self.analysis_frames} analysis frames, "
                 f"{self.seconds:.1f} s")
+
+
+CASE_FOLDED_LABELS = ("action_class", "style", "side")
+"""Label columns of the clips table written in lower case. They are vocabularies a researcher
+filters on (``clips[clips["style"] == "sad"]``), and the sources spell the same word with and
+without a capital ("Sad" in CMU BFA, "sad" in Bandai; "Zombie"/"zombie", "Happy"/"happy", ...),
+so one spelling per word is the lower-case one (the one most labels already use). ``content``
+and ``subject`` are free-text descriptions with proper names ("CMU subject 07", "Heiansyodan
+karate kata") and are kept as the manifest gives them. The manifest itself keeps the labels
+exactly as the mirror's ``clips.csv`` has them (it records provenance)."""
+
+
+def clip_labels(labels: dict[str, str | None]) -> dict[str, str | None]:
+    """A manifest entry's labels as the clips table holds them (:data:`CASE_FOLDED_LABELS`
+    lower-cased, the rest unchanged; ``None`` stays ``None``)."""
+    return {k: v.lower() if k in CASE_FOLDED_LABELS and isinstance(v, str) else v
+            for k, v in labels.items()}
 
 
 def clip_id_for(rel_path: str) -> str:
@@ -179,11 +180,11 @@ def build_database(
     t0 = time.perf_counter()
     data_dir, db_dir = Path(data_dir), Path(db_dir)
     if not data_dir.is_dir():
-        raise FileNotFoundError(f"data folder {data_dir} does not exist (run `workbench data fetch` first)")
+        raise MissingPathError(f"data folder {data_dir} does not exist (run `workbench data fetch` first)")
     man = _find_manifest(data_dir, manifest)
     present = _scan(data_dir)
     if not present:
-        raise FileNotFoundError(f"data folder {data_dir} holds no motion files (.bvh, .amc)")
+        raise MissingPathError(f"data folder {data_dir} holds no motion files (.bvh, .amc)")
     db_dir.mkdir(parents=True, exist_ok=True)
     with _build_lock(db_dir):
         _remove_temporaries(db_dir)
@@ -233,7 +234,7 @@ def _read_all(data_dir: Path, present: list[str], man: Manifest, cache_dir: Path
         rows.append(row)
         if canon is not None:
             canonicals.append(canon)
-    _fsync_files(written)   # before any generation can refer to them
+    fsync_files(written)   # once, before any generation can refer to them
 
     clips = pd.DataFrame(rows, columns=CLIP_COLUMNS + ["sha256", "cache_key", "analysis_frames", "has_body"])
     clips = clips.astype({"fps": "float64", "frames": "int64", "duration_s": "float64", "joints": "int64",
@@ -267,15 +268,8 @@ def _commit_generation(db_dir: Path, report: BuildReport, clips: pd.DataFrame, c
         build_retrieval_tables(tmp, clips, canonical, analysis_fps)
         report.seconds = round(time.perf_counter() - t0, 3)
         (tmp / "build_report.json").write_text(json.dumps(report.to_json(), indent=1))
-        for p in sorted(tmp.rglob("*"), reverse=True):   # files before the folders holding them
-            if p.is_file():
-                with open(p, "rb") as f:
-                    os.fsync(f.fileno())
-            else:
-                fsync_dir(p)
-        fsync_dir(tmp)
-        os.replace(tmp, db_dir / gen)
-        fsync_dir(db_dir)
+        fsync_tree(tmp)
+        durable_replace(tmp, db_dir / gen)
         atomic_write_bytes(db_dir / "CURRENT", gen.encode())
     finally:
         if tmp.exists():
@@ -365,7 +359,7 @@ def _build_one(data_dir: Path, rel: str, man: Manifest, cache_dir: Path,
     cached = read_cache_entry(cache_path) if cache_path.exists() else None
     was_cached = cached is not None
     meta, canonical = cached if was_cached else _read_and_cache(path, rel, recipe, asf, spec, sha, cache_path)
-    labels = entry.labels if entry is not None else {}
+    labels = clip_labels(entry.labels) if entry is not None else {}
     row = {
         "clip_id": clip_id_for(rel),
         "source": source,
