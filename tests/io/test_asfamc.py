@@ -321,6 +321,31 @@ def test_amc_without_skeleton(tmp_path):
         wb.load_motion(p)
 
 
+def test_load_motion_takes_its_options_by_keyword(chain):
+    """A new user wrote ``load_motion("x.amc", "x.asf")`` and got numpy's "ufunc 'isfinite'
+    not supported": the options are keyword-only, and a path given as fps says so."""
+    asf, amc = chain
+    with pytest.raises(TypeError, match="1 positional argument"):
+        wb.load_motion(amc, asf)
+    for fps in (asf, str(asf), "chain.asf"):
+        with pytest.raises(wb.WrongTypeError) as info:
+            wb.load_motion(amc, fps=fps)
+        assert isinstance(info.value, TypeError) and isinstance(info.value, wb.WorkbenchError)
+        assert str(info.value) == (f"load_motion: fps must be a frame rate (a number), got the path "
+                                   f"{str(fps)!r} (an AMC file's skeleton goes in asf=)")
+    with pytest.raises(wb.WrongTypeError, match="got the path 'walk/x'$"):
+        wb.load_motion(amc, fps="walk/x")
+    m = wb.load_motion(amc, asf=asf, fps="60")           # a number as text is still a number
+    assert m.fps == 60.0
+    assert wb.load_motion(amc, asf=asf).n_frames == m.n_frames
+
+
+def test_amc_fps_that_is_not_a_number(chain):
+    asf, amc = chain
+    for fps in ("fast", object(), 0, float("nan")):
+        _raises(amc, None, f"fps must be a positive number, got {fps!r}", asf=asf, fps=fps)
+
+
 # ----------------------------------------------------------------------------------------
 # the CMU files
 # ----------------------------------------------------------------------------------------

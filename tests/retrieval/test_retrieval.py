@@ -13,6 +13,7 @@ import pytest
 from workbench.core.geometry import native_to_analysis
 from workbench.database import open_database
 from workbench.database.search import database_segments
+from workbench.errors import QueryError
 from workbench.features.catalogue import F1
 from workbench.features.registry import DEFAULT_REGISTRY, compute_features
 from workbench.features.synthetic import synthetic_walk
@@ -171,6 +172,22 @@ def test_query_from_motion_on_positions_equals_features() -> None:
     assert [s.tolist() for s in q60.sets] == [s.tolist() for s in q.sets]
     with pytest.raises(ValueError, match="canonical positions"):
         query_from_motion(np.zeros((10, 5, 3)), "legs")
+
+
+def test_query_from_motion_excerpt_is_native_frames_inclusive() -> None:
+    pos = synthetic_walk(90)
+    q = query_from_motion(pos, "legs", start_frame=10, end_frame=59)
+    excerpt = query_from_values(compute_features(pos[10:60], 30.0, "legs"), "legs")
+    assert [s.tolist() for s in q.sets] == [s.tolist() for s in excerpt.sets]
+    whole = query_from_motion(pos, "legs")
+    assert [s.tolist() for s in q.sets] != [s.tolist() for s in whole.sets]
+    for start, end in ((0, None), (None, 89)):
+        same = query_from_motion(pos, "legs", start_frame=start, end_frame=end)
+        assert [s.tolist() for s in same.sets] == [s.tolist() for s in whole.sets]
+    with pytest.raises(QueryError, match=r"^motion: frames 0\.\.90 outside its native frames 0\.\.89"):
+        query_from_motion(pos, "legs", end_frame=90)
+    with pytest.raises(QueryError, match=r"frames 50\.\.10 .*\(or start after end\)"):
+        query_from_motion(pos, "legs", start_frame=50, end_frame=10)
 
 
 def test_native_to_analysis_covers_the_native_range() -> None:

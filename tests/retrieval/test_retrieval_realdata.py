@@ -134,3 +134,16 @@ def test_query_from_motion_infers_the_body_map(db, mocap_dir) -> None:
     assert amc.name == "cmu_asfamc"
     hits = db.search(query_from_motion(motion, "legs"), exclude_clip=WALK)
     assert (hits["action_class"] == "walk").mean() > 0.5
+
+
+
+def test_query_from_motion_excerpt_of_a_file(db, mocap_dir) -> None:
+    """The thesis walk excerpt (native frames 3..51) from the file: the same as slicing the
+    Motion, m[3:52]."""
+    motion = wb.load_motion(mocap_dir / f"{WALK}.bvh")
+    q = query_from_motion(motion, "legs", start_frame=3, end_frame=51)
+    sliced = query_from_motion(motion.slice(3, 52), "legs")
+    assert [s.tolist() for s in q.sets] == [s.tolist() for s in sliced.sets]
+    assert [s.tolist() for s in q.sets] != [s.tolist() for s in query_from_motion(motion, "legs").sets]
+    with pytest.raises(wb.QueryError, match=rf"frames 3\.\.{motion.n_frames} outside"):
+        query_from_motion(motion, "legs", start_frame=3, end_frame=motion.n_frames)

@@ -63,7 +63,7 @@ from scipy.spatial.transform import Rotation
 
 from ..core.motion import Motion
 from ..core.skeleton import Skeleton
-from ..errors import MotionFileError
+from ..errors import MotionFileError, UnknownNameError
 
 DEFAULT_FPS = 120.0            # CMU (and HDM05) capture rate; AMC files carry no rate
 INCH_IN_METRES = 0.0254
@@ -159,7 +159,7 @@ class AsfSkeleton:
         try:
             return self.bones[self.bone_index[name]]
         except KeyError:
-            raise KeyError(f"no bone named {name!r} in {self.path}") from None
+            raise UnknownNameError(f"no bone named {name!r} in {self.path}") from None
 
     @cached_property
     def joint_bones(self) -> tuple[AsfBone | None, ...]:
@@ -598,8 +598,14 @@ def parse_amc(data: bytes | str, asf: AsfSkeleton, path: str = "<amc>", fps: flo
     """Parse AMC text (bytes or str) against ``asf``; ``path`` is used in messages and as source."""
     if fps is None:
         fps = DEFAULT_FPS
-    elif not (np.isfinite(fps) and fps > 0):
-        raise MotionFileError(path, None, f"fps must be a positive number, got {fps!r}")
+    else:
+        try:
+            rate = float(fps)
+        except (TypeError, ValueError):      # a path or text: say so, not "ufunc 'isfinite'"
+            rate = float("nan")
+        if not (np.isfinite(rate) and rate > 0):
+            raise MotionFileError(path, None, f"fps must be a positive number, got {fps!r}")
+        fps = rate
     if isinstance(data, str):
         data = data.encode("utf-8")
     if b"\x00" in data:

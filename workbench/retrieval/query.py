@@ -59,6 +59,7 @@ except ImportError:  # pragma: no cover - older pandas: the plain constructor
     _frame_from_blocks = None
 
 from ..core.body import ANALYSIS_FPS, ROLE_INDEX, ROLES, BodyMap, canonical_positions, resample_positions
+from ..core.geometry import excerpt_bounds
 from ..core.motion import Motion
 from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
 from .index import Query
@@ -435,6 +436,8 @@ def query_from_motion(
     feature_set: str | FeatureSet = "legs",
     fuzzy: bool = True,
     *,
+    start_frame: int | None = None,
+    end_frame: int | None = None,
     body_map: BodyMap | None = None,
     source: str | None = None,
     manifest: "Manifest | str | None" = None,
@@ -452,6 +455,13 @@ def query_from_motion(
         (F, len(ROLES), 3) float, Y-up, metres (at ``fps``, default ``analysis_fps``).
     feature_set : the feature set to query with, e.g. ``"legs"`` or ``"arms"``.
     fuzzy : apply the fuzzy rule (module doc).
+    start_frame, end_frame : the excerpt to query with, in the motion's NATIVE frames,
+        inclusive (as ``db.query_from_clip`` and hits tables count them; default: the whole
+        motion; for a position array, its rows). The same as passing
+        ``motion[start_frame:end_frame + 1]`` (a Motion slices like a list: ``m[a:b]`` is
+        frames ``a .. b - 1``). Features are computed on the excerpt alone, so near its ends
+        they can differ from a whole clip's; for a clip of the database,
+        ``db.query_from_clip`` slices the clip's stored features instead.
     body_map : how the motion's joints map to canonical roles; default: the manifest
         source named by ``source``, else the one inferred from the joint names
         (:func:`infer_body_map`).
@@ -465,6 +475,9 @@ def query_from_motion(
     -------
     A :class:`RetrievalQuery`; pass it to ``db.search``.
     """
+    if start_frame is not None or end_frame is not None:
+        s, e = excerpt_bounds(start_frame, end_frame, len(motion))
+        motion = motion[s:e + 1]
     fs = _resolve_set(feature_set, registry)
     pos = _motion_positions(motion, analysis_fps, body_map, source, manifest, fps)
     values = registry.compute_features(pos, analysis_fps, fs)
