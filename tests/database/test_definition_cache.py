@@ -15,7 +15,7 @@ import pytest
 
 import workbench as wb
 from workbench.core.roles import ROLE_INDEX
-from workbench.features import F1, DEFAULT_REGISTRY
+from workbench.features import DEFAULT_REGISTRY, F1
 from workbench.retrieval.cache import definition_key, feature_digest
 
 pytestmark = pytest.mark.realdata

@@ -169,3 +169,15 @@ def test_hand_written_sets_on_the_corpus(db) -> None:
         assert as_rows(hits) == reference_hits(db, "legs", q.sets, mode == "adaptive", exclude=WALK)
         counts[mode] = (len(hits), int((hits["action_class"] == "walk").sum()))
     print(f"\nhand-written passing-pose sets, (hits, walk hits) by mode: {counts}")
+
+
+def test_query_from_motion_excerpt_of_a_file(db, mocap_dir) -> None:
+    """The thesis walk excerpt (native frames 3..51) from the file: the same as slicing the
+    Motion, m[3:52]."""
+    motion = wb.load_motion(mocap_dir / f"{WALK}.bvh")
+    q = query_from_motion(motion, "legs", start_frame=3, end_frame=51)
+    sliced = query_from_motion(motion.slice(3, 52), "legs")
+    assert [s.tolist() for s in q.sets] == [s.tolist() for s in sliced.sets]
+    assert [s.tolist() for s in q.sets] != [s.tolist() for s in query_from_motion(motion, "legs").sets]
+    with pytest.raises(wb.QueryError, match=rf"frames 3\.\.{motion.n_frames} outside"):
+        query_from_motion(motion, "legs", start_frame=3, end_frame=motion.n_frames)

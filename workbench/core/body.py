@@ -14,12 +14,11 @@ from typing import Any, Mapping, Protocol
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..errors import BodyMapError
+from ..errors import BodyMapError, UnknownNameError
 from .geometry import facing_direction
 from .motion import Motion, resample_times
 from .roles import ANALYSIS_FPS, REQUIRED_ROLES, ROLE_FALLBACK, ROLE_INDEX, ROLES
 from .skeleton import Skeleton
-
 
 #: Length units a body map may be given in (metres per file unit); :func:`infer_unit` picks
 #: among them.
@@ -128,7 +127,7 @@ class BodyMap:
             try:
                 out[i] = names.index(joint)
             except ValueError:
-                raise KeyError(f"body map {self.name!r}: role {r!r} is mapped to joint {joint!r}, "
+                raise UnknownNameError(f"body map {self.name!r}: role {r!r} is mapped to joint {joint!r}, "
                                f"which the skeleton does not have") from None
         return out
 

@@ -30,11 +30,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import FeatureError, MotionError, QueryError
 from .clips import check_clip_starts, clip_medians
 from .roles import ANALYSIS_FPS, ROLE_INDEX, ROLES
 
 __all__ = ["BODY_UNITS", "BODY_UNIT_PAIRS", "analysis_to_native", "body_left", "body_unit", "body_unit_medians",
-           "body_unit_samples", "check_positions", "facing_direction", "femur_length", "hip_width", "humerus_length",
+           "body_unit_samples", "check_positions", "excerpt_bounds", "facing_direction", "femur_length", "hip_width", "humerus_length",
            "mean_facing_direction", "native_to_analysis", "shoulder_width"]
 
 _N_ROLES = len(ROLES)
@@ -54,15 +55,15 @@ def check_positions(pos: np.ndarray, fps: float = ANALYSIS_FPS) -> np.ndarray:
     """
     arr = np.asarray(pos)
     if arr.ndim != 3 or arr.shape[1] != _N_ROLES or arr.shape[2] != 3:
-        raise ValueError(
+        raise MotionError(
             f"pos: expected canonical positions of shape (frames, {_N_ROLES}, 3) "
             f"(roles in workbench.body.ROLES order), got shape {arr.shape}")
     if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
-        raise ValueError(f"pos: expected a float array, got dtype {arr.dtype}")
+        raise MotionError(f"pos: expected a float array, got dtype {arr.dtype}")
     if arr.dtype != np.float32:
         arr = arr.astype(np.float64, copy=False)
     if not (np.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps: expected a positive frame rate, got {fps!r}")
+        raise MotionError(f"fps: expected a positive frame rate, got {fps!r}")
     return arr
 
 
@@ -137,7 +138,7 @@ def body_unit_samples(coords: np.ndarray, kind: str) -> np.ndarray:
     try:
         pairs = BODY_UNIT_PAIRS[kind]
     except KeyError:
-        raise ValueError(f"unknown body unit {kind!r}; units are {sorted(BODY_UNIT_PAIRS)}") from None
+        raise FeatureError(f"unknown body unit {kind!r}; units are {sorted(BODY_UNIT_PAIRS)}") from None
     lengths = [_distance(coords[ROLE_INDEX[a]], coords[ROLE_INDEX[b]]) for a, b in pairs]
     return lengths[0] if len(lengths) == 1 else 0.5 * (lengths[0] + lengths[1])
 
@@ -213,6 +214,22 @@ def hip_width(pos: np.ndarray, clip_starts: np.ndarray | None = None) -> float |
 # ----------------------------------------------------------------------------------------
 # frame maps
 # ----------------------------------------------------------------------------------------
+def excerpt_bounds(start_frame: int | None, end_frame: int | None, n_frames: int,
+                   what: str = "motion") -> tuple[int, int]:
+    """Native frames ``(start, end)``, inclusive, of an excerpt of ``n_frames`` frames.
+
+    ``None`` means the first (``start_frame``) or the last (``end_frame``) frame. Raises
+    :class:`~workbench.errors.QueryError` naming ``what`` when the range is outside
+    ``0 .. n_frames - 1`` or starts after it ends.
+    """
+    s = 0 if start_frame is None else int(start_frame)
+    e = n_frames - 1 if end_frame is None else int(end_frame)
+    if not 0 <= s <= e < n_frames:
+        raise QueryError(f"{what}: frames {s}..{e} outside its native frames 0..{n_frames - 1} "
+                         "(or start after end)")
+    return s, e
+
+
 def native_to_analysis(start: int, end: int, native_fps: float, analysis_fps: float,
                        n_analysis: int) -> tuple[int, int]:
     """Analysis frames ``a .. b`` (inclusive) overlapping native frames ``start .. end`` (inclusive).
@@ -254,10 +271,10 @@ def analysis_to_native(
     start_native, end_native : (K,) int64, end inclusive.
     """
     if not analysis_fps > 0:
-        raise ValueError(f"analysis_fps = {analysis_fps}: must be > 0")
+        raise MotionError(f"analysis_fps = {analysis_fps}: must be > 0")
     nfps = np.asarray(native_fps, dtype=np.float64)
     if np.any(~(nfps > 0)):
-        raise ValueError(f"native_fps: every frame rate must be > 0, got {np.unique(nfps[~(nfps > 0)])}")
+        raise MotionError(f"native_fps: every frame rate must be > 0, got {np.unique(nfps[~(nfps > 0)])}")
     s = np.asarray(start, dtype=np.float64)
     e = np.asarray(end, dtype=np.float64)
     ratio = nfps / float(analysis_fps)

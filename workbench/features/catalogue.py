@@ -55,6 +55,7 @@ import numpy as np
 
 from ..core.body import ANALYSIS_FPS, ROLES
 from ..core.geometry import BODY_UNIT_PAIRS
+from ..errors import FeatureError, UnknownNameError
 from .context import PoseContext, as_context
 from .hysteresis import hysteresis, ternary_hysteresis
 from .registry import DEFAULT_REGISTRY
@@ -112,7 +113,7 @@ def _mirror_name(name: str) -> str:
     if name in _TWIN_NAMES:
         return _TWIN_NAMES[name]
     if not name.startswith("right_"):
-        raise ValueError(f"feature {name!r}: only right_* features and F1, F3 have a generated left twin")
+        raise FeatureError(f"feature {name!r}: only right_* features and F1, F3 have a generated left twin")
     return "left_" + name[len("right_"):]
 
 
@@ -158,15 +159,15 @@ class FeatureDef:
     def __post_init__(self) -> None:
         rel = self.kind
         if len(self.roles) != rel.n_roles or any(r not in ROLES for r in self.roles):
-            raise ValueError(f"feature {self.name!r}: relation {self.relation!r} takes {rel.n_roles} roles, "
+            raise FeatureError(f"feature {self.name!r}: relation {self.relation!r} takes {rel.n_roles} roles, "
                              f"got {self.roles}")
         if self.unit not in _MEASURE_UNITS[rel.measure]:
-            raise ValueError(f"feature {self.name!r}: a {rel.measure} relation takes units "
+            raise FeatureError(f"feature {self.name!r}: a {rel.measure} relation takes units "
                              f"{_MEASURE_UNITS[rel.measure]}, got {self.unit!r}")
         if (self.window is not None) != rel.windowed:
-            raise ValueError(f"feature {self.name!r}: window must be given exactly for rate relations")
+            raise FeatureError(f"feature {self.name!r}: window must be given exactly for rate relations")
         if self.on == self.off or self.values not in ((0, 1), (0, 1, 2)) or self.source not in _SOURCES:
-            raise ValueError(f"feature {self.name!r}: need on != off, values (0, 1) or (0, 1, 2) and a known source")
+            raise FeatureError(f"feature {self.name!r}: need on != off, values (0, 1) or (0, 1, 2) and a known source")
 
     @property
     def kind(self) -> Relation:
@@ -174,7 +175,7 @@ class FeatureDef:
         try:
             return RELATIONS[self.relation]
         except KeyError:
-            raise ValueError(f"feature {self.name!r}: unknown relation {self.relation!r}; "
+            raise FeatureError(f"feature {self.name!r}: unknown relation {self.relation!r}; "
                              f"relations are {sorted(RELATIONS)}") from None
 
     @property
@@ -216,9 +217,9 @@ class FeatureDef:
         if self.ternary:
             return
         if self.on_above and not on >= off:
-            raise ValueError(f"{self.name}: need on >= off (ON above on, OFF below off), got on={on}, off={off}")
+            raise FeatureError(f"{self.name}: need on >= off (ON above on, OFF below off), got on={on}, off={off}")
         if not self.on_above and not on <= off:
-            raise ValueError(f"{self.name}: need on <= off (ON below on, OFF above off), got on={on}, off={off}")
+            raise FeatureError(f"{self.name}: need on <= off (ON below on, OFF above off), got on={on}, off={off}")
 
     def evaluate(self, ctx: PoseContext, on: float, off: float, window: int | None = None) -> np.ndarray:
         """(F,) int8 feature values on ``ctx`` with thresholds ``on``/``off`` in :attr:`unit`.
@@ -254,7 +255,7 @@ class FeatureDef:
     def _unit_kind(self) -> str:
         kind = UNITS[self.unit]
         if kind is None:
-            raise ValueError(f"feature {self.name!r}: {self.unit!r} thresholds have no body unit")
+            raise FeatureError(f"feature {self.name!r}: {self.unit!r} thresholds have no body unit")
         return kind
 
 
@@ -372,7 +373,7 @@ def feature_definition(name: str) -> FeatureDef:
     try:
         return _DEFINITIONS[name]
     except KeyError:
-        raise KeyError(f"no built-in feature {name!r}; built-ins are {list(_DEFINITIONS)}") from None
+        raise UnknownNameError(f"no built-in feature {name!r}; built-ins are {list(_DEFINITIONS)}") from None
 
 
 # ----------------------------------------------------------------------------------------

@@ -41,6 +41,7 @@ from ..core.geometry import (
     humerus_length,
     shoulder_width,
 )
+from ..errors import BodyMapError, FeatureError
 
 __all__ = [
     "PoseContext",
@@ -109,7 +110,7 @@ def centred_velocity(x: np.ndarray, fps: float, window: int = 5,
     velocity of its slice alone.
     """
     if window < 3 or window % 2 == 0:
-        raise ValueError(f"window: expected an odd number of frames >= 3, got {window!r}")
+        raise FeatureError(f"window: expected an odd number of frames >= 3, got {window!r}")
     n = x.shape[-1]
     h = window // 2
     starts = check_clip_starts(clip_starts, n)
@@ -192,7 +193,7 @@ class PoseContext:
         try:
             return self.coords[ROLE_INDEX[role]]
         except KeyError:
-            raise ValueError(f"unknown role {role!r}; roles are {ROLES}") from None
+            raise BodyMapError(f"unknown role {role!r}; roles are {ROLES}") from None
 
     def rel(self, role: str, origin: str) -> np.ndarray:
         """(3, F) vector from ``origin`` to ``role``, metres (a new array each call: caching
@@ -257,7 +258,7 @@ class PoseContext:
         "shoulder_width", "hip_width"; metres. A float for a one-clip context (NaN for an
         empty one), else (C,) float64, one per clip."""
         if kind not in BODY_UNITS:
-            raise ValueError(f"unknown body unit {kind!r}; units are {sorted(BODY_UNITS)}")
+            raise FeatureError(f"unknown body unit {kind!r}; units are {sorted(BODY_UNITS)}")
         if self.n_clips <= 1:
             values = self._clip_unit(kind)
             return float(values[0]) if values.size else float("nan")
@@ -343,10 +344,10 @@ def as_context(pos: np.ndarray, fps: float, ctx: PoseContext | None,
         return PoseContext(pos, fps, clip_starts)
     n = np.shape(pos)[0] if pos is not None else ctx.n_frames
     if n != ctx.n_frames or float(fps) != ctx.fps:
-        raise ValueError(
+        raise FeatureError(
             f"ctx describes {ctx.n_frames} frames at {ctx.fps} fps, but pos has {n} frames at {fps} fps")
     if clip_starts is not None and not ctx.same_clips(clip_starts):
-        raise ValueError(f"ctx describes {ctx.n_clips} clip(s) starting at other rows than clip_starts")
+        raise FeatureError(f"ctx describes {ctx.n_clips} clip(s) starting at other rows than clip_starts")
     return ctx
 
 
@@ -355,5 +356,5 @@ def roles_exist(roles: Sequence[str], what: str) -> tuple[str, ...]:
     roles = tuple(roles)
     unknown = [r for r in roles if r not in ROLE_INDEX]
     if unknown:
-        raise ValueError(f"{what}: unknown role(s) {unknown}; roles are {ROLES}")
+        raise BodyMapError(f"{what}: unknown role(s) {unknown}; roles are {ROLES}")
     return roles

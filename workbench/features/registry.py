@@ -48,6 +48,7 @@ import numpy as np
 
 from ..core.body import ANALYSIS_FPS, ROLES
 from ..core.clips import check_clip_starts
+from ..errors import FeatureError, UnknownNameError, WrongTypeError
 from .context import PoseContext, check_positions, roles_exist
 
 __all__ = [
@@ -86,7 +87,7 @@ def _accepts_ctx(fn: FeatureFunction) -> bool:
 def _check_values(values: Sequence[int], name: str) -> tuple[int, ...]:
     vals = tuple(int(v) for v in values)
     if len(vals) < 2 or vals != tuple(range(len(vals))) or len(vals) > 127:
-        raise ValueError(
+        raise FeatureError(
             f"feature {name!r}: values must be 0, 1, ..., k-1 with 2 <= k <= 127 "
             f"(e.g. (0, 1) or (0, 1, 2)), got {tuple(values)!r}")
     return vals
@@ -94,7 +95,7 @@ def _check_values(values: Sequence[int], name: str) -> tuple[int, ...]:
 
 def _check_name(name: str, what: str) -> str:
     if not isinstance(name, str) or not name or name != name.strip() or any(c.isspace() for c in name):
-        raise ValueError(f"{what} name must be a non-empty string without spaces, got {name!r}")
+        raise FeatureError(f"{what} name must be a non-empty string without spaces, got {name!r}")
     return name
 
 
@@ -209,9 +210,9 @@ class FeatureRegistry:
 
         def decorate(func: FeatureFunction) -> FeatureFunction:
             if not callable(func):
-                raise TypeError(f"feature {name!r}: fn must be callable, got {type(func).__name__}")
+                raise WrongTypeError(f"feature {name!r}: fn must be callable, got {type(func).__name__}")
             if name in self._features and not replace:
-                raise ValueError(f"feature {name!r} is already registered; pass replace=True to replace it")
+                raise FeatureError(f"feature {name!r} is already registered; pass replace=True to replace it")
             self._features[name] = FeatureSpec(
                 name=name, fn=func, joints=joints, values=vals,
                 description=str(description), uses_context=_accepts_ctx(func),
@@ -226,7 +227,7 @@ class FeatureRegistry:
         try:
             return self._features[name]
         except KeyError:
-            raise KeyError(f"unknown feature {name!r}; registered: {sorted(self._features)}") from None
+            raise UnknownNameError(f"unknown feature {name!r}; registered: {sorted(self._features)}") from None
 
     def feature_names(self) -> list[str]:
         """All feature names in registration order."""
@@ -254,20 +255,20 @@ class FeatureRegistry:
         """
         _check_name(name, "feature set")
         if isinstance(feature_names, str):
-            raise TypeError(f"feature set {name!r}: feature_names must be a list of names, not a string")
+            raise WrongTypeError(f"feature set {name!r}: feature_names must be a list of names, not a string")
         names = tuple(feature_names)
         if not names:
-            raise ValueError(f"feature set {name!r}: needs at least one feature")
+            raise FeatureError(f"feature set {name!r}: needs at least one feature")
         if len(set(names)) != len(names):
             dup = sorted({n for n in names if names.count(n) > 1})
-            raise ValueError(f"feature set {name!r}: duplicate feature(s) {dup}")
+            raise FeatureError(f"feature set {name!r}: duplicate feature(s) {dup}")
         specs = [self.feature(n) for n in names]
         if joints is None:
             joint_roles = _in_role_order(j for s in specs for j in s.joints)
         else:
             joint_roles = _in_role_order(roles_exist(joints, f"feature set {name!r}: joints"))
         if name in self._sets and not replace:
-            raise ValueError(f"feature set {name!r} is already registered; pass replace=True to replace it")
+            raise FeatureError(f"feature set {name!r} is already registered; pass replace=True to replace it")
         fs = FeatureSet(name=name, features=names, joints=joint_roles,
                         cardinalities=tuple(s.cardinality for s in specs), description=str(description))
         self._sets[name] = fs
@@ -285,7 +286,7 @@ class FeatureRegistry:
         try:
             return self._sets[name]
         except KeyError:
-            raise KeyError(f"unknown feature set {name!r}; registered: {list(self._sets)}") from None
+            raise UnknownNameError(f"unknown feature set {name!r}; registered: {list(self._sets)}") from None
 
     # --- evaluation ----------------------------------------------------------------
     def compute_features(
@@ -351,14 +352,14 @@ def _checked_column(col, spec: FeatureSpec, n: int) -> np.ndarray:
     """Validate one feature's output: shape (F,), integers within the declared values."""
     arr = np.asarray(col)
     if arr.shape != (n,):
-        raise ValueError(f"feature {spec.name!r} returned shape {arr.shape}, expected ({n},)")
+        raise FeatureError(f"feature {spec.name!r} returned shape {arr.shape}, expected ({n},)")
     if not (np.issubdtype(arr.dtype, np.integer) or arr.dtype == np.bool_):
-        raise ValueError(f"feature {spec.name!r} returned dtype {arr.dtype}, expected integers")
+        raise FeatureError(f"feature {spec.name!r} returned dtype {arr.dtype}, expected integers")
     # Values are 0..k-1, so the range check is exact.
     lo, hi = arr.min(), arr.max()
     if lo < 0 or hi >= spec.cardinality:
         bad = int(np.flatnonzero((arr < 0) | (arr >= spec.cardinality))[0])
-        raise ValueError(
+        raise FeatureError(
             f"feature {spec.name!r} returned {int(arr[bad])} at frame {bad}, "
             f"outside its declared values {spec.values}")
     return arr

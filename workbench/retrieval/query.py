@@ -105,12 +105,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from ..errors import MotionError, QueryError, TableError
+
 try:  # pandas >= 3: a DataFrame from ready-made column blocks, without per-column inference
     from pandas.api.internals import create_dataframe_from_blocks as _frame_from_blocks
 except ImportError:  # pragma: no cover - older pandas: the plain constructor
     _frame_from_blocks = None
 
 from ..core.body import ANALYSIS_FPS, ROLE_INDEX, ROLES, BodyMap, canonical_positions, resample_positions
+from ..core.geometry import excerpt_bounds
 from ..core.motion import Motion
 from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
 from .index import Query
@@ -181,9 +184,9 @@ def smooth_runs(
     lengths = np.asarray(lengths, dtype=np.int64).reshape(-1)
     clip_index = np.asarray(clip_index, dtype=np.int64).reshape(-1)
     if not (codes.size == lengths.size == clip_index.size):
-        raise ValueError(f"codes, lengths, clip_index: lengths {codes.size}, {lengths.size}, {clip_index.size} differ")
+        raise TableError(f"codes, lengths, clip_index: lengths {codes.size}, {lengths.size}, {clip_index.size} differ")
     if clip_index.size and np.any(np.diff(clip_index) < 0):
-        raise ValueError("clip_index: rows must be ordered by clip")
+        raise TableError("clip_index: rows must be ordered by clip")
     kept = np.flatnonzero(lengths > int(min_frames))
     if kept.size == 0:
         empty = np.zeros(0, dtype=np.int64)
@@ -238,7 +241,7 @@ def smooth_segments(
     keep = names if features is None else [str(f) for f in features]
     unknown = [f for f in keep if f not in names]
     if unknown or not keep:
-        raise ValueError(f"features: {unknown or keep} not a non-empty subset of {names}")
+        raise TableError(f"features: {unknown or keep} not a non-empty subset of {names}")
     sub_card = card[[names.index(f) for f in keep]]
     clip_codes, clip_ids = pd.factorize(segments["clip_id"].astype(str), sort=False)
     clip_codes = clip_codes.astype(np.int64)
@@ -291,7 +294,7 @@ def fuzzy_mode(fuzzy: object) -> str:
         return "exact"
     if isinstance(fuzzy, str) and fuzzy in FUZZY_MODES:
         return fuzzy
-    raise ValueError(f"fuzzy={fuzzy!r}: expected one of {list(FUZZY_MODES)} (or True = 'transitions', "
+    raise QueryError(f"fuzzy={fuzzy!r}: expected one of {list(FUZZY_MODES)} (or True = 'transitions', "
                      "False = 'exact')")
 
 
@@ -377,16 +380,16 @@ def _kept_features(fs: FeatureSet, mask: object) -> list[str]:
     for m in items:
         if isinstance(m, str):
             if m not in fs.features:
-                raise ValueError(f"mask: {m!r} is not a feature of set {fs.name!r} ({list(fs.features)})")
+                raise QueryError(f"mask: {m!r} is not a feature of set {fs.name!r} ({list(fs.features)})")
             masked.add(m)
         else:
             j = int(m)
             if not 0 <= j < len(fs.features):
-                raise ValueError(f"mask: feature index {j} outside 0..{len(fs.features) - 1} of set {fs.name!r}")
+                raise QueryError(f"mask: feature index {j} outside 0..{len(fs.features) - 1} of set {fs.name!r}")
             masked.add(fs.features[j])
     kept = [f for f in fs.features if f not in masked]
     if not kept:
-        raise ValueError(f"mask: masks every feature of set {fs.name!r}; nothing left to match")
+        raise QueryError(f"mask: masks every feature of set {fs.name!r}; nothing left to match")
     return kept
 
 
@@ -464,7 +467,7 @@ def query_from_values(
     fs = _resolve_set(feature_set, registry)
     vals = np.asarray(values)
     if vals.ndim != 2 or vals.shape[1] != len(fs.features) or vals.shape[0] == 0:
-        raise ValueError(f"values: expected shape (frames >= 1, {len(fs.features)}) for set {fs.name!r}, got {vals.shape}")
+        raise QueryError(f"values: expected shape (frames >= 1, {len(fs.features)}) for set {fs.name!r}, got {vals.shape}")
     kept = _kept_features(fs, mask)
     masked = tuple(f for f in fs.features if f not in kept)
     cols = [fs.features.index(f) for f in kept]
@@ -474,10 +477,10 @@ def query_from_values(
     starts, ends = run_lengths(codes)
     mf = (FUZZY_MIN_FRAMES if min_frames is None else int(min_frames)) if mode != "exact" else 0
     if mf < 0:
-        raise ValueError(f"min_frames = {mf}: must be >= 0")
+        raise QueryError(f"min_frames = {mf}: must be >= 0")
     first, last, gcode, kept_sets = derive_sets(codes[starts], ends - starts + 1, mf)
     if gcode.size == 0:
-        raise ValueError(f"query ({description or 'motion'}, set {fs.name!r}): every segment lasts <= {mf} "
+        raise QueryError(f"query ({description or 'motion'}, set {fs.name!r}): every segment lasts <= {mf} "
                          "analysis frames, nothing stable to search for; use a longer excerpt or fuzzy='exact'")
     seg = pd.DataFrame({"seg_no": np.arange(gcode.size), "start_frame": starts[first], "end_frame": ends[last]})
     seg["frames"] = seg["end_frame"] - seg["start_frame"] + 1
@@ -525,7 +528,7 @@ def query_from_sets(
     """
     mode = fuzzy_mode(fuzzy)
     if mode not in ("sets", "adaptive"):
-        raise ValueError(f"fuzzy={fuzzy!r}: given sets are matched as 'sets' or 'adaptive'")
+        raise QueryError(f"fuzzy={fuzzy!r}: given sets are matched as 'sets' or 'adaptive'")
     fs = _resolve_set(feature_set, registry)
     q = Query.from_vectors(list(vectors), fs.cardinalities, fs.features, fs.name)
     return RetrievalQuery(q.sets, fs.cardinalities, fs.features, fs.name, min_frames=0, fuzzy=mode,
@@ -616,7 +619,7 @@ def _motion_positions(
         return canonical_positions(motion, body_map, fps=analysis_fps)
     pos = np.asarray(motion)
     if pos.ndim != 3 or pos.shape[1:] != (len(ROLES), 3):
-        raise ValueError(f"motion: expected a Motion or canonical positions (frames, {len(ROLES)}, 3) "
+        raise MotionError(f"motion: expected a Motion or canonical positions (frames, {len(ROLES)}, 3) "
                          f"(roles in workbench.body.ROLES order), got {type(motion).__name__} of shape {pos.shape}")
     if fps is not None and abs(float(fps) - analysis_fps) > 1e-9:
         pos = resample_positions(pos.astype(np.float64), float(fps), analysis_fps)
@@ -628,6 +631,8 @@ def query_from_motion(
     feature_set: str | FeatureSet = "legs",
     fuzzy: FuzzyArg = "transitions",
     *,
+    start_frame: int | None = None,
+    end_frame: int | None = None,
     body_map: BodyMap | None = None,
     source: str | None = None,
     manifest: "Manifest | str | None" = None,
@@ -646,6 +651,13 @@ def query_from_motion(
     feature_set : the feature set to query with, e.g. ``"legs"`` or ``"arms"``.
     fuzzy : the mode (module doc; :func:`query_from_values`): ``"transitions"`` (or True;
         default), ``"sets"`` (the thesis's), ``"adaptive"``, ``"exact"`` (or False).
+    start_frame, end_frame : the excerpt to query with, in the motion's NATIVE frames,
+        inclusive (as ``db.query_from_clip`` and hits tables count them; default: the whole
+        motion; for a position array, its rows). The same as passing
+        ``motion[start_frame:end_frame + 1]`` (a Motion slices like a list: ``m[a:b]`` is
+        frames ``a .. b - 1``). Features are computed on the excerpt alone, so near its ends
+        they can differ from a whole clip's; for a clip of the database,
+        ``db.query_from_clip`` slices the clip's stored features instead.
     body_map : how the motion's joints map to canonical roles; default: the manifest
         source named by ``source``, else the one inferred from the joint names
         (:func:`infer_body_map`).
@@ -659,6 +671,9 @@ def query_from_motion(
     -------
     A :class:`RetrievalQuery`; pass it to ``db.search``.
     """
+    if start_frame is not None or end_frame is not None:
+        s, e = excerpt_bounds(start_frame, end_frame, len(motion))
+        motion = motion[s:e + 1]
     fs = _resolve_set(feature_set, registry)
     pos = _motion_positions(motion, analysis_fps, body_map, source, manifest, fps)
     values = registry.compute_features(pos, analysis_fps, fs)
