@@ -52,6 +52,9 @@ _LAZY = {
     "RetrievalQuery": "retrieval.query",
     "infer_body_map": "retrieval.query",
     "mirror": "ops.mirror",
+    "assemble": "ops.batch",
+    "AssemblyBatch": "ops.batch",
+    "naturalness": "eval.naturalness",
 }
 
 

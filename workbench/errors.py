@@ -88,3 +88,7 @@ class BuildError(DatabaseError):
 
 class FetchError(WorkbenchError, RuntimeError):
     """The fetch cannot start (unknown source, no such mirror, destination not writable)."""
+
+
+class AssemblyError(WorkbenchError, ValueError):
+    """A partial-figure assembly that cannot be made (other rig, other segment sequence, ...)."""

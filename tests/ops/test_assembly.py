@@ -1,0 +1,155 @@
+"""Partial-figure assembly on synthetic motions (issue 10 acceptance, unit part).
+
+Oracles are independent of the code under test: segment knots themselves, ``numpy.unwrap``
+and plain moments of the input angles, scipy's rotations for positions.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from workbench.core.motion import Motion
+from workbench.core.skeleton import Skeleton
+from workbench.ops.adjust import adjust_statistics
+from workbench.ops.align import bezier_sample
+from workbench.ops.assemble import assemble_motions, subtree_mask
+from workbench.ops.correspond import correspond
+from workbench.eval.naturalness import frame_steps_deg
+
+ROT = ("Zrotation", "Xrotation", "Yrotation")
+
+
+def _skeleton() -> Skeleton:
+    # root -> spine -> (arm: shoulder -> elbow -> wrist) and (leg: hip -> knee)
+    parents = [-1, 0, 1, 2, 3, 0, 5]
+    offsets = np.array([[0, 90, 0], [0, 10, 0], [15, 20, 0], [25, 0, 0], [25, 0, 0], [8, -8, 0], [0, -40, 0]], float)
+    channels = [("Xposition", "Yposition", "Zposition") + ROT] + [ROT] * 6
+    return Skeleton(("root", "spine", "shoulder", "elbow", "wrist", "hip", "knee"), np.array(parents), offsets,
+                    tuple(channels))
+
+
+def _motion(n: int, seed: int, fps: float = 30.0, amplitude: float = 40.0) -> Motion:
+    sk = _skeleton()
+    rng = np.random.default_rng(seed)
+    t = np.arange(n)[:, None, None] / fps
+    phase = rng.uniform(0, 2 * np.pi, (1, sk.n_joints, 3))
+    freq = rng.uniform(0.3, 1.2, (1, sk.n_joints, 3))
+    euler = amplitude * np.sin(2 * np.pi * freq * t + phase) + rng.uniform(-30, 30, (1, sk.n_joints, 3))
+    trans = np.broadcast_to(sk.offsets, (n, sk.n_joints, 3)).copy()
+    trans[:, 0] = [0, 90, 0] + np.c_[np.arange(n) * 1.5, np.zeros(n), np.zeros(n)]
+    return Motion.from_euler(sk, euler, trans, fps)
+
+
+def _same_rotations(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest angle (rad) between corresponding rotations (sign of q ignored)."""
+    dot = np.abs(np.sum(a * b, axis=-1))
+    return float(np.max(2 * np.arccos(np.clip(dot, 0, 1))))
+
+
+def test_segment_borders_map_to_segment_borders_exactly() -> None:
+    base = np.array([12, 19, 40, 41, 77, 90])
+    donor = np.array([300, 330, 351, 400, 402, 470])          # 120 fps donor, 30 fps base
+    for smooth in (False, True):
+        c = correspond(base, donor, 30.0, 120.0, trim=False)
+        pos = c.time_map(smooth=smooth)
+        assert pos.shape == (90 - 12 + 1,)
+        assert pos[base - 12].tolist() == donor.astype(float).tolist()
+        assert np.all(np.diff(pos) >= 0)          # monotone: time runs forward
+        assert c.borders.tolist() == (base[1:-1] - 12).tolist()
+
+
+def test_long_outer_segments_are_trimmed_to_the_base_and_reported() -> None:
+    c = correspond(np.array([0, 10, 20, 30]), np.array([0, 200, 220, 600]), 30.0, 60.0)
+    # the base's first/last segments last 10 frames at 30 fps = 20 donor frames at 60 fps
+    assert c.donor_knots.tolist() == [180.0, 200.0, 220.0, 240.0]
+    assert c.trimmed_start_s == pytest.approx(180 / 60) and c.trimmed_end_s == pytest.approx(360 / 60)
+    assert "trimmed" in c.note()
+    with pytest.raises(ValueError, match="segments"):
+        correspond(np.array([0, 10, 20]), np.array([0, 5, 9, 12]), 30.0, 30.0)
+
+
+def test_bezier_passes_through_every_frame() -> None:
+    v = np.random.default_rng(1).normal(size=(20, 2, 3))
+    assert np.array_equal(bezier_sample(v, np.arange(20.0)), v)
+    mid = bezier_sample(v, np.array([4.5]))[0]
+    # Catmull-Rom midpoint: (-P3 + 9 P4 + 9 P5 - P6) / 16
+    assert np.allclose(mid, (-v[3] + 9 * v[4] + 9 * v[5] - v[6]) / 16)
+
+
+@pytest.mark.parametrize("method", ["bezier", "slerp"])
+@pytest.mark.parametrize("adjust", [False, True])
+def test_donor_equal_to_base_reproduces_the_base(method: str, adjust: bool) -> None:
+    m = _motion(90, seed=3)
+    knots = np.array([5, 20, 33, 60, 80])
+    c = correspond(knots, knots, m.fps, m.fps)
+    arm = np.flatnonzero(subtree_mask(m.parents, [2]))
+    out = assemble_motions(m, m, c, arm, np.array([2]), method, adjust)
+    assert out.n_frames == 76
+    assert _same_rotations(out.rotations, m.rotations[5:81]) < 1e-6
+    assert np.allclose(out.global_positions(), m.global_positions()[5:81], atol=1e-6)
+
+
+def test_adjusted_critical_joint_has_the_base_statistics_and_the_donor_shape() -> None:
+    base, donor = _motion(80, seed=4), _motion(80, seed=5, amplitude=70)
+    knots = np.array([0, 20, 45, 79])
+    c = correspond(knots, knots, 30.0, 30.0)                  # identity time map: aligned donor = donor
+    arm = np.flatnonzero(subtree_mask(base.parents, [2]))
+    out = assemble_motions(base, donor, c, arm, np.array([2]), "bezier", adjust=True)
+    got = np.unwrap(out.euler_angles(2), period=360, axis=0)
+    q = np.unwrap(base.euler_angles(2), period=360, axis=0)
+    r = np.unwrap(donor.euler_angles(2), period=360, axis=0)
+    assert np.allclose(got.mean(axis=0), q.mean(axis=0), atol=1e-6)
+    assert np.allclose(got.std(axis=0), q.std(axis=0), atol=1e-6)
+    for k in range(3):
+        assert np.corrcoef(got[:, k], r[:, k])[0, 1] > 0.999
+    # the rest of the figure is the donor's, the rest of the body the base's
+    assert np.allclose(out.euler_angles(3), np.unwrap(donor.euler_angles(3), period=360, axis=0), atol=1e-9)
+    assert np.allclose(out.euler_angles(5), base.euler_angles(5), atol=1e-9)
+    assert np.allclose(out.translations, base.translations)
+
+
+def test_constant_donor_axis_does_not_divide_by_zero() -> None:
+    r = np.zeros((50, 3))
+    r[:, 1] = np.linspace(0, 10, 50)
+    q = np.random.default_rng(6).normal(20, 5, (50, 3))
+    with np.errstate(all="raise"):
+        s = adjust_statistics(r, q)
+    assert np.all(np.isfinite(s))
+    assert np.allclose(s[:, [0, 2]], q[:, [0, 2]].mean(axis=0))       # no variation: the base's mean
+    assert s[:, 1].std() == pytest.approx(q[:, 1].std())
+
+
+def test_wrap_around_180_creates_no_spike() -> None:
+    m = _motion(60, seed=7, amplitude=5)
+    euler = m.euler_angles()
+    # the shoulder's first axis sweeps through +-180 deg, written wrapped, as files do
+    euler[:, 2, 0] = (170 + np.arange(60) * 0.7 + 180) % 360 - 180
+    wrapped = Motion.from_euler(m.skeleton, euler, m.translations, m.fps)
+    donor = Motion.from_euler(m.skeleton, np.roll(euler, 7, axis=0), m.translations, m.fps)
+    knots = np.array([0, 10, 30, 59])
+    out = assemble_motions(wrapped, donor, correspond(knots, np.array([0, 14, 28, 59]), 30.0, 30.0),
+                           np.array([2, 3, 4]), np.array([2]), "bezier", adjust=True)
+    steps = frame_steps_deg(out, np.array([2]))
+    sources = max(frame_steps_deg(wrapped, np.array([2])).max(), frame_steps_deg(donor, np.array([2])).max())
+    assert steps.max() < 3 * sources            # a wrap would make a ~360 deg swing somewhere
+    assert np.all(np.isfinite(out.euler_angles()))
+
+
+def test_other_rig_is_refused_with_a_clear_message() -> None:
+    m = _motion(30, seed=8)
+    sk = m.skeleton
+    other = Skeleton(tuple(n + "_x" for n in sk.joint_names), sk.parents, sk.offsets, sk.channels)
+    donor = Motion.from_euler(other, m.euler_angles(), m.translations, m.fps)
+    from workbench.errors import AssemblyError, WorkbenchError
+
+    with pytest.raises(AssemblyError, match="different rigs"):
+        assemble_motions(m, donor, correspond(np.array([0, 29]), np.array([0, 29]), 30.0, 30.0),
+                         np.array([2]), np.array([2]))
+    assert issubclass(AssemblyError, WorkbenchError)
+
+
+def test_rotation_oracle_agrees_with_scipy() -> None:
+    m = _motion(5, seed=9)
+    ref = Rotation.from_euler("ZXY", m.euler_angles(2), degrees=True).as_quat()
+    assert _same_rotations(m.rotations[:, 2], ref) < 1e-6

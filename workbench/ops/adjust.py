@@ -1,0 +1,51 @@
+"""Statistical adjustment of the critical joint (thesis section 3.2.2).
+
+Per axis ``x, y, z`` of the critical joint's orientation, with the base (the thesis's query
+motion) as ``Q`` and the aligned donor (the retrieved motion) as ``R``::
+
+    S_i = (R_i - M_R) / sigma_R * sigma_Q + M_Q
+
+so the result keeps the donor's local variation with the base's mean and spread. Angles are
+unwrapped first (a +-180 deg wrap would otherwise wreck both statistics).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .align import unwrap_degrees
+
+SIGMA_EPS_DEG = 1e-9
+
+
+def adjust_statistics(donor_angles: np.ndarray, base_angles: np.ndarray, eps: float = SIGMA_EPS_DEG,
+                      unwrap: bool = True) -> np.ndarray:
+    """Adjusted angles ``S`` (same shape as ``donor_angles``), statistics over axis 0 (frames).
+
+    Args:
+        donor_angles: ``R``, ``(F, ...)`` degrees (e.g. ``(F, 3)`` one joint, ``(F, J, 3)``).
+        base_angles: ``Q``, ``(F', ...)`` degrees, the same trailing shape (``F'`` may differ).
+        eps: where ``sigma_R <= eps`` (a constant donor axis) the donor has no variation to
+            scale: ``S = M_Q`` plus the (constant) donor, i.e. the base's mean, with no
+            division.
+
+        unwrap: unwrap both along frames first (``False``: they already are).
+
+    Standard deviations are population ones (ddof 0).
+    """
+    r = unwrap_degrees(donor_angles) if unwrap else np.asarray(donor_angles, dtype=np.float64)
+    q = unwrap_degrees(base_angles) if unwrap else np.asarray(base_angles, dtype=np.float64)
+    if r.shape[1:] != q.shape[1:]:
+        raise ValueError(f"donor angles {r.shape} and base angles {q.shape} differ beyond the frame axis")
+    m_r, s_r = _mean_std(r)
+    m_q, s_q = _mean_std(q)
+    flat = s_r <= eps
+    scale = np.where(flat, 0.0, s_q / np.where(flat, 1.0, s_r))
+    return (r - m_r) * scale + m_q
+
+
+def _mean_std(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and population standard deviation over axis 0 (two passes, fewer calls than
+    ``np.mean`` + ``np.std``: this runs once per assembly)."""
+    m = np.add.reduce(x, axis=0) / x.shape[0]
+    dev = x - m
+    return m, np.sqrt(np.add.reduce(dev * dev, axis=0) / x.shape[0])
