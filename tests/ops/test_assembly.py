@@ -153,3 +153,18 @@ def test_rotation_oracle_agrees_with_scipy() -> None:
     m = _motion(5, seed=9)
     ref = Rotation.from_euler("ZXY", m.euler_angles(2), degrees=True).as_quat()
     assert _same_rotations(m.rotations[:, 2], ref) < 1e-6
+
+
+def test_rotation_vector_adjustment_has_the_base_statistics() -> None:
+    from workbench.ops.adjust import adjust_rotations
+
+    base, donor = _motion(70, seed=10), _motion(70, seed=11, amplitude=60)
+    out = adjust_rotations(donor.rotations[:, [2, 3]], base.rotations[:, [2, 3]])
+    for k, j in enumerate((2, 3)):
+        rb, ro, rd = (Rotation.from_quat(x) for x in (base.rotations[:, j], out[:, k], donor.rotations[:, j]))
+        vb = (rb.mean().inv() * rb).as_rotvec()
+        vo = (rb.mean().inv() * ro).as_rotvec()
+        vd = (rd.mean().inv() * rd).as_rotvec()
+        assert np.allclose(vo.mean(axis=0), vb.mean(axis=0), atol=1e-6)
+        assert np.allclose(vo.std(axis=0), vb.std(axis=0), atol=1e-6)
+        assert all(np.corrcoef(vo[:, a], vd[:, a])[0, 1] > 0.999 for a in range(3))

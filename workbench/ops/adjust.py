@@ -49,3 +49,25 @@ def _mean_std(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     m = np.add.reduce(x, axis=0) / x.shape[0]
     dev = x - m
     return m, np.sqrt(np.add.reduce(dev * dev, axis=0) / x.shape[0])
+
+
+def adjust_rotations(donor_quats: np.ndarray, base_quats: np.ndarray, eps: float = SIGMA_EPS_DEG) -> np.ndarray:
+    """The adjustment on rotation vectors instead of Euler angles (no gimbal, no wrap).
+
+    Each motion's rotations ``(F, K, 4)`` (x, y, z, w) are expressed as rotation vectors
+    (degrees) about its own mean rotation, ``log(mean^-1 q_i)``; the formula of the module
+    doc is applied per component with the base's statistics, and the result is composed
+    back onto the base's mean rotation. Returns quaternions ``(F, K, 4)``.
+    """
+    from scipy.spatial.transform import Rotation
+
+    r_q, b_q = np.asarray(donor_quats, dtype=np.float64), np.asarray(base_quats, dtype=np.float64)
+    out = np.empty_like(r_q)
+    for k in range(r_q.shape[1]):        # one mean rotation per joint
+        rr, rb = Rotation.from_quat(r_q[:, k]), Rotation.from_quat(b_q[:, k])
+        mr, mb = rr.mean(), rb.mean()
+        vr = np.degrees((mr.inv() * rr).as_rotvec())
+        vb = np.degrees((mb.inv() * rb).as_rotvec())
+        s = adjust_statistics(vr, vb, eps, unwrap=False)
+        out[:, k] = (mb * Rotation.from_rotvec(np.radians(s))).as_quat()
+    return out

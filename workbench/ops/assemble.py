@@ -18,7 +18,8 @@ from ..core.body import BodyMap
 from ..core.motion import Motion
 from ..core.skeleton import Skeleton
 from ..errors import AssemblyError
-from .adjust import adjust_statistics
+from ..core import kinematics
+from .adjust import adjust_rotations, adjust_statistics
 from .align import METHODS, align_angles, align_quaternions, unwrap_degrees
 from .correspond import Correspondence
 
@@ -116,6 +117,7 @@ def assemble_motions(
     method: str = "bezier",
     adjust: bool = True,
     smooth_sigma: float = 0.0,
+    adjust_space: str = "euler",
 ) -> Motion:
     """The base's frames ``correspondence.base_knots[0] .. [-1]`` with ``joints`` from the
     donor aligned to the base's segment timing.
@@ -131,6 +133,9 @@ def assemble_motions(
         method: ``"bezier"`` (Euler angles) or ``"slerp"`` (quaternions), see
             :mod:`workbench.ops.align`.
         smooth_sigma: optional Gaussian pass (frames) over the aligned angles.
+        adjust_space: ``"euler"`` (the thesis: per Euler axis, unwrapped) or ``"rotvec"``
+            (per rotation-vector component about each motion's mean rotation, see
+            :func:`workbench.ops.adjust.adjust_rotations`).
 
     Returns:
         a Motion of ``correspondence.n_frames`` frames at the base's rate on the base's
@@ -163,6 +168,19 @@ def assemble_motions(
     euler[:, joints] = aligned[:, in_take]
     if adjust and len(critical):
         k = np.searchsorted(take, critical)
-        euler[:, critical] = adjust_statistics(aligned[:, k], bp.angles[b0:b1 + 1, critical], unwrap=False)
+        if adjust_space == "euler":
+            euler[:, critical] = adjust_statistics(aligned[:, k], bp.angles[b0:b1 + 1, critical], unwrap=False)
+        elif adjust_space == "rotvec":
+            orders = bp.motion.skeleton.rotation_orders
+            donor_q = np.stack([kinematics.euler_to_quaternions(aligned[:, kk], orders[j])
+                                for kk, j in zip(k, critical)], axis=1)
+            adj = adjust_rotations(donor_q, bp.motion.rotations[b0:b1 + 1, critical])
+            for n, j in enumerate(critical):
+                e = kinematics.quaternions_to_euler(adj[:, n], orders[j])
+                # continue from the base's angles (whole turns), so the curve has no wrap
+                e = unwrap_degrees(e)
+                euler[:, j] = e + 360.0 * np.round((bp.angles[b0, j] - e[0]) / 360.0)
+        else:
+            raise ValueError(f"adjust_space must be 'euler' or 'rotvec', got {adjust_space!r}")
     return Motion.from_euler(bp.motion.skeleton, euler, bp.motion.translations[b0:b1 + 1].copy(),
                              bp.motion.fps, bp.motion.source)

@@ -94,7 +94,8 @@ class AssemblyBatch:
     def __init__(self, db: Any, hits: pd.DataFrame, figure: str | Sequence[str] = "arms",
                  critical_joint: str | Sequence[str] | None = None, method: str = "bezier", adjust: bool = True,
                  *, pairs: int | None = None, seed: int = 0, same_rig_only: bool = False, query: Any = None,
-                 smooth_sigma: float = 0.0, trim: bool = True):
+                 smooth_sigma: float = 0.0, trim: bool = True, adjust_space: str = "euler"):
+        self.adjust_space = adjust_space
         self.db, self.hits = db, hits.reset_index(drop=True)
         self.figure, self.critical_joint, self.method, self.adjust = figure, critical_joint, method, adjust
         self.smooth_sigma, self.trim = smooth_sigma, trim
@@ -160,7 +161,8 @@ class AssemblyBatch:
         bp, dp = self.parts(self._clips[b]), self.parts(self._clips[d])
         joints, critical = self.joints(bp)
         corr = correspond(self.knots(b), self.knots(d), bp.motion.fps, dp.motion.fps, self.trim)
-        return assemble_motions(bp, dp, corr, joints, critical, self.method, self.adjust, self.smooth_sigma)
+        return assemble_motions(bp, dp, corr, joints, critical, self.method, self.adjust, self.smooth_sigma,
+                                self.adjust_space)
 
     def __iter__(self):
         return (self[i] for i in range(len(self)))

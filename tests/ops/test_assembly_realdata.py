@@ -1,0 +1,128 @@
+"""Partial-figure assembly on the shared corpus (issue 10 acceptance, real-data part).
+
+20 punch assemblies (arms, the CMU boxing takes' hits of the thesis punch query) and 20
+walk assemblies (legs, Bandai hits of the walk query), end to end from hits tables; their
+naturalness metrics against their sources' (run with ``-s`` to see the tables); the border
+jump of every result against the largest frame-to-frame change of its sources; BVH export
+read back with our reader.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import workbench as wb
+from workbench.eval.naturalness import frame_steps_deg, joint_ranges, naturalness
+from workbench.ops.align import align_motion
+from workbench.io.bvh import read_bvh
+from workbench.ops.batch import AssemblyBatch
+from workbench.retrieval.query import infer_body_map
+
+pytestmark = pytest.mark.realdata
+
+WALK, WALK_FRAMES = "bandai_ds1/dataset-1_walk_normal_001", (3, 51)
+PUNCH, PUNCH_FRAMES = "bandai_ds1/dataset-1_punch_normal_002", (40, 120)
+
+
+def _batch(db, clip, frames, feature_set, source, figure, space="euler"):
+    q = db.query_from_clip(clip, feature_set, *frames)
+    hits = db.search(q, exclude_clip=True)
+    hits = hits[hits["source"] == source].head(25)
+    return AssemblyBatch(db, hits, figure, pairs=20, seed=1, query=q, adjust_space=space)
+
+
+def _metrics(db, batch) -> pd.DataFrame:
+    rows = []
+    rig_clips = db.clips[db.clips["skeleton"] == db.clip(batch.table["base_clip"].iloc[0])["skeleton"]]
+    limits = joint_ranges(db.motion(c) for c in rig_clips["clip_id"].head(40))
+    for i in range(len(batch)):
+        corr = batch.correspondence(i)
+        b, d = int(batch.table["base"].iloc[i]), int(batch.table["donor"].iloc[i])
+        bp, dp = batch.parts(batch.table["base_clip"].iloc[i]), batch.parts(batch.table["donor_clip"].iloc[i])
+        joints, _ = batch.joints(bp)
+        bm = infer_body_map(bp.motion)
+        kb, kd = batch.knots(b), batch.knots(d)
+        base = bp.motion.slice(int(kb[0]), int(kb[-1]) + 1)
+        donor = dp.motion.slice(int(kd[0]), int(kd[-1]) + 1)
+        res = batch[i]
+        for role, m, borders in (("result", res, corr.borders), ("base", base, kb[1:-1] - kb[0]),
+                                 ("donor", donor, kd[1:-1] - kd[0])):
+            row = naturalness(m, bm, joints=joints, borders=borders, limits=limits)
+            rows.append({"assembly": i, "motion": role, **row.to_dict()})
+    return pd.DataFrame(rows)
+
+
+SHORT = ("known short of issue 10 (border jump above the sources' largest frame-to-frame step): ")
+PUNCH_EULER = SHORT + ("on the CMU boxing takes the per-Euler-axis adjustment of the shoulders (the thesis's) turns "
+                       "fast first/third-axis swings near gimbal lock into border steps up to ~35 deg above it "
+                       "(5 of 20); adjust_space='rotvec' avoids that")
+TIME_WARP = SHORT + ("a donor segment squeezed into fewer base frames moves faster, so its steps grow by the speed-up "
+                     "(punch, rotvec: one assembly, ~11 deg; walk: three, < 0.6 deg)")
+
+
+def _cases():
+    return [pytest.param("punch", "euler", marks=pytest.mark.xfail(reason=PUNCH_EULER, strict=True)),
+            pytest.param("punch", "rotvec", marks=pytest.mark.xfail(reason=TIME_WARP, strict=True)),
+            pytest.param("walk", "euler", marks=pytest.mark.xfail(reason=TIME_WARP, strict=True))]
+
+
+def _run(db, case, space):
+    if case == "punch":
+        batch = _batch(db, PUNCH, PUNCH_FRAMES, "arms", "cmu_bfa_m21", "arms", space)
+    else:
+        batch = _batch(db, WALK, WALK_FRAMES, "legs", "bandai_ds1", "legs", space)
+    assert len(batch) == 20
+    table = _metrics(db, batch)
+    summary = table.groupby("motion").median(numeric_only=True).drop(columns="assembly")
+    print(f"\n{case} ({space}): median metrics of 20 assemblies and their sources\n{summary.to_string()}")
+    wide = table.pivot(index="assembly", columns="motion")
+    for col in ("foot_skate_m_s", "penetration_m", "jerk_m_s3", "border_jump_deg", "max_step_deg", "limit_violation"):
+        assert np.all(np.isfinite(wide[col].to_numpy())), col
+    assert np.all(wide[("frames", "result")] == wide[("frames", "base")])
+    return batch, wide
+
+
+@pytest.mark.parametrize(("case", "space"), _cases())
+def test_twenty_assemblies_border_jump_within_sources_steps(corpus_db, case, space) -> None:
+    _, wide = _run(corpus_db, case, space)
+    source_step = np.maximum(wide[("max_step_deg", "base")], wide[("max_step_deg", "donor")])
+    assert np.all(wide[("border_jump_deg", "result")] <= source_step + 1e-6)
+
+
+@pytest.mark.parametrize(("case", "space"), [("punch", "rotvec"), ("walk", "euler")])
+def test_twenty_assemblies_have_no_jump_at_borders(corpus_db, case, space) -> None:
+    """Borders are no worse than anywhere else in the sources at the base's timing: the base
+    and the donor aligned to it (its own steps grow by the alignment's speed-up)."""
+    batch, wide = _run(corpus_db, case, space)
+    for i in range(len(batch)):
+        corr = batch.correspondence(i)
+        dp = batch.parts(batch.table["donor_clip"].iloc[i])
+        bp = batch.parts(batch.table["base_clip"].iloc[i])
+        joints, _ = batch.joints(bp)
+        aligned = align_motion(dp.motion, corr.time_map(), bp.motion.fps)
+        level = max(wide[("max_step_deg", "base")].iloc[i], frame_steps_deg(aligned, joints).max())
+        assert wide[("border_jump_deg", "result")].iloc[i] <= level + 1e-6
+
+
+def test_wb_assemble_from_hits_rows_and_bvh_round_trip(corpus_db, tmp_path) -> None:
+    q = corpus_db.query_from_clip(WALK, "legs", *WALK_FRAMES)
+    hits = corpus_db.search(q, exclude_clip=True)
+    bandai = hits[hits["source"] == "bandai_ds1"]
+    base, donor = bandai.iloc[0], bandai.iloc[5]
+    out = wb.assemble(corpus_db, base, donor, figure="legs")
+    assert out.skeleton is corpus_db.motion(base["clip_id"]).skeleton or \
+        out.joint_names == corpus_db.motion(base["clip_id"]).joint_names
+    assert out.n_frames == int(base["end_frame"]) - int(base["start_frame"]) + 1
+    path = tmp_path / "assembly.bvh"
+    wb.save_bvh(out, path)
+    text = path.read_text()
+    assert text.startswith("HIERARCHY") and "\nMOTION\n" in text and "End Site" in text
+    back = read_bvh(path)
+    assert back.n_frames == out.n_frames
+    assert np.max(np.abs(back.global_positions() - out.global_positions())) < 1e-4
+    series = wb.naturalness(out)
+    assert {"foot_skate_m_s", "penetration_m", "jerk_m_s3", "border_jump_deg", "limit_violation"} <= set(series.index)
+    with pytest.raises(wb.WorkbenchError, match="different rigs"):
+        other = hits[hits["source"] == "cmu_bfa_m21"].iloc[0]
+        wb.assemble(corpus_db, base, other, figure="legs")

@@ -1,0 +1,59 @@
+"""Plots of partial-figure assembly: the critical joint over time (thesis Fig. 20) and
+"assembled directly" vs "with statistical adjustment" as frame strips (Fig. 24)."""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..core.body import BodyMap
+from ..core.motion import Motion
+
+
+def plot_critical_joint(base: Motion, donor_aligned: Motion, result: Motion, joint: int | str,
+                        borders: Sequence[int] = ()) -> Figure:
+    """Fig. 20: the critical joint's Euler angles (unwrapped, degrees; one panel per axis, in
+    the joint's own order) over the result's frames for the base, the aligned donor and the
+    result. ``base`` and ``donor_aligned`` have the result's frames."""
+    j = result.skeleton.index(joint) if isinstance(joint, str) else int(joint)
+    order = result.skeleton.rotation_order(j)
+    fig = Figure(figsize=(10, 7))
+    axes = fig.subplots(3, 1, sharex=True)
+    t = np.arange(result.n_frames) / result.fps
+    for m, label, style in ((base, "base (Q)", "-"), (donor_aligned, "aligned donor (R)", "--"),
+                            (result, "result (S)", "-")):
+        e = np.unwrap(m.euler_angles(j), period=360, axis=0)
+        for k, ax in enumerate(axes):
+            ax.plot(t, e[:, k], style, label=label, lw=1.5 if label.startswith("result") else 1.0)
+    for k, ax in enumerate(axes):
+        for b in borders:
+            ax.axvline(b / result.fps, color="0.8", lw=0.8, zorder=0)
+        ax.set_ylabel(f"{order[k]} rotation (deg)")
+    axes[0].set_title(f"critical joint {result.joint_names[j]}: result keeps the donor's shape with the base's mean and spread")
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    return fig
+
+
+def plot_direct_vs_adjusted(direct: Motion, adjusted: Motion, body_map: BodyMap, n_strip: int = 6) -> Figure:
+    """Fig. 24: frame strips (front view, Y-up metres) of the same assembly made directly and
+    with statistical adjustment, ``n_strip`` evenly spaced frames each, one row per motion."""
+    fig = Figure(figsize=(2 * n_strip, 5))
+    axes = fig.subplots(2, n_strip, sharey=True)
+    frames = np.linspace(0, direct.n_frames - 1, n_strip).round().astype(int)
+    for row, (m, label) in enumerate(((direct, "assembled directly"), (adjusted, "with statistical adjustment"))):
+        pos = body_map.to_y_up_metres(m.global_positions()[frames])
+        for c, f in enumerate(frames):
+            ax = axes[row, c]
+            p = pos[c] - [pos[c, 0, 0], 0, pos[c, 0, 2]]
+            for j, par in enumerate(m.parents):
+                if par >= 0:
+                    ax.plot(p[[par, j], 0], p[[par, j], 1], color="C0" if row == 0 else "C3", lw=1.5)
+            ax.set_aspect("equal")
+            ax.set_xticks([])
+            ax.set_title(f"frame {f}", fontsize=8)
+        axes[row, 0].set_ylabel(label, fontsize=9)
+    fig.tight_layout()
+    return fig
