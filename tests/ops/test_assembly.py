@@ -11,11 +11,11 @@ from scipy.spatial.transform import Rotation
 
 from workbench.core.motion import Motion
 from workbench.core.skeleton import Skeleton
+from workbench.eval.naturalness import frame_steps_deg
 from workbench.ops.adjust import adjust_statistics
 from workbench.ops.align import bezier_sample
 from workbench.ops.assemble import assemble_motions, subtree_mask
 from workbench.ops.correspond import correspond
-from workbench.eval.naturalness import frame_steps_deg
 
 ROT = ("Zrotation", "Xrotation", "Yrotation")
 
@@ -121,12 +121,12 @@ def test_constant_donor_axis_does_not_divide_by_zero() -> None:
 
 
 def test_wrap_around_180_creates_no_spike() -> None:
-    m = _motion(60, seed=7, amplitude=5)
+    m = _motion(67, seed=7, amplitude=5)
     euler = m.euler_angles()
     # the shoulder's first axis sweeps through +-180 deg, written wrapped, as files do
-    euler[:, 2, 0] = (170 + np.arange(60) * 0.7 + 180) % 360 - 180
-    wrapped = Motion.from_euler(m.skeleton, euler, m.translations, m.fps)
-    donor = Motion.from_euler(m.skeleton, np.roll(euler, 7, axis=0), m.translations, m.fps)
+    euler[:, 2, 0] = (170 + np.arange(67) * 0.7 + 180) % 360 - 180
+    whole = Motion.from_euler(m.skeleton, euler, m.translations, m.fps)
+    wrapped, donor = whole.slice(0, 60), whole.slice(7, 67)      # both cross the wrap, at other frames
     knots = np.array([0, 10, 30, 59])
     out = assemble_motions(wrapped, donor, correspond(knots, np.array([0, 14, 28, 59]), 30.0, 30.0),
                            np.array([2, 3, 4]), np.array([2]), "bezier", adjust=True)

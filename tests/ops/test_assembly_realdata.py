@@ -14,8 +14,8 @@ import pytest
 
 import workbench as wb
 from workbench.eval.naturalness import frame_steps_deg, joint_ranges, naturalness
-from workbench.ops.align import align_motion
 from workbench.io.bvh import read_bvh
+from workbench.ops.align import align_motion
 from workbench.ops.batch import AssemblyBatch
 from workbench.retrieval.query import infer_body_map
 
@@ -90,19 +90,24 @@ def test_twenty_assemblies_border_jump_within_sources_steps(corpus_db, case, spa
     assert np.all(wide[("border_jump_deg", "result")] <= source_step + 1e-6)
 
 
-@pytest.mark.parametrize(("case", "space"), [("punch", "rotvec"), ("walk", "euler")])
-def test_twenty_assemblies_have_no_jump_at_borders(corpus_db, case, space) -> None:
-    """Borders are no worse than anywhere else in the sources at the base's timing: the base
-    and the donor aligned to it (its own steps grow by the alignment's speed-up)."""
-    batch, wide = _run(corpus_db, case, space)
+@pytest.mark.parametrize(("case", "space"), [("punch", "euler"), ("punch", "rotvec"), ("walk", "euler")])
+def test_alignment_and_splice_make_no_jump_at_borders(corpus_db, case, space) -> None:
+    """The figure's joints other than the critical ones (which the adjustment rescales) step no
+    more at a border than anywhere in the base or in the donor at the base's timing (the donor
+    aligned by the same time map: its own steps grow by the alignment's speed-up)."""
+    batch, _ = _run(corpus_db, case, space)
     for i in range(len(batch)):
         corr = batch.correspondence(i)
         dp = batch.parts(batch.table["donor_clip"].iloc[i])
         bp = batch.parts(batch.table["base_clip"].iloc[i])
-        joints, _ = batch.joints(bp)
+        joints, critical = batch.joints(bp)
+        plain = np.setdiff1d(joints, critical)
+        kb = corr.base_knots
+        base = bp.motion.slice(int(kb[0]), int(kb[-1]) + 1)
         aligned = align_motion(dp.motion, corr.time_map(), bp.motion.fps)
-        level = max(wide[("max_step_deg", "base")].iloc[i], frame_steps_deg(aligned, joints).max())
-        assert wide[("border_jump_deg", "result")].iloc[i] <= level + 1e-6
+        level = max(frame_steps_deg(base, plain).max(), frame_steps_deg(aligned, plain).max())
+        jump = frame_steps_deg(batch[i], plain)[corr.borders - 1].max()
+        assert jump <= level + 1e-6
 
 
 def test_wb_assemble_from_hits_rows_and_bvh_round_trip(corpus_db, tmp_path) -> None:

@@ -86,7 +86,9 @@ def naturalness(motion: Motion, body_map: BodyMap | None = None, *, joints: Sequ
     contact = (foot[1:, :, 1] - ground) < contact_m
     depth = np.maximum(ground - pos[..., 1].min(axis=1), 0.0)
     sel = np.arange(motion.n_joints) if joints is None else np.asarray(joints, dtype=np.int64)
-    jerk = (np.linalg.norm(np.diff(pos[:, sel], n=3, axis=0), axis=-1) * fps ** 3) if motion.n_frames > 3 else np.zeros(1)
+    jerk = np.zeros(1)
+    if motion.n_frames > 3:
+        jerk = np.linalg.norm(np.diff(pos[:, sel], n=3, axis=0), axis=-1) * fps ** 3
     steps = frame_steps_deg(motion, sel) if motion.n_frames > 1 else np.zeros((1, sel.size))
     out: dict[str, Any] = {
         "frames": motion.n_frames,

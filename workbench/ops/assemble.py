@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core import kinematics
 from ..core.body import BodyMap
 from ..core.motion import Motion
 from ..core.skeleton import Skeleton
 from ..errors import AssemblyError
-from ..core import kinematics
 from .adjust import adjust_rotations, adjust_statistics
 from .align import METHODS, align_angles, align_quaternions, unwrap_degrees
 from .correspond import Correspondence
@@ -104,7 +104,7 @@ class AssemblyParts:
         return out
 
     @classmethod
-    def of(cls, motion: Motion) -> "AssemblyParts":
+    def of(cls, motion: Motion) -> AssemblyParts:
         return cls(motion, unwrap_degrees(motion.euler_angles()))
 
 

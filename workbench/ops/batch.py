@@ -61,8 +61,9 @@ class SegmentLookup:
         first, last = self._first[rows], self._last[rows]
         i = np.searchsorted(first, int(hit["start_segment"]))
         k = np.searchsorted(last, int(hit["end_segment"]))
-        if i >= rows.size or k >= rows.size or first[i] != int(hit["start_segment"]) or last[k] != int(hit["end_segment"]):
-            raise AssemblyError(f"hit {clip} segments {hit['start_segment']}..{hit['end_segment']} do not start and end "
+        s0, s1 = int(hit["start_segment"]), int(hit["end_segment"])
+        if i >= rows.size or k >= rows.size or first[i] != s0 or last[k] != s1:
+            raise AssemblyError(f"hit {clip} segments {s0}..{s1} do not start and end "
                                 "on segments of this sequence: pass the query's feature_set / features / min_frames")
         r = rows[i:k + 1]
         knots = segment_knots(self._start[r], self._end[r])

@@ -80,7 +80,8 @@ class Correspondence:
 
 def monotone_cubic(x: np.ndarray, y: np.ndarray, at: np.ndarray) -> np.ndarray:
     """The monotone piecewise cubic Hermite interpolant through ``(x, y)`` (Fritsch & Carlson
-    1980: weighted harmonic-mean tangents inside, the end segments' secants at the ends), evaluated at ``at``. ``x`` strictly increasing, >= 3
+    1980: weighted harmonic-mean tangents inside, the end segments' secants at the ends),
+    evaluated at ``at``. ``x`` strictly increasing, >= 3
     knots. Monotone data give a monotone curve; linear data are reproduced exactly."""
     h = np.diff(x)
     delta = np.diff(y) / h
@@ -104,7 +105,8 @@ def segment_knots(start_native: np.ndarray, end_native: np.ndarray) -> np.ndarra
     if start.size == 0 or start.shape != end.shape:
         raise ValueError("segments: need one start and one end frame per segment, at least one segment")
     if np.any(end < start) or np.any(start[1:] <= start[:-1]):
-        raise ValueError(f"segments must be consecutive and non-empty, got starts {start.tolist()}, ends {end.tolist()}")
+        raise ValueError(f"segments must be consecutive and non-empty, got starts {start.tolist()}, "
+                         f"ends {end.tolist()}")
     return np.r_[start, end[-1]]
 
 

@@ -30,7 +30,8 @@ def plot_critical_joint(base: Motion, donor_aligned: Motion, result: Motion, joi
         for b in borders:
             ax.axvline(b / result.fps, color="0.8", lw=0.8, zorder=0)
         ax.set_ylabel(f"{order[k]} rotation (deg)")
-    axes[0].set_title(f"critical joint {result.joint_names[j]}: result keeps the donor's shape with the base's mean and spread")
+    axes[0].set_title(f"critical joint {result.joint_names[j]}: "
+                      "the result keeps the donor's shape with the base's mean and spread")
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
