@@ -44,14 +44,14 @@ def wrapped_degrees(angles: np.ndarray) -> np.ndarray:
 def joint_ranges(motions: Iterable[Motion]) -> np.ndarray:
     """Per joint and axis the range of the (wrapped) Euler angles seen ``(J, 3, 2)`` (min, max)
     over motions of one rig (e.g. every database clip of the rig)."""
-    lo = hi = None
+    lows, highs = [], []
     for m in motions:
         e = wrapped_degrees(m.euler_angles())
-        lo = e.min(axis=0) if lo is None else np.minimum(lo, e.min(axis=0))
-        hi = e.max(axis=0) if hi is None else np.maximum(hi, e.max(axis=0))
-    if lo is None:
+        lows.append(e.min(axis=0))
+        highs.append(e.max(axis=0))
+    if not lows:
         raise ValueError("joint_ranges: no motions")
-    return np.stack([lo, hi], axis=-1)
+    return np.stack([np.min(lows, axis=0), np.max(highs, axis=0)], axis=-1)
 
 
 def naturalness(motion: Motion, body_map: BodyMap | None = None, *, joints: Sequence[int] | None = None,
