@@ -56,7 +56,7 @@ def test_every_exception_class_of_the_package_derives_from_workbench_error():
         for _, obj in inspect.getmembers(module, inspect.isclass):
             if issubclass(obj, BaseException) and obj.__module__.startswith("workbench"):
                 seen[f"{obj.__module__}.{obj.__qualname__}"] = obj
-    assert len(seen) >= 16, sorted(seen)          # errors.py's classes at least
+    assert len(seen) >= 17, sorted(seen)          # errors.py's classes at least
     bad = sorted(k for k, cls in seen.items() if not issubclass(cls, errors.WorkbenchError))
     assert bad == []
 
@@ -64,7 +64,7 @@ def test_every_exception_class_of_the_package_derives_from_workbench_error():
 def test_every_error_class_is_a_builtin_too_and_exported_as_wb_name():
     classes = [obj for obj in vars(errors).values()
                if isinstance(obj, type) and issubclass(obj, errors.WorkbenchError)]
-    assert len(classes) == 16
+    assert len(classes) == 17
     for cls in classes:
         assert getattr(wb, cls.__name__) is cls, cls
         assert cls.__name__ in wb.__all__
