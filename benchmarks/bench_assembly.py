@@ -62,10 +62,16 @@ def main() -> None:
         batch[i]
         one.append(time.perf_counter() - t0)
     seconds = common.median(per_run)
-    figures = {"assemblies_per_s": common.rate(len(batch), seconds), "pairs": len(batch), "hits": len(hits),
-               "rig": rig, "median_ms_per_assembly": float(np.median(one) * 1e3),
-               "frames_per_assembly": float(np.mean([batch.correspondence(i).n_frames for i in range(0, len(batch), 7)])),
-               "runs": args.runs, "target_assemblies_per_s": TARGET}
+    figures = {
+        "assemblies_per_s": common.rate(len(batch), seconds),
+        "pairs": len(batch),
+        "hits": len(hits),
+        "rig": rig,
+        "median_ms_per_assembly": float(np.median(one) * 1e3),
+        "frames_per_assembly": float(np.mean([batch.correspondence(i).n_frames for i in range(0, len(batch), 7)])),
+        "runs": args.runs,
+        "target_assemblies_per_s": TARGET,
+    }
     common.print_table(["figure", "value"], [[k, v] for k, v in figures.items()],
                        title=f"assembly of all ordered pairs of {len(hits)} punch hits ({rig})")
     if args.json:

@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         cold, reports = [], []
         for i in range(max(args.cold_runs, 1)):
             db_dir = Path(tmp) / f"db{i}"
-            report, seconds = common.timed(lambda: wb.build_database(args.data, db_dir, progress=False))
+            report, seconds = common.timed(lambda: wb.build_database(args.data, db_dir, progress=False))  # noqa: B023 - called within this iteration
             cold.append(seconds)
             reports.append(report)
         cold_report = reports[-1]
@@ -68,11 +68,30 @@ def main(argv: list[str] | None = None) -> int:
     }
     skipped = len(cold_report.skipped)
     rows = [
-        ["cold build (fresh folder)", len(cold), figures["cold_build_s"], min(cold), figures["files_read_cold"],
-         common.rate(cold_report.clips, figures["cold_build_s"])],
-        ["incremental build (no change)", len(incremental), figures["incremental_build_s"], min(incremental),
-         figures["files_read_incremental"], common.rate(cold_report.clips, figures["incremental_build_s"])],
-        ["open_database", len(load), figures["load_s"], min(load), 0, common.rate(db.clips.shape[0], figures["load_s"])],
+        [
+            "cold build (fresh folder)",
+            len(cold),
+            figures["cold_build_s"],
+            min(cold),
+            figures["files_read_cold"],
+            common.rate(cold_report.clips, figures["cold_build_s"]),
+        ],
+        [
+            "incremental build (no change)",
+            len(incremental),
+            figures["incremental_build_s"],
+            min(incremental),
+            figures["files_read_incremental"],
+            common.rate(cold_report.clips, figures["incremental_build_s"]),
+        ],
+        [
+            "open_database",
+            len(load),
+            figures["load_s"],
+            min(load),
+            0,
+            common.rate(db.clips.shape[0], figures["load_s"]),
+        ],
     ]
     common.print_table(["step", "runs", "median s", "min s", "files parsed", "clips/s"], rows,
                        title=f"database build on {args.data}: {cold_report.clips} clips, "

@@ -209,7 +209,7 @@ def corpus_run(files: list[Path], root: Path, overrides: dict[str, float]) -> di
     for path in files:
         fps = overrides.get(path.relative_to(root).parts[0])
         try:
-            motion, tp = common.timed(lambda: wb.load_motion(path, fps=fps), collect=False)
+            motion, tp = common.timed(lambda: wb.load_motion(path, fps=fps), collect=False)  # noqa: B023 - called within this iteration
             _, tf = common.timed(motion.global_positions, collect=False)
         except Exception as exc:   # a benchmark reports the failure and goes on
             failures.append(f"{path.relative_to(root)}: {exc}")
@@ -238,7 +238,7 @@ def other_corpus_run(case_class: type[Case], files: list[Path]) -> dict:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 parsed, tp = common.timed(case.parse, collect=False)
-                positions, tf = common.timed(lambda: case.fk(parsed), collect=False)
+                positions, tf = common.timed(lambda: case.fk(parsed), collect=False)  # noqa: B023 - called within this iteration
         except Exception as exc:   # noqa: BLE001 - their failures are a figure, not an error
             failures.append(f"{path.name}: {type(exc).__name__}: {str(exc)[:80]}")
             continue
@@ -367,7 +367,7 @@ def main(argv: list[str] | None = None) -> dict:
         common.print_table(
             ["library", "BVH files read", "failed", "frames", "parse+FK frames/s",
              "workbench frames/s (same files)", "workbench / library"], rows,
-            title=f"corpus BVH files each other library can read (one pass; workbench from its median pass)")
+            title="corpus BVH files each other library can read (one pass; workbench from its median pass)")
     else:
         figures["corpus_fps"] = None
         figures["corpus_ratio"] = None

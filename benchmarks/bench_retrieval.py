@@ -45,12 +45,12 @@ import _common as common  # noqa: E402
 
 common.ensure_repo_on_path()
 import workbench as wb  # noqa: E402
-from workbench.database.search import database_index
+from workbench.database.search import database_index  # noqa: E402
 from workbench.eval.dtw import dtw_search, dtw_search_database, facing_trajectory  # noqa: E402
 from workbench.features.registry import feature_set  # noqa: E402
-from workbench.retrieval.hits import HitMapper
+from workbench.retrieval.hits import HitMapper  # noqa: E402
 from workbench.retrieval.index import InvertedIndex, search  # noqa: E402
-from workbench.retrieval.query import FUZZY_MIN_FRAMES, RetrievalQuery, smooth_segments
+from workbench.retrieval.query import FUZZY_MIN_FRAMES, RetrievalQuery, smooth_segments  # noqa: E402
 from workbench.retrieval.segments import segments_from_clips  # noqa: E402
 from workbench.retrieval.tables import BATCH_FRAMES, ClipFeatures, compute_clip_features  # noqa: E402
 
@@ -173,10 +173,12 @@ def dtw_comparison(db: wb.MotionDatabase, count: int, rng: np.random.Generator) 
     for name, clip, start, end, q in cases[:2]:     # build the fuzzy indexes and the trajectories once
         db.search(q)
         dtw_search_database(db, clip, name, start, end)
-    indexes = {name: database_index(db, name, feature_set(name).features, FUZZY_MIN_FRAMES)[0] for name in ("legs", "arms")}
+    indexes = {
+        name: database_index(db, name, feature_set(name).features, FUZZY_MIN_FRAMES)[0] for name in ("legs", "arms")
+    }
     rel = back_to_back([functools.partial(db.search, q) for *_, q in cases])
     core = back_to_back([functools.partial(search, indexes[name], q) for name, *_, q in cases])
-    dtw = [common.timed(lambda: dtw_search_database(db, clip, name, start, end))[1]
+    dtw = [common.timed(lambda: dtw_search_database(db, clip, name, start, end))[1]  # noqa: B023 - called within this iteration
            for name, clip, start, end, _ in cases]
     lengths = [int(q.segments["frames"].sum()) for *_, q in cases]
     return {"relational_s": float(np.median(rel)), "core_s": float(np.median(core)), "dtw_s": float(np.median(dtw)),
@@ -205,8 +207,10 @@ def dtw_on_synthetic(canonical: np.ndarray, clips: pd.DataFrame, index: Inverted
         first = int(table["start_frame"].to_numpy()[k]) + offset
         last = int(table["end_frame"].to_numpy()[k + len(q) - 1]) + offset
         excerpts.append(traj[first:last + 1])
-    rel = back_to_back([functools.partial(lambda q: mapper.frame(search(index, q).positions, len(q)), q) for q in queries])
-    dtw = [common.timed(lambda: dtw_search(x, parts, ids, clips))[1] for x in excerpts]
+    rel = back_to_back(
+        [functools.partial(lambda q: mapper.frame(search(index, q).positions, len(q)), q) for q in queries]
+    )
+    dtw = [common.timed(lambda: dtw_search(x, parts, ids, clips))[1] for x in excerpts]  # noqa: B023 - called within this iteration
     return {"relational_s": float(np.median(rel)), "dtw_s": float(np.median(dtw)),
             "speedup": float(np.median(dtw) / np.median(rel))}
 
@@ -247,12 +251,12 @@ def main(argv: list[str] | None = None) -> dict:
         for name, runs in (("table1", args.runs), ("legs", args.runs), ("catalogue", args.catalogue_runs)):
             seconds = []
             for _ in range(max(runs, 1)):
-                tables[name], t = common.timed(lambda: features_and_segments(canonical, clips, name))
+                tables[name], t = common.timed(lambda: features_and_segments(canonical, clips, name))  # noqa: B023 - called within this iteration
                 seconds.append(t)
             fps[name] = n_frames / common.median(seconds)
-            _, t_long = common.timed(lambda: features_and_segments(canonical, clips, name, takes, take_len))
+            _, t_long = common.timed(lambda: features_and_segments(canonical, clips, name, takes, take_len))  # noqa: B023 - called within this iteration
             fps[name + "_takes"] = n_frames / t_long
-            _, t_one = common.timed(lambda: features_and_segments(canonical, clips, name, all_starts[:head],
+            _, t_one = common.timed(lambda: features_and_segments(canonical, clips, name, all_starts[:head],  # noqa: B023 - called within this iteration
                                                                   all_lengths[:head], batch_frames=1))
             fps[name + "_per_clip"] = head_frames / t_one
             print(f"  features+segments {name}: {fps[name]:,.0f} frames/s batched, "
@@ -267,9 +271,13 @@ def main(argv: list[str] | None = None) -> dict:
         for name in ("table1", "legs"):
             fs = feature_set(name)
             seg = tables[name]
-            exact, t_exact = common.timed(lambda: InvertedIndex.from_segments(seg, fs.cardinalities, name, fs.features, ids))
-            fuzzy_table, t_smooth = common.timed(lambda: smooth_segments(seg, fs.features, fs.cardinalities, FUZZY_MIN_FRAMES))
-            fuzzy, t_fuzzy = common.timed(lambda: InvertedIndex.from_segments(fuzzy_table, fs.cardinalities, name, fs.features, ids))
+            # each closure is called at once by common.timed, so binding the loop variables late is safe
+            exact, t_exact = common.timed(
+                lambda: InvertedIndex.from_segments(seg, fs.cardinalities, name, fs.features, ids))  # noqa: B023
+            fuzzy_table, t_smooth = common.timed(
+                lambda: smooth_segments(seg, fs.features, fs.cardinalities, FUZZY_MIN_FRAMES))  # noqa: B023
+            fuzzy, t_fuzzy = common.timed(
+                lambda: InvertedIndex.from_segments(fuzzy_table, fs.cardinalities, name, fs.features, ids))  # noqa: B023
             build[name] = {"exact_s": t_exact, "fuzzy_s": t_smooth + t_fuzzy, "segments": len(seg),
                            "fuzzy_segments": len(fuzzy_table)}
             indexes[name] = (fuzzy, fuzzy_table)
@@ -325,26 +333,65 @@ def main(argv: list[str] | None = None) -> dict:
         return "yes" if ok else "NO"
 
     rows = [
-        ["features+segments table1 (frames/s, database clips, batched)", fps["table1"], TARGETS["feature_fps_table1"], verdict("feature_fps_table1")],
+        [
+            "features+segments table1 (frames/s, database clips, batched)",
+            fps["table1"],
+            TARGETS["feature_fps_table1"],
+            verdict("feature_fps_table1"),
+        ],
         ["  same, in 1-minute takes", fps["table1_takes"], "-", "-"],
         [f"  same, one call per clip (first {head_frames:,} frames)", fps["table1_per_clip"], "-", "-"],
-        ["features+segments catalogue (frames/s, database clips, batched)", fps["catalogue"], TARGETS["feature_fps_catalogue"], verdict("feature_fps_catalogue")],
+        [
+            "features+segments catalogue (frames/s, database clips, batched)",
+            fps["catalogue"],
+            TARGETS["feature_fps_catalogue"],
+            verdict("feature_fps_catalogue"),
+        ],
         ["  same, in 1-minute takes", fps["catalogue_takes"], "-", "-"],
         [f"  same, one call per clip (first {head_frames:,} frames)", fps["catalogue_per_clip"], "-", "-"],
         ["features+segments legs (frames/s, database clips, batched)", fps["legs"], "-", "-"],
         [f"  same, one call per clip (first {head_frames:,} frames)", fps["legs_per_clip"], "-", "-"],
-        [f"index build table1, exact + fuzzy (s, {build['table1']['segments']:,} segments)", figures["index_build_s"], "-", "-"],
-        ["query table1, fuzzy, median (ms)", figures["query_median_ms"], TARGETS["query_median_ms"], verdict("query_median_ms")],
+        [
+            f"index build table1, exact + fuzzy (s, {build['table1']['segments']:,} segments)",
+            figures["index_build_s"],
+            "-",
+            "-",
+        ],
+        [
+            "query table1, fuzzy, median (ms)",
+            figures["query_median_ms"],
+            TARGETS["query_median_ms"],
+            verdict("query_median_ms"),
+        ],
         ["query table1, fuzzy, p99 (ms)", figures["query_p99_ms"], TARGETS["query_p99_ms"], verdict("query_p99_ms")],
-        ["  with hits table, median / p99 (ms)", f"{figures['query_with_table_median_ms']:.3g} / {figures['query_with_table_p99_ms']:.3g}", "-", "-"],
-        ["query legs, fuzzy, median / p99 (ms)", f"{figures['query_median_ms_legs']:.3g} / {figures['query_p99_ms_legs']:.3g}", "-", "-"],
+        [
+            "  with hits table, median / p99 (ms)",
+            f"{figures['query_with_table_median_ms']:.3g} / {figures['query_with_table_p99_ms']:.3g}",
+            "-",
+            "-",
+        ],
+        [
+            "query legs, fuzzy, median / p99 (ms)",
+            f"{figures['query_median_ms_legs']:.3g} / {figures['query_p99_ms_legs']:.3g}",
+            "-",
+            "-",
+        ],
         ["corpus: db.search per query, to hits table (s)", versus["relational_s"], "-", "-"],
         ["corpus: index search alone per query (s)", versus["core_s"], "-", "-"],
-        [f"corpus: subsequence DTW per query (s, {versus['median_query_frames']:.0f} frames)", versus["dtw_s"], "-", "-"],
+        [
+            f"corpus: subsequence DTW per query (s, {versus['median_query_frames']:.0f} frames)",
+            versus["dtw_s"],
+            "-",
+            "-",
+        ],
         ["speed-up db.search vs DTW (x)", versus["speedup"], TARGETS["speedup_vs_dtw"], verdict("speedup_vs_dtw")],
         ["speed-up index search vs DTW (x)", versus["speedup_core"], "-", "-"],
-        [f"{n_frames:,} frames, legs: query to hits table / DTW (s)",
-         f"{versus_big['relational_s']:.3g} / {versus_big['dtw_s']:.3g}", "-", "-"],
+        [
+            f"{n_frames:,} frames, legs: query to hits table / DTW (s)",
+            f"{versus_big['relational_s']:.3g} / {versus_big['dtw_s']:.3g}",
+            "-",
+            "-",
+        ],
         [f"speed-up vs DTW on {n_frames:,} frames (x)", versus_big["speedup"], "-", "-"],
     ]
     common.print_table(["measure", "value", "target", "met"], rows,

@@ -135,7 +135,9 @@ def test_build_prints_and_writes_its_report(workspace):
     assert isinstance(report["seconds"], float) and report["seconds"] > 0
     assert len(report["missing"]) == MOTION_FILES_IN_MANIFEST - 5
     lines = built.stdout.splitlines()
-    assert lines[0].startswith("built 5 clips (5 read, 0 unchanged), 1 skipped, 604 listed files not in the data folder")
+    assert lines[0].startswith(
+        "built 5 clips (5 read, 0 unchanged), 1 skipped, 604 listed files not in the data folder"
+    )
     assert lines[1].startswith("  skipped cmu_bfa_m21/broken_empty.bvh: ") and lines[1].endswith("empty file")
     assert lines[-1] == f"report: {report_path}"
 

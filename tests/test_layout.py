@@ -69,7 +69,9 @@ def stage(module: str) -> str:
 def test_the_package_has_the_pipeline_stages() -> None:
     present = {stage(m) for m in modules()}
     assert set(STAGES) <= present, f"missing stages: {set(STAGES) - present}"
-    assert present <= set(STAGES) | FOUNDATION | EDGES, f"modules outside the layout: {present - set(STAGES) - FOUNDATION - EDGES}"
+    assert present <= set(STAGES) | FOUNDATION | EDGES, (
+        f"modules outside the layout: {present - set(STAGES) - FOUNDATION - EDGES}"
+    )
 
 
 def test_no_import_circle() -> None:

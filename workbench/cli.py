@@ -8,8 +8,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from .errors import FetchError
 
@@ -48,8 +48,15 @@ def _cmd_info(args: argparse.Namespace) -> int:
           f"{c['source'].nunique()} sources")
     with pd.option_context("display.width", 120, "display.max_rows", 100):
         print("\nclips per source:")
-        print(c.groupby("source").agg(clips=("clip_id", "size"), minutes=("duration_s", lambda s: round(s.sum() / 60, 1)),
-                                      fps=("fps", lambda s: "/".join(f"{v:g}" for v in sorted(s.unique())))).to_string())
+        print(
+            c.groupby("source")
+            .agg(
+                clips=("clip_id", "size"),
+                minutes=("duration_s", lambda s: round(s.sum() / 60, 1)),
+                fps=("fps", lambda s: "/".join(f"{v:g}" for v in sorted(s.unique()))),
+            )
+            .to_string()
+        )
         print("\nclasses: this database beside the thesis's Table 2 (motions per class)")
         print(db.class_table().to_string())
     return 0
@@ -103,7 +110,9 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="workbench", description="Motion Workbench: partial-figure motion retrieval and assembly.")
+    p = argparse.ArgumentParser(
+        prog="workbench", description="Motion Workbench: partial-figure motion retrieval and assembly."
+    )
     from . import __version__
 
     p.add_argument("--version", action="version", version=f"workbench {__version__}")

@@ -407,14 +407,18 @@ def test_broken_files_are_skipped_with_their_reason(tmp_path, mocap_dir):
     reasons = {s["file"]: s["reason"] for s in report.skipped}
     assert len(report.skipped) == len(reasons) == 8
     expected = {
-        "cmu_bfa_m21/broken_truncated.bvh": r"broken_truncated\.bvh:\d+: frame \d+ has \d+ values, the hierarchy defines 66",
+        "cmu_bfa_m21/broken_truncated.bvh":
+            r"broken_truncated\.bvh:\d+: frame \d+ has \d+ values, the hierarchy defines 66",
         "cmu_bfa_m21/broken_empty.bvh": r"broken_empty\.bvh: empty file",
         "cmu_bfa_m21/broken_junk.bvh": r"broken_junk\.bvh(:\d+)?: binary data",
         "cmu_bfa_m21/broken_nan.bvh": r"broken_nan\.bvh:\d+: frame 0, value 1: 'nan' is not finite",
-        "cmu_bfa_m21/content_kick.bvh": r"^cmu_bfa_m21/content_kick\.bvh: sha256 [0-9a-f]{12}\.\.\. differs from the manifest's",
+        "cmu_bfa_m21/content_kick.bvh":
+            r"^cmu_bfa_m21/content_kick\.bvh: sha256 [0-9a-f]{12}\.\.\. differs from the manifest's",
         "cmu_asfamc/lonely_01.amc": r"lonely_01\.amc: no skeleton file lonely\.asf beside the AMC",
-        "cmu_asfamc/09_06.amc": r"^cmu_asfamc/09_06\.amc: its skeleton cmu_asfamc/09\.asf \(from the manifest\) is not in the data folder",
-        "cmu_bfa_m21/broken_pointlike.bvh": r"^cmu_bfa_m21/broken_pointlike\.bvh: cannot compute features: humerus is 0 cm",
+        "cmu_asfamc/09_06.amc":
+            r"^cmu_asfamc/09_06\.amc: its skeleton cmu_asfamc/09\.asf \(from the manifest\) is not in the data folder",
+        "cmu_bfa_m21/broken_pointlike.bvh":
+            r"^cmu_bfa_m21/broken_pointlike\.bvh: cannot compute features: humerus is 0 cm",
     }
     assert set(reasons) == set(expected)
     for file, pattern in expected.items():
@@ -434,8 +438,10 @@ def test_a_changed_asf_skeleton_skips_its_amc(tmp_path):
     asf.write_bytes(asf.read_bytes() + b"\n")
     report = build_database(data, tmp_path / "db", progress=False)
     assert [s["file"] for s in report.skipped] == ["cmu_asfamc/07_05.amc"]
-    assert re.search(r"its skeleton cmu_asfamc/07\.asf has sha256 [0-9a-f]{12}\.\.\., which differs from the manifest's",
-                     report.skipped[0]["reason"])
+    assert re.search(
+        r"its skeleton cmu_asfamc/07\.asf has sha256 [0-9a-f]{12}\.\.\., which differs from the manifest's",
+        report.skipped[0]["reason"],
+    )
     assert report.built == ["cmu_style_walks/neutral_1_EDIT_LOOP"]
 
 
@@ -446,7 +452,9 @@ def test_nothing_readable_keeps_the_previous_generation(subset, tmp_path):
     (bad / "cmu_bfa_m21").mkdir(parents=True)
     (bad / "cmu_bfa_m21/a.bvh").write_bytes(b"")
     (bad / "cmu_bfa_m21/b.bvh").write_bytes(b"HIERARCHY\n")
-    with pytest.raises(BuildError, match=r"none of the 2 motion files .* could be read \(first: .*a\.bvh: empty file\)") as exc:
+    with pytest.raises(
+        BuildError, match=r"none of the 2 motion files .* could be read \(first: .*a\.bvh: empty file\)"
+    ) as exc:
         build_database(bad, db_dir, progress=False)
     assert [s["file"] for s in exc.value.report.skipped] == ["cmu_bfa_m21/a.bvh", "cmu_bfa_m21/b.bvh"]
     (bad / "cmu_bfa_m21/a.bvh").unlink()

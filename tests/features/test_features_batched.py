@@ -299,8 +299,8 @@ def test_every_catalogue_function_batched_equals_clip_by_clip(clips):
     starts = starts_of([len(p) for p in parts])
     for fname in wf.feature_set("catalogue").features:       # each function with its own context
         fn = getattr(wf, fname)
-        per_clip = outcome(lambda: np.concatenate([fn(p, FPS) for p in parts]))
-        assert_same(outcome(lambda: fn(pos, FPS, clip_starts=starts)), per_clip, fname)
+        per_clip = outcome(lambda: np.concatenate([fn(p, FPS) for p in parts]))  # noqa: B023 - called within this iteration
+        assert_same(outcome(lambda: fn(pos, FPS, clip_starts=starts)), per_clip, fname)  # noqa: B023 - called within this iteration
 
 
 def test_compute_clip_features_batches_scattered_clips():

@@ -431,7 +431,7 @@ def test_cmu_walk_alternates_and_progresses(cmu):
 def test_cmu_knee_hinge_matches_dof(cmu):
     # ltibia: axis 0 0 20, dof rx. With the local rotation C M C^-1 the knee turns about
     # C x = (cos 20, sin 20, 0), perpendicular to thigh and shin, so their angle is |rx|.
-    for stem, (m, asf) in cmu.items():
+    for stem, (m, _asf) in cmu.items():
         p = m.global_positions()
         n = m.joint_names
         for side in "lr":
@@ -443,7 +443,7 @@ def test_cmu_knee_hinge_matches_dof(cmu):
             np.testing.assert_allclose(angle, np.abs(rx), atol=1e-5, err_msg=f"{stem} {side} knee")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _amc_rows(path: Path) -> tuple[dict[str, list[float]], ...]:
     """Each frame's values per bone, read line by line (the test's own reference parser)."""
     frames: list[dict[str, list[float]]] = []

@@ -297,7 +297,7 @@ def test_manifest_lists_every_file_of_clips_csv(mocap_dir):
     assert m.entry("hachaj_karate/sr1_age_uke_left_00.bvh").url.endswith(
         "/data/ShoriunRiu%201/age_uke_left/sample0.bvh")
     assert m.entry("cmu_asfamc/135_06.amc").asf == "cmu_asfamc/135.asf"
-    for name, spec in m.sources.items():
+    for spec in m.sources.values():
         for rel in spec.licence_paths():
             assert m.entry(rel).format == "licence" and (mocap_dir / rel).is_file()
     # every file of every source folder is listed, except label configs and foot-contact notes

@@ -116,8 +116,10 @@ def test_smooth_segments_fuzzy() -> None:
     assert a[["F1", "F2"]].to_numpy().tolist() == [[1, 0], [0, 1], [1, 0]]
     assert a["start_frame"].tolist() == [0, 6, 14] and a["end_frame"].tolist() == [5, 13, 17]
     assert a["first_seg"].tolist() == [0, 2, 4] and a["last_seg"].tolist() == [1, 3, 4]
-    b = out[out["clip_id"] == "b"]            # 4 frames of (1,0) at 60 fps native
-    assert b[["start_frame", "end_frame", "start_frame_native", "end_frame_native"]].to_numpy().tolist() == [[0, 3, 0, 7]]
+    b = out[out["clip_id"] == "b"]  # 4 frames of (1,0) at 60 fps native
+    assert b[["start_frame", "end_frame", "start_frame_native", "end_frame_native"]].to_numpy().tolist() == [
+        [0, 3, 0, 7]
+    ]
     assert out["code"].tolist() == [2, 1, 2, 2]
 
 
@@ -142,7 +144,11 @@ def test_query_from_values_exact_and_fuzzy() -> None:
     fuzzy = query_from_values(v, "legs")
     assert fuzzy.min_frames == FUZZY_MIN_FRAMES
     assert [s.tolist() for s in fuzzy.sets] == [[2], [1], [2]]
-    assert fuzzy.segments[["start_frame", "end_frame", "frames"]].to_numpy().tolist() == [[0, 6, 7], [7, 14, 8], [15, 19, 5]]
+    assert fuzzy.segments[["start_frame", "end_frame", "frames"]].to_numpy().tolist() == [
+        [0, 6, 7],
+        [7, 14, 8],
+        [15, 19, 5],
+    ]
     assert fuzzy.features == ("F1", "F2") and fuzzy.feature_set == "legs"
     # a longer transition rule swallows the 5-frame tail as well
     assert [s.tolist() for s in query_from_values(v, "legs", min_frames=5).sets] == [[2], [1]]
@@ -167,7 +173,9 @@ def test_query_from_values_mask_and_errors() -> None:
 def test_query_from_motion_on_positions_equals_features() -> None:
     pos = synthetic_walk(90)
     q = query_from_motion(pos, "legs")
-    assert [s.tolist() for s in q.sets] == [s.tolist() for s in query_from_values(compute_features(pos, 30.0, "legs"), "legs").sets]
+    assert [s.tolist() for s in q.sets] == [
+        s.tolist() for s in query_from_values(compute_features(pos, 30.0, "legs"), "legs").sets
+    ]
     # the same walk at 60 fps is resampled to the analysis rate first
     q60 = query_from_motion(synthetic_walk(180, fps=60.0), "legs", fps=60.0)
     assert [s.tolist() for s in q60.sets] == [s.tolist() for s in q.sets]
@@ -303,7 +311,10 @@ def test_fuzzy_query_finds_the_walk_with_transitions_exact_does_not(walk_db) -> 
     assert [s.tolist() for s in exact.sets] == [[1], [2], [1], [2]]    # frame 53 opens a (1,0)
     hits = walk_db.search(exact)
     assert hits["clip_id"].tolist() == ["walk_a", "walk_a"]
-    assert hits[["start_segment", "end_segment", "start_frame", "end_frame"]].to_numpy().tolist() == [[1, 4, 3, 69], [3, 6, 37, 102]]
+    assert hits[["start_segment", "end_segment", "start_frame", "end_frame"]].to_numpy().tolist() == [
+        [1, 4, 3, 69],
+        [3, 6, 37, 102],
+    ]
 
     fuzzy = walk_db.query_from_clip("walk_a", "legs", 3, 53)
     assert [s.tolist() for s in fuzzy.sets] == [[1], [2], [1]]          # the 1-frame tail is dropped
@@ -344,7 +355,9 @@ def test_hit_mapper_sorts_when_the_index_is_not_in_id_order(walk_db) -> None:
         general = hits_table(hits, seg, walk_db.clips)
         assert len(general) > 1 and general["clip_id"].nunique() > 1
         pd.testing.assert_frame_equal(mapper.frame(hits.positions, len(q)), general, check_dtype=False)
-        pd.testing.assert_frame_equal(mapper.frame(hits.positions, len(q), max_hits=2), general.head(2), check_dtype=False)
+        pd.testing.assert_frame_equal(
+            mapper.frame(hits.positions, len(q), max_hits=2), general.head(2), check_dtype=False
+        )
         pd.testing.assert_frame_equal(walk_db.search(q), general, check_dtype=False)
 
 
@@ -373,7 +386,9 @@ def test_every_excerpt_finds_its_own_place(walk_db) -> None:
             except ValueError:          # nothing stable in the excerpt
                 continue
             hits = walk_db.search(q)
-            mine = hits[(hits["clip_id"] == clip_id) & (hits["start_frame"] <= start + 5) & (hits["end_frame"] >= end - 5)]
+            mine = hits[
+                (hits["clip_id"] == clip_id) & (hits["start_frame"] <= start + 5) & (hits["end_frame"] >= end - 5)
+            ]
             assert len(mine) >= 1, (clip_id, start, end, q)
 
 
@@ -392,7 +407,9 @@ def test_search_accepts_plain_queries_and_checks_the_set(walk_db) -> None:
     # the thesis's hand-written query (3.1.2): exact matching on the stored segments
     hits = walk_db.search(Query.from_vectors([(0, 1), (1, 1), (1, 0)], [2, 2], feature_set="legs"))
     assert hits[["clip_id", "start_segment", "end_segment"]].to_numpy().tolist() == [["walk_b", 1, 3], ["walk_b", 6, 8]]
-    assert walk_db.search(Query.from_vectors([(1, 0)], [2, 2]), feature_set="legs")["clip_id"].tolist().count("stand") == 1
+    assert (
+        walk_db.search(Query.from_vectors([(1, 0)], [2, 2]), feature_set="legs")["clip_id"].tolist().count("stand") == 1
+    )
     q = walk_db.query_from_clip("walk_a", "legs")
     with pytest.raises(ValueError, match="built for 'legs'"):
         walk_db.search(q, feature_set="arms")
@@ -420,7 +437,9 @@ def test_set_registered_after_the_build_is_segmented_on_first_use(walk_db) -> No
     direct = compute_features(walk_db.canonical("walk_a"), 30.0, reg.feature_set("right_side"))
     a = seg[seg["clip_id"] == "walk_a"]
     assert (a["end_frame"] - a["start_frame"] + 1).sum() == 120
-    assert np.repeat(a[["F1", "F3"]].to_numpy(), a["end_frame"] - a["start_frame"] + 1, axis=0).tolist() == direct.tolist()
+    assert (
+        np.repeat(a[["F1", "F3"]].to_numpy(), a["end_frame"] - a["start_frame"] + 1, axis=0).tolist() == direct.tolist()
+    )
     assert not (walk_db.generation / "segments" / "right_side.parquet").exists()
 
 

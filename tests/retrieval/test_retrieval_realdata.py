@@ -49,7 +49,10 @@ def _report(title: str, hits: pd.DataFrame, target: str) -> pd.DataFrame:
 def test_stored_segments_equal_features_recomputed(db) -> None:
     for clip_id in (WALK, "cmu_style_walks/120_05_EDIT_LOOP", "hachaj_karate/sr3_mae_geri_left_00"):
         for name in ("legs", "arms", "catalogue"):
-            assert db.features(clip_id, name).tolist() == compute_features(db.canonical(clip_id), db.analysis_fps, name).tolist()
+            assert (
+                db.features(clip_id, name).tolist()
+                == compute_features(db.canonical(clip_id), db.analysis_fps, name).tolist()
+            )
     report = (db.generation / "retrieval.json")
     assert report.exists()
     body = db.clips[db.clips["has_body"]]

@@ -153,7 +153,9 @@ def test_z_up_input_is_shown_y_up(walk):
     p.set_frame(9)
     # (x, y, z) -> (x, -z, y) -> (x, y, z): both turns only swap and negate, so exact.
     np.testing.assert_array_equal(p.positions[0], walk.astype(np.float32))
-    np.testing.assert_array_equal(joint_vertices(p), (walk[9].astype(np.float32)[:, None] + p.sphere_vertices).reshape(-1, 3))
+    np.testing.assert_array_equal(
+        joint_vertices(p), (walk[9].astype(np.float32)[:, None] + p.sphere_vertices).reshape(-1, 3)
+    )
     np.testing.assert_array_equal(to_y_up(np.array([[1.0, 2.0, 3.0]]), "z"), [[1.0, 3.0, -2.0]])
     np.testing.assert_array_equal(to_y_up(np.array([[1.0, 2.0, 3.0]]), "Y"), [[1.0, 2.0, 3.0]])
 
@@ -282,27 +284,44 @@ def test_side_by_side_offsets():
 
 
 def test_look_at_and_fit_distance():
-    np.testing.assert_allclose(look_at_quaternion(np.array([0, 0, 5.0]), np.zeros(3), np.array([0, 1.0, 0])), [0, 0, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(
+        look_at_quaternion(np.array([0, 0, 5.0]), np.zeros(3), np.array([0, 1.0, 0])), [0, 0, 0, 1], atol=1e-12
+    )
     s = np.sqrt(0.5)
-    np.testing.assert_allclose(look_at_quaternion(np.array([5.0, 0, 0]), np.zeros(3), np.array([0, 1.0, 0])), [0, s, 0, s], atol=1e-12)
+    np.testing.assert_allclose(
+        look_at_quaternion(np.array([5.0, 0, 0]), np.zeros(3), np.array([0, 1.0, 0])), [0, s, 0, s], atol=1e-12
+    )
     square = np.array([[x, y, 0.0] for x in (-1, 1) for y in (-1, 1)])
     # 90 deg field of view: tan(45 deg) = 1, so a unit half-width needs distance 1 (+1 if nearer).
     assert fit_distance(square, np.zeros(3), np.array([0, 0, 1.0]), 90.0, 1.0, margin=1.0) == pytest.approx(1.0)
-    assert fit_distance(square + [0, 0, 1], np.zeros(3), np.array([0, 0, 1.0]), 90.0, 1.0, margin=1.0) == pytest.approx(2.0)
-    assert fit_distance(square * [2, 1, 1], np.zeros(3), np.array([0, 0, 1.0]), 90.0, 2.0, margin=1.0) == pytest.approx(1.0)
+    assert fit_distance(square + [0, 0, 1], np.zeros(3), np.array([0, 0, 1.0]), 90.0, 1.0, margin=1.0) == pytest.approx(
+        2.0
+    )
+    assert fit_distance(square * [2, 1, 1], np.zeros(3), np.array([0, 0, 1.0]), 90.0, 2.0, margin=1.0) == pytest.approx(
+        1.0
+    )
 
 
 @pytest.mark.parametrize(
     "kwargs, message",
     [
         (dict(positions=np.zeros((5, 3)), parents=np.array([-1, 0, 1]), fps=30), r"shape \(frames, joints, 3\)"),
-        (dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0]), fps=30), r"parents must be an integer array of shape \(3,\)"),
+        (
+            dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0]), fps=30),
+            r"parents must be an integer array of shape \(3,\)",
+        ),
         (dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 2]), fps=30), r"parents\[2\] = 2"),
         (dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 1]), fps=0), "fps must be > 0"),
         (dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 1])), "needs parents= and fps="),
         (dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 1]), fps=30, up="x"), "up must be 'y' or 'z'"),
-        (dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 1]), fps=30, unit_scale=-1), "unit_scale must be > 0"),
-        (dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 1]), fps=30, labels=["a", "b"]), "2 labels for 1 clips"),
+        (
+            dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 1]), fps=30, unit_scale=-1),
+            "unit_scale must be > 0",
+        ),
+        (
+            dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 1]), fps=30, labels=["a", "b"]),
+            "2 labels for 1 clips",
+        ),
         (dict(), "nothing to show"),
     ],
 )

@@ -30,7 +30,10 @@ def test_feature_matrix_is_one_image_of_the_values(tmp_path) -> None:
     assert np.asarray(image.get_array()).tolist() == values.T.tolist()
     assert image.get_extent() == [1.0, 4.0, 1.5, -0.5]          # seconds 30/30 .. 120/30, rows top-down
     assert [t.get_text() for t in ax.get_yticklabels()] == ["F1", "F2"]
-    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["0 (no / behind / backward)", "1 (yes / in front / forward)"]
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "0 (no / behind / backward)",
+        "1 (yes / in front / forward)",
+    ]
     _png(fig, tmp_path / "features.png")
 
 

@@ -34,9 +34,24 @@ from ..errors import FeatureError, MotionError, QueryError
 from .clips import check_clip_starts, clip_medians
 from .roles import ANALYSIS_FPS, ROLE_INDEX, ROLES
 
-__all__ = ["BODY_UNITS", "BODY_UNIT_PAIRS", "analysis_to_native", "body_left", "body_unit", "body_unit_medians",
-           "body_unit_samples", "check_positions", "excerpt_bounds", "facing_direction", "femur_length", "hip_width", "humerus_length",
-           "mean_facing_direction", "native_to_analysis", "shoulder_width"]
+__all__ = [
+    "BODY_UNITS",
+    "BODY_UNIT_PAIRS",
+    "analysis_to_native",
+    "body_left",
+    "body_unit",
+    "body_unit_medians",
+    "body_unit_samples",
+    "check_positions",
+    "excerpt_bounds",
+    "facing_direction",
+    "femur_length",
+    "hip_width",
+    "humerus_length",
+    "mean_facing_direction",
+    "native_to_analysis",
+    "shoulder_width",
+]
 
 _N_ROLES = len(ROLES)
 

@@ -74,7 +74,7 @@ class Motion:
         translations: np.ndarray,
         fps: float,
         source: str | None = None,
-    ) -> "Motion":
+    ) -> Motion:
         """A motion from Euler angles in degrees ``(F, J, 3)``, each joint in its own
         ``skeleton.rotation_order(j)`` (as BVH channels are).
 
@@ -177,10 +177,10 @@ class Motion:
         return self.skeleton.index(joint) if isinstance(joint, str) else int(joint)
 
     # --- editing (each returns a new Motion) --------------------------------------------
-    def copy(self) -> "Motion":
+    def copy(self) -> Motion:
         return self._with_frames(slice(None), self.fps)
 
-    def _with_frames(self, frames: slice | np.ndarray, fps: float) -> "Motion":
+    def _with_frames(self, frames: slice | np.ndarray, fps: float) -> Motion:
         """A new motion with the given frames of every array (copied), in whichever form it has."""
         new = Motion.__new__(Motion)
         rot = None if self._rotations is None else self._rotations[frames].copy()
@@ -188,7 +188,7 @@ class Motion:
         new._init(self.skeleton, rot, eul, self.translations[frames].copy(), fps, self.source)
         return new
 
-    def slice(self, start: int | None = None, stop: int | None = None, step: int | None = None) -> "Motion":
+    def slice(self, start: int | None = None, stop: int | None = None, step: int | None = None) -> Motion:
         """Frames ``start:stop:step`` as a new motion (the frame rate divides by ``step``)."""
         sl = slice(start, stop, step)
         step_ = sl.indices(self.n_frames)[2]
@@ -201,7 +201,7 @@ class Motion:
             raise WrongTypeError("index a Motion with a frame slice, e.g. m[10:50]")
         return self.slice(item.start, item.stop, item.step)
 
-    def resample(self, fps: float) -> "Motion":
+    def resample(self, fps: float) -> Motion:
         """The same motion at another frame rate: slerp for rotations, linear translations.
 
         The first frame stays; frames are placed every ``1 / fps`` s up to the last sample.

@@ -6,11 +6,12 @@ import json
 import os
 import shutil
 import time
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from os import PathLike
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any
 
 from ..core.body import body_map_for
 from ..errors import BuildError, DatabaseError, MissingPathError
@@ -313,7 +314,9 @@ def _recipe(data_dir: Path, rel: str, entry: FileEntry | None, man: Manifest,
         if entry is not None and entry.asf:
             asf = data_dir / entry.asf
             if not asf.is_file():
-                raise MotionFileError(rel, None, f"its skeleton {entry.asf} (from the manifest) is not in the data folder")
+                raise MotionFileError(
+                    rel, None, f"its skeleton {entry.asf} (from the manifest) is not in the data folder"
+                )
         else:
             from ..io.asfamc import asf_for_amc
 

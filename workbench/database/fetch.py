@@ -33,11 +33,11 @@ import shutil
 import sys
 import textwrap
 import uuid
+from collections.abc import Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import Iterable, Sequence
 
 from ..durable import atomic_open, atomic_write_text, durable_replace, fsync_file, sha256_file
 from ..errors import FetchError, ManifestError
@@ -51,7 +51,7 @@ DOWNLOAD_TIMEOUT_S = 60.0
 _BLOCK = 1 << 20
 
 
-class Status(str, enum.Enum):
+class Status(str, enum.Enum):  # noqa: UP042 - StrEnum would change str() of members
     """What happened to one file."""
 
     FETCHED = "fetched"

@@ -44,14 +44,14 @@ if TYPE_CHECKING:  # pragma: no cover
 # ----------------------------------------------------------------------------------------
 # against a database
 # ----------------------------------------------------------------------------------------
-def _stored_sets(db: "MotionDatabase") -> dict[str, Any]:
+def _stored_sets(db: MotionDatabase) -> dict[str, Any]:
     path = db.generation / "retrieval.json"
     if not path.exists():
         return {}
     return json.loads(path.read_text()).get("sets", {})
 
 
-def database_segments(db: "MotionDatabase", feature_set: str | FeatureSet,
+def database_segments(db: MotionDatabase, feature_set: str | FeatureSet,
                       registry: FeatureRegistry = DEFAULT_REGISTRY) -> pd.DataFrame:
     """The segments table of a feature set as currently defined (cached on ``db``).
 
@@ -96,7 +96,7 @@ def _index_key(fs: FeatureSet, registry: FeatureRegistry, mode: str, features: t
 
 
 def database_index(
-    db: "MotionDatabase",
+    db: MotionDatabase,
     feature_set: str | FeatureSet,
     features: Sequence[str] | None = None,
     min_frames: int = 0,
@@ -144,7 +144,7 @@ def database_index(
     return index, table
 
 
-def clip_feature_values(db: "MotionDatabase", clip_id: str, feature_set: str | FeatureSet,
+def clip_feature_values(db: MotionDatabase, clip_id: str, feature_set: str | FeatureSet,
                         registry: FeatureRegistry = DEFAULT_REGISTRY) -> np.ndarray:
     """Per-frame features (F, n) int8 of one clip at the analysis rate, from its stored segments."""
     fs = registry.feature_set(feature_set)
@@ -157,7 +157,7 @@ def clip_feature_values(db: "MotionDatabase", clip_id: str, feature_set: str | F
     return np.repeat(mine[list(fs.features)].to_numpy(np.int8), lengths, axis=0)
 
 
-def excerpt_frames(db: "MotionDatabase", clip_id: str, start_frame: int | None, end_frame: int | None,
+def excerpt_frames(db: MotionDatabase, clip_id: str, start_frame: int | None, end_frame: int | None,
              n_analysis: int) -> tuple[int, int, int, int]:
     """Native frames ``(s, e)`` of an excerpt (default: the whole clip; checked) and the
     analysis frames ``(a, b)`` covering them, all inclusive."""
@@ -168,7 +168,7 @@ def excerpt_frames(db: "MotionDatabase", clip_id: str, start_frame: int | None, 
 
 
 def query_from_clip(
-    db: "MotionDatabase",
+    db: MotionDatabase,
     clip_id: str,
     feature_set: str | FeatureSet,
     start_frame: int | None = None,
@@ -194,7 +194,7 @@ def query_from_clip(
 
 
 def search_database(
-    db: "MotionDatabase",
+    db: MotionDatabase,
     query: Query | Motion | np.ndarray,
     feature_set: str | None = None,
     *,

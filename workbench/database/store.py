@@ -167,7 +167,8 @@ class MotionStore:
         self.tables: dict[tuple, Any] = {}
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}({str(self.root)!r}: {len(self.clips)} clips, {self._canonical.shape[0]} analysis frames)"
+        return (f"{type(self).__name__}({str(self.root)!r}: {len(self.clips)} clips, "
+                f"{self._canonical.shape[0]} analysis frames)")
 
     def __len__(self) -> int:
         return len(self.clips)

@@ -294,7 +294,9 @@ def dtw_search(
     native_frames = None
     if "frames" in clips.columns:
         table = clips.drop_duplicates("clip_id")
-        native_frames = table.set_index(table["clip_id"].astype(str))["frames"].reindex(ids[clip].astype(str)).to_numpy()
+        native_frames = (
+            table.set_index(table["clip_id"].astype(str))["frames"].reindex(ids[clip].astype(str)).to_numpy()
+        )
         if pd.isna(native_frames).any():
             native_frames = None
     s_nat, e_nat = analysis_to_native(first - clip_starts[clip], last - clip_starts[clip], analysis_fps,
@@ -320,7 +322,7 @@ def dtw_search(
 # ----------------------------------------------------------------------------------------
 # the numerical baseline on the same database
 # ----------------------------------------------------------------------------------------
-def database_trajectories(db: "MotionStore", joints: Sequence[str]) -> tuple[list[np.ndarray], list[str]]:
+def database_trajectories(db: MotionStore, joints: Sequence[str]) -> tuple[list[np.ndarray], list[str]]:
     """Facing-frame trajectories (:func:`workbench.evaluate.facing_trajectory`) of the given
     roles for every clip with a body, memoised on ``db``: (list of (F_c, 3 * len(joints))
     float32, clip ids). Computed on the whole canonical array at once -- the trajectory is
@@ -340,7 +342,7 @@ def database_trajectories(db: "MotionStore", joints: Sequence[str]) -> tuple[lis
 
 
 def dtw_search_database(
-    db: "MotionStore",
+    db: MotionStore,
     clip_id: str,
     feature_set: str | FeatureSet,
     start_frame: int | None = None,

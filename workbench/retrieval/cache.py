@@ -30,7 +30,7 @@ FEATURE_CACHE_FORMAT = 1   # bump when the layout of cache/features/*.npz change
 # ----------------------------------------------------------------------------------------
 # definition digests
 # ----------------------------------------------------------------------------------------
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _file_digest(path: str, mtime_ns: int, size: int) -> str:
     h = hashlib.blake2b(digest_size=16)
     with open(path, "rb") as f:
@@ -76,7 +76,9 @@ def _value_fingerprint(value: Any, depth: int = 0) -> str | None:
         parts = [_value_fingerprint(v, depth + 1) for v in items]
         return None if any(x is None for x in parts) else f"{type(value).__name__}({','.join(parts)})"  # type: ignore[arg-type]
     if isinstance(value, dict):
-        parts = [f"{k!r}={_value_fingerprint(v, depth + 1)}" for k, v in sorted(value.items(), key=lambda kv: repr(kv[0]))]
+        parts = [
+            f"{k!r}={_value_fingerprint(v, depth + 1)}" for k, v in sorted(value.items(), key=lambda kv: repr(kv[0]))
+        ]
         return None if any(x.endswith("=None") for x in parts) else f"dict({','.join(parts)})"
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         # a catalogue function closes over its FeatureDef row: pin it field by field

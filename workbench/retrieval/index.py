@@ -143,11 +143,15 @@ class InvertedIndex:
         if len(self.feature_names) != n_feat:
             raise TableError(f"{source}: feature_names has {len(self.feature_names)} names for {n_feat} features")
         if self.clip_offsets.size != self.clip_ids.size + 1:
-            raise TableError(f"{source}: clip_offsets has {self.clip_offsets.size} entries for {self.clip_ids.size} clips")
+            raise TableError(
+                f"{source}: clip_offsets has {self.clip_offsets.size} entries for {self.clip_ids.size} clips"
+            )
         if self.clip_offsets[0] != 0 or self.clip_offsets[-1] != n_seg or np.any(np.diff(self.clip_offsets) < 0):
             raise TableError(f"{source}: clip_offsets must rise from 0 to the segment count {n_seg}")
         if self.list_offsets.size != self.list_codes.size + 1:
-            raise TableError(f"{source}: list_offsets has {self.list_offsets.size} entries for {self.list_codes.size} codes")
+            raise TableError(
+                f"{source}: list_offsets has {self.list_offsets.size} entries for {self.list_codes.size} codes"
+            )
         if self.list_positions.size != n_seg:
             raise TableError(f"{source}: list_positions has {self.list_positions.size} entries for {n_seg} segments")
         if self.list_offsets[0] != 0 or self.list_offsets[-1] != n_seg or np.any(np.diff(self.list_offsets) <= 0):
@@ -182,7 +186,7 @@ class InvertedIndex:
         cardinalities: Sequence[int] | np.ndarray,
         feature_set: str = "",
         feature_names: Sequence[str] | None = None,
-    ) -> "InvertedIndex":
+    ) -> InvertedIndex:
         """Build from per-segment arrays.
 
         Parameters
@@ -201,7 +205,9 @@ class InvertedIndex:
         seg_no = np.asarray(seg_no, dtype=np.int64).reshape(-1)
         ids = np.asarray([str(c) for c in clip_ids], dtype=str)
         if not (codes.size == clip_index.size == seg_no.size):
-            raise TableError(f"codes, clip_index, seg_no: lengths {codes.size}, {clip_index.size}, {seg_no.size} differ")
+            raise TableError(
+                f"codes, clip_index, seg_no: lengths {codes.size}, {clip_index.size}, {seg_no.size} differ"
+            )
         if clip_index.size and (clip_index.min() < 0 or clip_index.max() >= ids.size):
             raise TableError(f"clip_index outside 0..{ids.size - 1}")
         order = np.lexsort((seg_no, clip_index))
@@ -230,7 +236,7 @@ class InvertedIndex:
         feature_set: str | None = None,
         feature_names: Sequence[str] | None = None,
         clip_ids: Sequence[str] | None = None,
-    ) -> "InvertedIndex":
+    ) -> InvertedIndex:
         """Build from a segments table (:func:`workbench.segments.segments_from_clips`).
 
         Parameters
@@ -305,7 +311,7 @@ class InvertedIndex:
         return path
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "InvertedIndex":
+    def load(cls, path: str | os.PathLike) -> InvertedIndex:
         """Read an index written by :meth:`save`; a damaged file raises ValueError naming it."""
         path = Path(path)
         required = ("format_version", "feature_set", "feature_names", "cardinalities", "clip_ids",
@@ -499,7 +505,7 @@ class Query:
         feature_names: Sequence[str] | None = None,
         feature_set: str | None = None,
         overlap: Literal["error", "merge"] = "error",
-    ) -> "Query":
+    ) -> Query:
         """Hand-written query.
 
         ``vectors[l]`` is either one vector (n,) whose entries are values, or ``None``/``-1``
@@ -535,7 +541,7 @@ class Query:
         feature_names: Sequence[str] | None = None,
         feature_set: str | None = None,
         overlap: Literal["error", "merge"] = "merge",
-    ) -> "Query":
+    ) -> Query:
         """Query from a segment sequence (a clip excerpt or a query motion's own segments).
 
         Parameters
@@ -572,7 +578,7 @@ class Query:
         mask: object = None,
         feature_names: Sequence[str] | None = None,
         feature_set: str | None = None,
-    ) -> "Query":
+    ) -> Query:
         """EXACT query from a query motion's per-frame feature matrix ``values`` (F, n) int8.
 
         The frames are run-length merged into segments, every segment -- however short --
@@ -594,7 +600,7 @@ class Query:
         mask: object = None,
         feature_names: Sequence[str] | None = None,
         feature_set: str | None = None,
-    ) -> "Query":
+    ) -> Query:
         """Alias of :meth:`exact_from_values` (EXACT segments; kept for old code). For a
         fuzzy query from a feature matrix use :func:`workbench.retrieval.query.query_from_values`."""
         return cls.exact_from_values(values, cardinalities, mask, feature_names, feature_set)
@@ -602,7 +608,7 @@ class Query:
     @classmethod
     def from_index(
         cls, index: InvertedIndex, position: int, length: int, mask: object = None,
-    ) -> "Query":
+    ) -> Query:
         """Query from the excerpt ``position .. position+length-1`` of the index (one clip)."""
         if length < 1:
             raise QueryError(f"length = {length}: must be >= 1")
@@ -938,8 +944,10 @@ def hits_table(
     last = key.get_indexer(pd.MultiIndex.from_arrays([clip_id, end_seg]))
     if np.any(first < 0) or np.any(last < 0):
         i = int(np.flatnonzero((first < 0) | (last < 0))[0])
-        raise TableError(f"segments: no rows for clip {str(clip_id[i])!r} segments {int(start_seg[i])}..{int(end_seg[i])}"
-                         " -- was the index built from this table?")
+        raise TableError(
+            f"segments: no rows for clip {str(clip_id[i])!r} segments {int(start_seg[i])}..{int(end_seg[i])}"
+            " -- was the index built from this table?"
+        )
     start_frame = seg["start_frame_native"].to_numpy(np.int64)[first]
     end_frame = seg["end_frame_native"].to_numpy(np.int64)[last]
     info = clip_labels(clip_id, clips)

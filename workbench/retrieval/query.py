@@ -259,7 +259,9 @@ def smooth_segments(
     first, last = a[fa], b[fb]
     g_clip = clip_codes[first]
     first_of_clip = np.flatnonzero(np.r_[True, g_clip[1:] != g_clip[:-1]]) if g_clip.size else np.zeros(0, np.int64)
-    seg_no = np.arange(g_clip.size, dtype=np.int64) - np.repeat(first_of_clip, np.diff(np.r_[first_of_clip, g_clip.size]))
+    seg_no = np.arange(g_clip.size, dtype=np.int64) - np.repeat(
+        first_of_clip, np.diff(np.r_[first_of_clip, g_clip.size])
+    )
     out: dict[str, Any] = {
         "clip_id": np.asarray(clip_ids, dtype=object)[g_clip],
         "feature_set": segments["feature_set"].to_numpy()[first] if "feature_set" in segments else "",
@@ -467,7 +469,9 @@ def query_from_values(
     fs = _resolve_set(feature_set, registry)
     vals = np.asarray(values)
     if vals.ndim != 2 or vals.shape[1] != len(fs.features) or vals.shape[0] == 0:
-        raise QueryError(f"values: expected shape (frames >= 1, {len(fs.features)}) for set {fs.name!r}, got {vals.shape}")
+        raise QueryError(
+            f"values: expected shape (frames >= 1, {len(fs.features)}) for set {fs.name!r}, got {vals.shape}"
+        )
     kept = _kept_features(fs, mask)
     masked = tuple(f for f in fs.features if f not in kept)
     cols = [fs.features.index(f) for f in kept]
@@ -544,13 +548,13 @@ def _femur_length_m(global_pos: np.ndarray, joint_names: Sequence[str], bm: Body
 
 
 @functools.lru_cache(maxsize=4)
-def _load_manifest_cached(path: str, mtime_ns: int) -> "Manifest":
+def _load_manifest_cached(path: str, mtime_ns: int) -> Manifest:
     from ..io.manifest import load_manifest
 
     return load_manifest(path)
 
 
-def _manifest(manifest: "Manifest | str | os.PathLike[str] | None") -> "Manifest":
+def _manifest(manifest: Manifest | str | os.PathLike[str] | None) -> Manifest:
     """The given manifest, one read from a path, or the project's (each file parsed once
     while it is unchanged: the project's manifest takes ~0.2 s to read)."""
     from ..io.manifest import Manifest, default_manifest_path
@@ -561,7 +565,7 @@ def _manifest(manifest: "Manifest | str | os.PathLike[str] | None") -> "Manifest
     return _load_manifest_cached(path, os.stat(path).st_mtime_ns)
 
 
-def infer_body_map(motion: Motion, manifest: "Manifest | str | os.PathLike[str] | None" = None) -> BodyMap:
+def infer_body_map(motion: Motion, manifest: Manifest | str | os.PathLike[str] | None = None) -> BodyMap:
     """The body map of ``motion``'s skeleton: a manifest source's, else one inferred for any rig.
 
     1. Manifest sources: a source fits when every joint its roles name is one of the
@@ -604,7 +608,7 @@ def _motion_positions(
     analysis_fps: float,
     body_map: BodyMap | None,
     source: str | None,
-    manifest: "Manifest | str | None",
+    manifest: Manifest | str | None,
     fps: float | None,
 ) -> np.ndarray:
     """Canonical positions (F, len(ROLES), 3) at ``analysis_fps`` of a motion or array."""
@@ -635,7 +639,7 @@ def query_from_motion(
     end_frame: int | None = None,
     body_map: BodyMap | None = None,
     source: str | None = None,
-    manifest: "Manifest | str | None" = None,
+    manifest: Manifest | str | None = None,
     fps: float | None = None,
     mask: object = None,
     min_frames: int | None = None,

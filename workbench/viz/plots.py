@@ -89,9 +89,13 @@ def plot_feature_matrix(
     vals = np.asarray(values)
     names = [str(n) for n in feature_names]
     if vals.ndim != 2 or vals.shape[1] != len(names):
-        raise TableError(f"values: expected shape (frames, {len(names)}) for {len(names)} feature names, got {vals.shape}")
+        raise TableError(
+            f"values: expected shape (frames, {len(names)}) for {len(names)} feature names, got {vals.shape}"
+        )
     if vals.size and (vals.min() < 0 or vals.max() > 2):
-        raise TableError(f"values: expected 0, 1 or 2 (boolean or ternary features), found {int(vals.min())}..{int(vals.max())}")
+        raise TableError(
+            f"values: expected 0, 1 or 2 (boolean or ternary features), found {int(vals.min())}..{int(vals.max())}"
+        )
     if not fps > 0:
         raise DisplayError(f"fps = {fps}: must be > 0")
     fig, ax = _new_axes(ax, (9.0, 0.9 + 0.32 * len(names)))
