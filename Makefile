@@ -1,6 +1,6 @@
 # Motion Workbench — set-up, data, database, notebooks and tests.
 #   make lab     set up, fetch the data, build the database, open JupyterLab on notebooks/
-#   make test    set up and run every test (unit, real data, notebooks, browser)
+#   make test    set up, lint (ruff + mypy) and run every test (unit, real data, notebooks, browser)
 # Variables: PYTHON (interpreter to build the venv from), MOCAP (local mirror of the data),
 # DATA (fetched data), DB (database folder), LAB=0 (stop after the build, e.g. in CI).
 
@@ -14,7 +14,7 @@ LAB    ?= 1
 PORT   ?= 8888
 PYTEST_ARGS ?=
 
-.PHONY: lab setup browser data build test test-fast bench clean
+.PHONY: lab setup browser data build lint test test-fast bench clean
 
 lab: build
 ifeq ($(LAB),1)
@@ -44,7 +44,12 @@ data: setup
 build: data
 	$(BIN)/workbench build --data "$(DATA)" --db "$(DB)" --report "$(DB)/build_report.json"
 
-test: setup browser
+# Static checks (config in pyproject.toml): ruff on code, tests, benchmarks and tools; mypy on workbench/.
+lint: setup
+	$(BIN)/ruff check workbench tests benchmarks tools
+	$(BIN)/mypy
+
+test: setup browser lint
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
 test-fast: setup

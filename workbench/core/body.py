@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -124,7 +124,7 @@ class BodyMap:
             r = role
             while not self.roles.get(r):
                 r = ROLE_FALLBACK[r]
-            joint = self.roles[r]
+            joint = cast(str, self.roles[r])          # the loop stops at a role with a joint
             try:
                 out[i] = names.index(joint)
             except ValueError:
@@ -194,11 +194,17 @@ def body_problem(canonical: np.ndarray) -> str | None:
 class SourceLike(Protocol):
     """What :func:`body_map_for` reads of a manifest source (``workbench.io.manifest.SourceSpec``)."""
 
-    name: str
-    roles: Mapping[str, str | None]
-    up_axis: str
-    unit: float
-    rest_fix: Any
+    # read-only members: a frozen dataclass such as SourceSpec satisfies them
+    @property
+    def name(self) -> str: ...
+    @property
+    def roles(self) -> Mapping[str, str | None]: ...
+    @property
+    def up_axis(self) -> str: ...
+    @property
+    def unit(self) -> float: ...
+    @property
+    def rest_fix(self) -> Any: ...
 
 
 def body_map_for(spec: SourceLike, unit: float | None = None) -> BodyMap:

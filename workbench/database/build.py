@@ -20,7 +20,7 @@ from .store import CACHE_FORMAT, CLIP_COLUMNS, DB_FORMAT, current_generation, re
 try:                         # POSIX; elsewhere concurrent builds are not detected
     import fcntl
 except ImportError:          # pragma: no cover
-    fcntl = None
+    fcntl = None  # type: ignore[assignment]  # checked before every use
 
 import numpy as np
 import pandas as pd
@@ -361,7 +361,7 @@ def _build_one(data_dir: Path, rel: str, man: Manifest, cache_dir: Path,
     cache_path = cache_dir / f"{cache_key}.npz"
     cached = read_cache_entry(cache_path) if cache_path.exists() else None
     was_cached = cached is not None
-    meta, canonical = cached if was_cached else _read_and_cache(path, rel, recipe, asf, spec, sha, cache_path)
+    meta, canonical = cached if cached is not None else _read_and_cache(path, rel, recipe, asf, spec, sha, cache_path)
     labels = clip_labels(entry.labels) if entry is not None else {}
     row = {
         "clip_id": clip_id_for(rel),

@@ -370,6 +370,7 @@ def fetch(manifest: Manifest, dest: str | PathLike[str], from_dir: str | PathLik
     for i, job in enumerate(jobs):
         there, st = _already_there(job, state)
         if there:
+            assert st is not None, "_already_there gives a stat with every verified file"
             state.record(job.entry.path, st, job.entry.sha256)
             results[i] = FileResult(job.entry.path, job.entry.source, Status.PRESENT)
         else:

@@ -119,7 +119,7 @@ def hysteresis(x: np.ndarray, on, off, initial=None, clip_starts: np.ndarray | N
     decided_on[starts] = np.where(decided[starts], decided_on[starts], init)
     decided[starts] = True
     index_dtype = np.int32 if n < 2**31 - 1 else np.int64
-    last = np.arange(n, dtype=index_dtype)
+    last: np.ndarray = np.arange(n, dtype=index_dtype)
     last *= decided
     np.maximum.accumulate(last, out=last)     # row 0 is decided, so every frame finds one
     return np.take(decided_on.view(np.int8), last)

@@ -57,6 +57,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from os import PathLike
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -167,12 +168,17 @@ class AsfSkeleton:
         order = _depth_first(self.hierarchy)
         return (None,) + tuple(self.bone(n) for n in order[1:])
 
+    @property
+    def _child_bones(self) -> tuple[AsfBone, ...]:
+        """:attr:`joint_bones` of joints 1.. (every joint but the root has a bone)."""
+        return cast("tuple[AsfBone, ...]", self.joint_bones[1:])
+
     @cached_property
     def skeleton(self) -> Skeleton:
         """The joint hierarchy (see the module docstring): joint 0 is ``root``, then one
         joint per bone in depth-first order of ``:hierarchy``; file units."""
-        joint_bones = self.joint_bones
-        names = [ROOT_NAME] + [b.name for b in joint_bones[1:]]
+        bones = self._child_bones
+        names = [ROOT_NAME] + [b.name for b in bones]
         index = {n: j for j, n in enumerate(names)}
         parents = np.full(len(names), -1, dtype=np.int64)
         offsets = np.zeros((len(names), 3))
@@ -184,17 +190,17 @@ class AsfSkeleton:
                 if parent != ROOT_NAME:
                     offsets[j] = self.bone(parent).offset
         channels: list[tuple[str, ...]] = [_root_channels(self.root_order)]
-        channels += [_rotation_channels(b.dof) for b in joint_bones[1:]]
+        channels += [_rotation_channels(b.dof) for b in bones]
         has_child = np.zeros(len(names), dtype=bool)
         has_child[parents[1:]] = True
-        end_sites = {j: joint_bones[j].offset.copy() for j in range(1, len(names)) if not has_child[j]}
+        end_sites = {j: bones[j - 1].offset.copy() for j in range(1, len(names)) if not has_child[j]}
         return Skeleton(tuple(names), parents, offsets, tuple(channels), end_sites)
 
     @cached_property
     def axis_rotations(self) -> Rotation:
         """``C`` of every joint of :attr:`skeleton` (root: ``orientation`` in ``root_axis``)."""
         axes = [(self.root_axis, self.root_orientation_deg)]
-        axes += [(b.axis_order, b.axis_deg) for b in self.joint_bones[1:]]
+        axes += [(b.axis_order, b.axis_deg) for b in self._child_bones]
         quats = np.array([_fixed_axes_rotation(order, xyz).as_quat() for order, xyz in axes])
         return Rotation.from_quat(quats)
 
@@ -617,7 +623,7 @@ def parse_amc(data: bytes | str, asf: AsfSkeleton, path: str = "<amc>", fps: flo
 
 def _joint_value_labels(asf: AsfSkeleton) -> list[tuple[str, ...]]:
     """Per joint of ``asf.skeleton``, the labels of its AMC values in file order."""
-    return [tuple(t.lower() for t in asf.root_order)] + [b.dof for b in asf.joint_bones[1:]]
+    return [tuple(t.lower() for t in asf.root_order)] + [b.dof for b in asf._child_bones]
 
 
 def _parse_amc_values(data: bytes, asf: AsfSkeleton, path: str) -> tuple[list[np.ndarray], str]:
@@ -805,8 +811,8 @@ def _amc_to_local(values: list[np.ndarray], asf: AsfSkeleton, angle: str) -> tup
     rotations = np.zeros((n_frames, n_joints, 4))
     rotations[..., 3] = 1.0
     groups: dict[str, list[int]] = {}
-    for j, label in enumerate(labels):
-        seq = "".join(d[1] for d in label if d[0] == "r")
+    for j, joint_labels in enumerate(labels):
+        seq = "".join(d[1] for d in joint_labels if d[0] == "r")
         if seq:
             groups.setdefault(seq, []).append(j)
     if not groups:

@@ -326,7 +326,8 @@ def _parse_hierarchy(text: str, path: str, at_end: str) -> Skeleton:
                 for t, _ in toks[i + 1:k]:
                     _number(t, path, line, "OFFSET")      # a bad token is the better message
                 raise err(line, f"OFFSET needs 3 numbers, found {found}")
-            xyz = tuple(_number(t, path, line, "OFFSET") for t, _ in toks[i + 1:k])
+            ox, oy, oz = (_number(t, path, line, "OFFSET") for t, _ in toks[i + 1:k])
+            xyz = (ox, oy, oz)
             block.has_offset = True
             if block.end_site:
                 end_sites[block.joint] = np.array(xyz)
@@ -405,7 +406,7 @@ def _parse_motion_header(data: bytes, pos: int, motion_line: int, path: str) -> 
     cursor = pos
     while True:
         # Skip white space (the rest of the previous line, blank lines) in one regex step.
-        skip_end = _SPACE_RE.match(data, cursor).end()
+        skip_end = _SPACE_RE.match(data, cursor).end()  # type: ignore[union-attr]  # \s* always matches
         line += data.count(b"\n", cursor, skip_end)
         cursor = skip_end
         if cursor >= n or (head.frames is not None and head.frame_time is not None):
@@ -483,6 +484,7 @@ class _FrameSink:
 def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: str) -> _FrameSink:
     """Read the frame block into a :class:`_FrameSink`, or raise a MotionFileError naming the line."""
     frames, body_line = head.frames, head.body_line
+    assert frames is not None, "_parse_motion_header raises without a 'Frames:' line"
     n_channels = skeleton.n_channels
     start = head.body_start
     if frames * max(skeleton.n_joints, 1) > MAX_FRAME_JOINTS:
@@ -604,6 +606,7 @@ def _parse_frames_arrow(data: bytes, start: int, frames: int, n_channels: int, s
 def _diagnose_frames(body: bytes, head: _MotionHeader, n_channels: int, path: str) -> None:
     """Slow path, only after a fast check failed: find and report the first bad line."""
     frames, body_line = head.frames, head.body_line
+    assert frames is not None, "_parse_motion_header raises without a 'Frames:' line"
     frame = 0
     # Split bytes, not decoded text: bytes.split() knows only ASCII white space, as the C
     # parsers of the fast paths do (str.split() would also split at e.g. U+0085 or \x1c).

@@ -76,10 +76,10 @@ def _value_fingerprint(value: Any, depth: int = 0) -> str | None:
         parts = [_value_fingerprint(v, depth + 1) for v in items]
         return None if any(x is None for x in parts) else f"{type(value).__name__}({','.join(parts)})"  # type: ignore[arg-type]
     if isinstance(value, dict):
-        parts = [
+        entries = [
             f"{k!r}={_value_fingerprint(v, depth + 1)}" for k, v in sorted(value.items(), key=lambda kv: repr(kv[0]))
         ]
-        return None if any(x.endswith("=None") for x in parts) else f"dict({','.join(parts)})"
+        return None if any(x.endswith("=None") for x in entries) else f"dict({','.join(entries)})"
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         # a catalogue function closes over its FeatureDef row: pin it field by field
         fields = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}

@@ -42,7 +42,7 @@ import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 import pandas as pd
@@ -131,8 +131,8 @@ class InvertedIndex:
         clip_len = np.diff(self.clip_offsets)
         self.seg_clip = np.repeat(np.arange(self.clip_ids.size, dtype=np.int64), clip_len)
         pos = np.arange(n_seg, dtype=np.int64)
-        self.seg_no = (pos - self.clip_offsets[:-1][self.seg_clip]).astype(small)
-        self.seg_left = (self.clip_offsets[1:][self.seg_clip] - 1 - pos).astype(small)
+        self.seg_no: np.ndarray = (pos - self.clip_offsets[:-1][self.seg_clip]).astype(small)
+        self.seg_left: np.ndarray = (self.clip_offsets[1:][self.seg_clip] - 1 - pos).astype(small)
         self.list_counts = counts
         self._code_rank: np.ndarray | None = None             # made by ranks_of on first use
         self.card_list = self.cardinalities.tolist()           # for a cheap per-query check
@@ -294,7 +294,7 @@ class InvertedIndex:
     def save(self, path: str | os.PathLike) -> Path:
         """Write the index to ``path`` (npz, no pickles) atomically (:func:`workbench.durable.atomic_open`)."""
         path = Path(path)
-        arrays = {
+        arrays: dict[str, Any] = {
             "format_version": np.array(INDEX_FORMAT_VERSION, dtype=np.int64),
             "feature_set": np.array(self.feature_set, dtype=str),
             "feature_names": np.array(self.feature_names, dtype=str).reshape(-1),
@@ -372,7 +372,7 @@ class InvertedIndex:
 
         ``vector`` is a feature vector (n,) or its code.
         """
-        code = (int(vector) if np.ndim(vector) == 0
+        code = (int(cast(int, vector)) if np.ndim(vector) == 0
                 else int(encode_vectors(np.asarray(vector).reshape(1, -1), self.cardinalities)[0]))
         u = int(np.searchsorted(self.list_codes, code))
         if u == self.list_codes.size or self.list_codes[u] != code:
@@ -403,8 +403,8 @@ def _expand_masked(vector: np.ndarray, card: np.ndarray, weights: np.ndarray) ->
     """Codes of every vector matching ``vector`` (n,) where entries < 0 are wildcards."""
     masked = vector < 0
     if np.any(vector[~masked] >= card[~masked]):
-        j = int(np.flatnonzero(~masked & (vector >= card))[0])
-        raise QueryError(f"feature {j}: value {int(vector[j])} outside 0..{int(card[j]) - 1}")
+        bad = int(np.flatnonzero(~masked & (vector >= card))[0])
+        raise QueryError(f"feature {bad}: value {int(vector[bad])} outside 0..{int(card[bad]) - 1}")
     codes = np.array([int(np.where(masked, 0, vector) @ weights)], dtype=np.int64)
     for j in np.flatnonzero(masked):  # loop over masked features only: few
         codes = (codes[:, None] + np.arange(card[j], dtype=np.int64) * weights[j]).ravel()
@@ -429,7 +429,7 @@ def _resolve_mask(mask: object, n_sets: int, names: Sequence[str] | None, n_feat
                 raise QueryError(f"mask: unknown feature {m!r} (features: {list(names or [])})")
             out[list(names).index(m)] = True
         else:
-            j = int(m)
+            j = int(m)  # type: ignore[arg-type]  # int() itself refuses a non-number
             if not 0 <= j < n_feat:
                 raise QueryError(f"mask: feature index {j} outside 0..{n_feat - 1}")
             out[j] = True
@@ -516,7 +516,7 @@ class Query:
         weights = radix_weights(card)
         sets = []
         for l, item in enumerate(vectors):
-            group = list(item) if not isinstance(item, np.ndarray) else item.tolist()
+            group = list(item) if not isinstance(item, np.ndarray) else item.tolist()  # type: ignore[call-overload]
             is_group = len(group) > 0 and all(
                 isinstance(x, (list, tuple, np.ndarray)) for x in group)
             members = group if is_group else [group]

@@ -332,8 +332,9 @@ class RetrievalQuery(Query):
     description : one line, e.g. ``"bandai_ds1/... frames 30..120"``.
     """
 
-    def __init__(self, sets: Sequence[Iterable[int]], cardinalities: Sequence[int], feature_names: Sequence[str],
-                 feature_set: str, *, min_frames: int = 0, analysis_fps: float = ANALYSIS_FPS,
+    def __init__(self, sets: Sequence[Iterable[int]], cardinalities: Sequence[int] | np.ndarray,
+                 feature_names: Sequence[str], feature_set: str, *, min_frames: int = 0,
+                 analysis_fps: float = ANALYSIS_FPS,
                  segments: pd.DataFrame | None = None, clip_id: str | None = None, description: str = "",
                  fuzzy: FuzzyArg | None = None, mask: Sequence[str] = ()):
         super().__init__(sets, cardinalities, feature_names, feature_set, overlap="error")
@@ -377,7 +378,7 @@ def _resolve_set(feature_set: str | FeatureSet, registry: FeatureRegistry) -> Fe
 def _kept_features(fs: FeatureSet, mask: object) -> list[str]:
     if mask is None:
         return list(fs.features)
-    items = [mask] if isinstance(mask, (str, int, np.integer)) else list(mask)  # type: ignore[arg-type]
+    items = [mask] if isinstance(mask, (str, int, np.integer)) else list(mask)  # type: ignore[call-overload]
     masked = set()
     for m in items:
         if isinstance(m, str):

@@ -222,7 +222,7 @@ def segments_table(
 
 
 def segments_from_clips(
-    clip_ids: Sequence[str],
+    clip_ids: Sequence[str] | np.ndarray,
     feature_set: str,
     values: Sequence[np.ndarray],
     cardinalities: Sequence[int] | np.ndarray,

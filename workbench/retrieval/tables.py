@@ -264,9 +264,10 @@ def clip_features(
                                           [names[j] for j in cols], registry)
             values[np.ix_(_gather_rows(offsets, sel), cols)] = block
         if cache is not None:
-            for j in np.flatnonzero(missing.any(axis=0)):
-                if digests[j] is not None:
-                    write_feature_cache(feature_cache_path(cache, names[j], digests[j]), keys, offsets, values[:, j])
+            for j in np.flatnonzero(missing.any(axis=0)).tolist():
+                digest = digests[j]
+                if digest is not None:
+                    write_feature_cache(feature_cache_path(cache, names[j], digest), keys, offsets, values[:, j])
     if cache is not None:
         prune_feature_cache(cache, names, digests)
     return ClipFeatures(names, ids, offsets, values, computed=computed, reused=int(missing.size - computed))
