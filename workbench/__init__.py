@@ -36,6 +36,7 @@ _LAZY = {
     "OutOfRangeError": "errors",
     "WrongTypeError": "errors",
     "MissingPathError": "errors",
+    "AssemblyError": "errors",
     "open_database": "database.db",
     "build_database": "database.build",
     "MotionDatabase": "database.db",
@@ -67,6 +68,9 @@ _LAZY = {
     "RetrievalQuery": "retrieval.query",
     "infer_body_map": "retrieval.query",
     "mirror": "ops.mirror",
+    "assemble": "ops.batch",
+    "AssemblyBatch": "ops.batch",
+    "naturalness": "eval.naturalness",
 }
 
 

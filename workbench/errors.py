@@ -148,3 +148,7 @@ class BuildError(DatabaseError):
 class FetchError(WorkbenchError, RuntimeError):
     """The fetch cannot start (unknown source, no such mirror, destination not writable), or
     some files could not be fetched (``workbench data fetch`` exits with it)."""
+
+
+class AssemblyError(WorkbenchError, ValueError):
+    """A partial-figure assembly that cannot be made (other rig, other segment sequence, ...)."""

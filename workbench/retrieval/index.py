@@ -42,7 +42,7 @@ import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 import pandas as pd
@@ -131,8 +131,8 @@ class InvertedIndex:
         clip_len = np.diff(self.clip_offsets)
         self.seg_clip = np.repeat(np.arange(self.clip_ids.size, dtype=np.int64), clip_len)
         pos = np.arange(n_seg, dtype=np.int64)
-        self.seg_no = (pos - self.clip_offsets[:-1][self.seg_clip]).astype(small)
-        self.seg_left = (self.clip_offsets[1:][self.seg_clip] - 1 - pos).astype(small)
+        self.seg_no: np.ndarray = (pos - self.clip_offsets[:-1][self.seg_clip]).astype(small)
+        self.seg_left: np.ndarray = (self.clip_offsets[1:][self.seg_clip] - 1 - pos).astype(small)
         self.list_counts = counts
         self._code_rank: np.ndarray | None = None             # made by ranks_of on first use
         self.card_list = self.cardinalities.tolist()           # for a cheap per-query check
@@ -143,11 +143,15 @@ class InvertedIndex:
         if len(self.feature_names) != n_feat:
             raise TableError(f"{source}: feature_names has {len(self.feature_names)} names for {n_feat} features")
         if self.clip_offsets.size != self.clip_ids.size + 1:
-            raise TableError(f"{source}: clip_offsets has {self.clip_offsets.size} entries for {self.clip_ids.size} clips")
+            raise TableError(
+                f"{source}: clip_offsets has {self.clip_offsets.size} entries for {self.clip_ids.size} clips"
+            )
         if self.clip_offsets[0] != 0 or self.clip_offsets[-1] != n_seg or np.any(np.diff(self.clip_offsets) < 0):
             raise TableError(f"{source}: clip_offsets must rise from 0 to the segment count {n_seg}")
         if self.list_offsets.size != self.list_codes.size + 1:
-            raise TableError(f"{source}: list_offsets has {self.list_offsets.size} entries for {self.list_codes.size} codes")
+            raise TableError(
+                f"{source}: list_offsets has {self.list_offsets.size} entries for {self.list_codes.size} codes"
+            )
         if self.list_positions.size != n_seg:
             raise TableError(f"{source}: list_positions has {self.list_positions.size} entries for {n_seg} segments")
         if self.list_offsets[0] != 0 or self.list_offsets[-1] != n_seg or np.any(np.diff(self.list_offsets) <= 0):
@@ -182,7 +186,7 @@ class InvertedIndex:
         cardinalities: Sequence[int] | np.ndarray,
         feature_set: str = "",
         feature_names: Sequence[str] | None = None,
-    ) -> "InvertedIndex":
+    ) -> InvertedIndex:
         """Build from per-segment arrays.
 
         Parameters
@@ -201,7 +205,9 @@ class InvertedIndex:
         seg_no = np.asarray(seg_no, dtype=np.int64).reshape(-1)
         ids = np.asarray([str(c) for c in clip_ids], dtype=str)
         if not (codes.size == clip_index.size == seg_no.size):
-            raise TableError(f"codes, clip_index, seg_no: lengths {codes.size}, {clip_index.size}, {seg_no.size} differ")
+            raise TableError(
+                f"codes, clip_index, seg_no: lengths {codes.size}, {clip_index.size}, {seg_no.size} differ"
+            )
         if clip_index.size and (clip_index.min() < 0 or clip_index.max() >= ids.size):
             raise TableError(f"clip_index outside 0..{ids.size - 1}")
         order = np.lexsort((seg_no, clip_index))
@@ -230,7 +236,7 @@ class InvertedIndex:
         feature_set: str | None = None,
         feature_names: Sequence[str] | None = None,
         clip_ids: Sequence[str] | None = None,
-    ) -> "InvertedIndex":
+    ) -> InvertedIndex:
         """Build from a segments table (:func:`workbench.segments.segments_from_clips`).
 
         Parameters
@@ -288,7 +294,7 @@ class InvertedIndex:
     def save(self, path: str | os.PathLike) -> Path:
         """Write the index to ``path`` (npz, no pickles) atomically (:func:`workbench.durable.atomic_open`)."""
         path = Path(path)
-        arrays = {
+        arrays: dict[str, Any] = {
             "format_version": np.array(INDEX_FORMAT_VERSION, dtype=np.int64),
             "feature_set": np.array(self.feature_set, dtype=str),
             "feature_names": np.array(self.feature_names, dtype=str).reshape(-1),
@@ -305,7 +311,7 @@ class InvertedIndex:
         return path
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "InvertedIndex":
+    def load(cls, path: str | os.PathLike) -> InvertedIndex:
         """Read an index written by :meth:`save`; a damaged file raises ValueError naming it."""
         path = Path(path)
         required = ("format_version", "feature_set", "feature_names", "cardinalities", "clip_ids",
@@ -366,7 +372,7 @@ class InvertedIndex:
 
         ``vector`` is a feature vector (n,) or its code.
         """
-        code = (int(vector) if np.ndim(vector) == 0
+        code = (int(cast(int, vector)) if np.ndim(vector) == 0
                 else int(encode_vectors(np.asarray(vector).reshape(1, -1), self.cardinalities)[0]))
         u = int(np.searchsorted(self.list_codes, code))
         if u == self.list_codes.size or self.list_codes[u] != code:
@@ -397,8 +403,8 @@ def _expand_masked(vector: np.ndarray, card: np.ndarray, weights: np.ndarray) ->
     """Codes of every vector matching ``vector`` (n,) where entries < 0 are wildcards."""
     masked = vector < 0
     if np.any(vector[~masked] >= card[~masked]):
-        j = int(np.flatnonzero(~masked & (vector >= card))[0])
-        raise QueryError(f"feature {j}: value {int(vector[j])} outside 0..{int(card[j]) - 1}")
+        bad = int(np.flatnonzero(~masked & (vector >= card))[0])
+        raise QueryError(f"feature {bad}: value {int(vector[bad])} outside 0..{int(card[bad]) - 1}")
     codes = np.array([int(np.where(masked, 0, vector) @ weights)], dtype=np.int64)
     for j in np.flatnonzero(masked):  # loop over masked features only: few
         codes = (codes[:, None] + np.arange(card[j], dtype=np.int64) * weights[j]).ravel()
@@ -423,7 +429,7 @@ def _resolve_mask(mask: object, n_sets: int, names: Sequence[str] | None, n_feat
                 raise QueryError(f"mask: unknown feature {m!r} (features: {list(names or [])})")
             out[list(names).index(m)] = True
         else:
-            j = int(m)
+            j = int(m)  # type: ignore[arg-type]  # int() itself refuses a non-number
             if not 0 <= j < n_feat:
                 raise QueryError(f"mask: feature index {j} outside 0..{n_feat - 1}")
             out[j] = True
@@ -499,7 +505,7 @@ class Query:
         feature_names: Sequence[str] | None = None,
         feature_set: str | None = None,
         overlap: Literal["error", "merge"] = "error",
-    ) -> "Query":
+    ) -> Query:
         """Hand-written query.
 
         ``vectors[l]`` is either one vector (n,) whose entries are values, or ``None``/``-1``
@@ -510,7 +516,7 @@ class Query:
         weights = radix_weights(card)
         sets = []
         for l, item in enumerate(vectors):
-            group = list(item) if not isinstance(item, np.ndarray) else item.tolist()
+            group = list(item) if not isinstance(item, np.ndarray) else item.tolist()  # type: ignore[call-overload]
             is_group = len(group) > 0 and all(
                 isinstance(x, (list, tuple, np.ndarray)) for x in group)
             members = group if is_group else [group]
@@ -535,7 +541,7 @@ class Query:
         feature_names: Sequence[str] | None = None,
         feature_set: str | None = None,
         overlap: Literal["error", "merge"] = "merge",
-    ) -> "Query":
+    ) -> Query:
         """Query from a segment sequence (a clip excerpt or a query motion's own segments).
 
         Parameters
@@ -572,7 +578,7 @@ class Query:
         mask: object = None,
         feature_names: Sequence[str] | None = None,
         feature_set: str | None = None,
-    ) -> "Query":
+    ) -> Query:
         """EXACT query from a query motion's per-frame feature matrix ``values`` (F, n) int8.
 
         The frames are run-length merged into segments, every segment -- however short --
@@ -594,7 +600,7 @@ class Query:
         mask: object = None,
         feature_names: Sequence[str] | None = None,
         feature_set: str | None = None,
-    ) -> "Query":
+    ) -> Query:
         """Alias of :meth:`exact_from_values` (EXACT segments; kept for old code). For a
         fuzzy query from a feature matrix use :func:`workbench.retrieval.query.query_from_values`."""
         return cls.exact_from_values(values, cardinalities, mask, feature_names, feature_set)
@@ -602,7 +608,7 @@ class Query:
     @classmethod
     def from_index(
         cls, index: InvertedIndex, position: int, length: int, mask: object = None,
-    ) -> "Query":
+    ) -> Query:
         """Query from the excerpt ``position .. position+length-1`` of the index (one clip)."""
         if length < 1:
             raise QueryError(f"length = {length}: must be >= 1")
@@ -938,8 +944,10 @@ def hits_table(
     last = key.get_indexer(pd.MultiIndex.from_arrays([clip_id, end_seg]))
     if np.any(first < 0) or np.any(last < 0):
         i = int(np.flatnonzero((first < 0) | (last < 0))[0])
-        raise TableError(f"segments: no rows for clip {str(clip_id[i])!r} segments {int(start_seg[i])}..{int(end_seg[i])}"
-                         " -- was the index built from this table?")
+        raise TableError(
+            f"segments: no rows for clip {str(clip_id[i])!r} segments {int(start_seg[i])}..{int(end_seg[i])}"
+            " -- was the index built from this table?"
+        )
     start_frame = seg["start_frame_native"].to_numpy(np.int64)[first]
     end_frame = seg["end_frame_native"].to_numpy(np.int64)[last]
     info = clip_labels(clip_id, clips)
