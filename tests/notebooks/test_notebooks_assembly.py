@@ -1,40 +1,17 @@
-"""Execute notebooks/04_assembly.ipynb headless (nbclient) and check it ran cleanly.
-
-The notebook opens the project's database through ``workbench.notebook.notebook_database``
-(``$WORKBENCH_DB`` or ``<repo>/db``, built from the data or ``../shared/mocap`` when
-missing), exactly as in JupyterLab; the kernel runs with the notebooks folder as cwd.
-"""
+"""Execute notebooks/04_assembly.ipynb headless and check what it shows."""
 from __future__ import annotations
 
-from pathlib import Path
-
-import nbformat
 import pytest
-from nbclient import NotebookClient
-
-REPO = Path(__file__).resolve().parents[2]
-NOTEBOOK = REPO / "notebooks" / "04_assembly.ipynb"
+from _notebooks import assert_ran_cleanly, execute_notebook, images, plain_texts, printed
 
 pytestmark = [pytest.mark.notebook, pytest.mark.realdata]
 
 
-def test_assembly_notebook_runs_without_errors() -> None:
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    client = NotebookClient(nb, timeout=600, kernel_name="python3",
-                            resources={"metadata": {"path": str(NOTEBOOK.parent)}})
-    client.execute()
-    code = [c for c in nb.cells if c.cell_type == "code"]
-    errors = [(i, o.get("ename"), o.get("evalue")) for i, c in enumerate(code) for o in c.outputs
-              if o.output_type == "error"]
-    assert errors == []
-    stderr = [o.get("text", "") for c in code for o in c.outputs
-              if o.output_type == "stream" and o.get("name") == "stderr"]
-    assert not any("Traceback" in s or "Warning" in s for s in stderr), stderr
-    # Fig. 20 and Fig. 24 left a PNG each; the metrics table has results and sources of both queries
-    images = sum(1 for c in code for o in c.outputs if "image/png" in o.get("data", {}))
-    assert images == 2
-    table = next(o["data"]["text/plain"] for c in code for o in c.outputs
-                 if "foot_skate_m_s" in o.get("data", {}).get("text/plain", ""))
+def test_assembly_notebook_shows_figures_metrics_and_exports() -> None:
+    nb = execute_notebook("04_assembly.ipynb")
+    assert_ran_cleanly(nb)
+    assert images(nb) == 2                                   # Fig. 20 and Fig. 24
+    # the metrics table has results and sources of both queries
+    table = next(t for t in plain_texts(nb) if "foot_skate_m_s" in t)
     assert all(word in table for word in ("punch", "walk", "base", "donor", "result"))
-    printed = "".join(o.get("text", "") for c in code for o in c.outputs if o.output_type == "stream")
-    assert "punch_assembly.bvh" in printed
+    assert "punch_assembly.bvh" in printed(nb)

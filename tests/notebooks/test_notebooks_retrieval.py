@@ -1,37 +1,25 @@
-"""Execute notebooks/03_retrieval.ipynb headless (nbclient) and check it ran cleanly.
-
-The notebook opens the project's database through ``workbench.notebook.notebook_database``
-(``$WORKBENCH_DB`` or ``<repo>/db``, built from the data or ``../shared/mocap`` when
-missing), exactly as in JupyterLab; the kernel runs with the notebooks folder as cwd.
-"""
+"""Execute notebooks/03_retrieval.ipynb headless and check what it shows, not only that it ran."""
 from __future__ import annotations
 
-from pathlib import Path
+import re
 
-import nbformat
 import pytest
-from nbclient import NotebookClient
-
-REPO = Path(__file__).resolve().parents[2]
-NOTEBOOK = REPO / "notebooks" / "03_retrieval.ipynb"
+from _notebooks import assert_ran_cleanly, execute_notebook, images, plain_texts, printed
 
 pytestmark = [pytest.mark.notebook, pytest.mark.realdata]
 
 
-def test_retrieval_notebook_runs_without_errors() -> None:
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    client = NotebookClient(nb, timeout=600, kernel_name="python3",
-                            resources={"metadata": {"path": str(NOTEBOOK.parent)}})
-    client.execute()
-    code = [c for c in nb.cells if c.cell_type == "code"]
-    errors = [(i, o.get("ename"), o.get("evalue")) for i, c in enumerate(code) for o in c.outputs
-              if o.output_type == "error"]
-    assert errors == []
-    stderr = [o.get("text", "") for c in code for o in c.outputs if o.output_type == "stream" and o.get("name") == "stderr"]
-    assert not any("Traceback" in s or "Warning" in s for s in stderr), stderr
-    # every plotting cell left a PNG; the comparison table has a relational and a DTW row per query
-    images = sum(1 for c in code for o in c.outputs if "image/png" in o.get("data", {}))
-    assert images == 5
-    table = next(o["data"]["text/plain"] for c in code for o in c.outputs
-                 if "DTW" in o.get("data", {}).get("text/plain", "") and "precision (hits)" in o["data"]["text/plain"])
+def test_retrieval_notebook_shows_the_acceptance_hits_and_the_dtw_table() -> None:
+    nb = execute_notebook("03_retrieval.ipynb")
+    assert_ran_cleanly(nb)
+    assert images(nb) == 5                                   # every plotting cell left a PNG
+    # the walk query's hit count as printed (the acceptance figure, also in test_retrieval_realdata)
+    walk = re.search(r"^(\d+) hits in (\d+) clips", printed(nb), re.M)
+    assert walk is not None and int(walk.group(1)) == 568
+    # the comparison table has a relational and a DTW row per query
+    table = next(t for t in plain_texts(nb) if "DTW" in t and "precision (hits)" in t)
     assert table.count("relational") == 2 and table.count("DTW") == 2
+    rows = {(m.group(1), m.group(2)): int(m.group(3))
+            for m in re.finditer(r"^\d+\s+(walk|punch)\s+(relational|DTW)\s+(\d+)\s", table, re.M)}
+    # relational hits are the acceptance counts; DTW is asked for as many as the relational search found
+    assert rows == {("walk", "relational"): 568, ("walk", "DTW"): 568, ("punch", "relational"): 42, ("punch", "DTW"): 42}

@@ -25,6 +25,7 @@ import pandas as pd
 
 from ..core.body import BodyMap
 from ..core.motion import Motion
+from ..errors import MotionError
 
 CONTACT_M = 0.05
 
@@ -50,7 +51,7 @@ def joint_ranges(motions: Iterable[Motion]) -> np.ndarray:
         lows.append(e.min(axis=0))
         highs.append(e.max(axis=0))
     if not lows:
-        raise ValueError("joint_ranges: no motions")
+        raise MotionError("joint_ranges: no motions")
     return np.stack([np.min(lows, axis=0), np.max(highs, axis=0)], axis=-1)
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import AssemblyError
 from .align import unwrap_degrees
 
 SIGMA_EPS_DEG = 1e-9
@@ -35,7 +36,7 @@ def adjust_statistics(donor_angles: np.ndarray, base_angles: np.ndarray, eps: fl
     r = unwrap_degrees(donor_angles) if unwrap else np.asarray(donor_angles, dtype=np.float64)
     q = unwrap_degrees(base_angles) if unwrap else np.asarray(base_angles, dtype=np.float64)
     if r.shape[1:] != q.shape[1:]:
-        raise ValueError(f"donor angles {r.shape} and base angles {q.shape} differ beyond the frame axis")
+        raise AssemblyError(f"donor angles {r.shape} and base angles {q.shape} differ beyond the frame axis")
     m_r, s_r = _mean_std(r)
     m_q, s_q = _mean_std(q)
     flat = s_r <= eps

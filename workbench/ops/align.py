@@ -23,6 +23,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from ..core import kinematics
 from ..core.motion import Motion
+from ..errors import AssemblyError
 
 METHODS = ("bezier", "slerp")
 
@@ -89,7 +90,7 @@ def align_motion(donor: Motion, frame_pos: np.ndarray, fps: float, method: str =
     Returns a Motion of ``K`` frames at ``fps`` on the donor's skeleton.
     """
     if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        raise AssemblyError(f"method must be one of {METHODS}, got {method!r}")
     pos = np.asarray(frame_pos, dtype=np.float64)
     if method == "bezier":
         euler = align_angles(unwrap_degrees(donor.euler_angles()), pos, smooth_sigma)

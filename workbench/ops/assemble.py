@@ -146,7 +146,7 @@ def assemble_motions(
             orders differ); cross-rig transfer is not implemented yet.
     """
     if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        raise AssemblyError(f"method must be one of {METHODS}, got {method!r}")
     bp = base if isinstance(base, AssemblyParts) else AssemblyParts.of(base)
     dp = donor if isinstance(donor, AssemblyParts) else AssemblyParts.of(donor)
     if not same_rig(bp.motion.skeleton, dp.motion.skeleton):
@@ -181,6 +181,6 @@ def assemble_motions(
                 e = unwrap_degrees(e)
                 euler[:, j] = e + 360.0 * np.round((bp.angles[b0, j] - e[0]) / 360.0)
         else:
-            raise ValueError(f"adjust_space must be 'euler' or 'rotvec', got {adjust_space!r}")
+            raise AssemblyError(f"adjust_space must be 'euler' or 'rotvec', got {adjust_space!r}")
     return Motion.from_euler(bp.motion.skeleton, euler, bp.motion.translations[b0:b1 + 1].copy(),
                              bp.motion.fps, bp.motion.source)

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import AssemblyError
+
 
 @dataclass(frozen=True)
 class Correspondence:
@@ -103,9 +105,9 @@ def segment_knots(start_native: np.ndarray, end_native: np.ndarray) -> np.ndarra
     start = np.asarray(start_native, dtype=np.int64)
     end = np.asarray(end_native, dtype=np.int64)
     if start.size == 0 or start.shape != end.shape:
-        raise ValueError("segments: need one start and one end frame per segment, at least one segment")
+        raise AssemblyError("segments: need one start and one end frame per segment, at least one segment")
     if np.any(end < start) or np.any(start[1:] <= start[:-1]):
-        raise ValueError(f"segments must be consecutive and non-empty, got starts {start.tolist()}, "
+        raise AssemblyError(f"segments must be consecutive and non-empty, got starts {start.tolist()}, "
                          f"ends {end.tolist()}")
     return np.r_[start, end[-1]]
 
@@ -124,7 +126,7 @@ def correspond(base_knots: np.ndarray, donor_knots: np.ndarray, base_fps: float,
     b = np.asarray(base_knots, dtype=np.int64)
     d = np.asarray(donor_knots, dtype=np.float64).copy()
     if b.shape != d.shape or b.size < 2:
-        raise ValueError(f"base has {b.size - 1} segments, donor {d.size - 1}: assembly needs the same "
+        raise AssemblyError(f"base has {b.size - 1} segments, donor {d.size - 1}: assembly needs the same "
                          "segment sequence (hits of one query)")
     cut_start = cut_end = 0.0
     if trim and b.size > 2:

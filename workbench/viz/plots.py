@@ -22,6 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch, Rectangle
 
 from ..core.body import ROLE_INDEX
+from ..core.geometry import mean_facing_direction, native_to_analysis
 from ..errors import DisplayError, TableError
 
 __all__ = ["BONE_CHAINS", "plot_feature_matrix", "plot_hits", "plot_segmentation"]
@@ -230,23 +231,6 @@ def _side_view(pose: np.ndarray, forward: tuple[float, float], origin: np.ndarra
     return np.stack([rel[:, 0] * forward[0] + rel[:, 2] * forward[1], pose[:, 1] - floor], axis=1)
 
 
-def _facing(pos: np.ndarray) -> tuple[float, float]:
-    """Mean horizontal facing direction (fx, fz) of (F, R, 3) canonical poses: left x up."""
-    left = (pos[:, ROLE_INDEX["l_hip"]] - pos[:, ROLE_INDEX["r_hip"]]
-            + pos[:, ROLE_INDEX["l_shoulder"]] - pos[:, ROLE_INDEX["r_shoulder"]]).mean(axis=0)
-    fx, fz = -left[2], left[0]
-    norm = float(np.hypot(fx, fz))
-    return (0.0, 1.0) if norm == 0 else (fx / norm, fz / norm)
-
-
-def _analysis_range(start_native: int, end_native: int, fps: float, analysis_fps: float, n: int) -> tuple[int, int]:
-    r = analysis_fps / fps
-    a = int(np.floor(start_native * r + 1e-9))
-    b = int(np.ceil((end_native + 1) * r - 1e-9)) - 1
-    a = min(max(a, 0), n - 1)
-    return a, min(max(b, a), n - 1)
-
-
 def plot_hits(
     db: Any,
     hits: pd.DataFrame,
@@ -293,11 +277,11 @@ def plot_hits(
         clip_id = str(hit["clip_id"])
         row = db.clip(clip_id)
         pos = np.asarray(db.canonical(clip_id), dtype=np.float64)
-        a, b = _analysis_range(int(hit["start_frame"]), int(hit["end_frame"]), float(row["fps"]), afps, pos.shape[0])
+        a, b = native_to_analysis(int(hit["start_frame"]), int(hit["end_frame"]), float(row["fps"]), afps, pos.shape[0])
         frames = np.unique(np.round(np.linspace(a, b, poses)).astype(np.int64))
         frames = np.resize(frames, poses) if frames.size < poses else frames     # very short hits repeat frames
         excerpt = pos[a:b + 1]
-        forward = _facing(excerpt)
+        forward = mean_facing_direction(excerpt)
         floor = float(excerpt[:, :, 1].min())
         for i, f in enumerate(frames):
             xy = _side_view(pos[f], forward, pos[f, ROLE_INDEX["root"]], floor)
