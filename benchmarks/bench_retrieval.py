@@ -6,19 +6,19 @@ times, each copy a clip of its own with independent Gaussian noise (sigma 2 mm) 
 coordinate. On it:
 
 * feature extraction + segmentation, frames/s on one core, the way a database build does it:
-  :func:`workbench.retrieval_build.compute_clip_features` (clips batched, ~65k frames per
+  :func:`workbench.retrieval.tables.compute_clip_features` (clips batched, ~65k frames per
   ``compute_features(..., clip_starts=...)`` call, each clip's values equal to computing it
-  alone), then one :func:`workbench.segments.segments_from_clips` pass; for the thesis's
+  alone), then one :func:`workbench.retrieval.segments.segments_from_clips` pass; for the thesis's
   Table 1 features (``table1``), for ``legs`` and for the whole catalogue (40 features).
   References: the same frames cut into one-minute takes (1800 frames), and one call per
   clip (as builds did before batching; on the first ``--per-clip-frames`` frames);
 * index build: the inverted lists of the exact segments and of the fuzzy (smoothed) ones;
 * query latency: ``--queries`` random fuzzy queries of 3-8 segments cut from random clips,
-  :func:`workbench.index.search` on the fuzzy index (median, p99), and with the hits table.
+  :func:`workbench.retrieval.index.search` on the fuzzy index (median, p99), and with the hits table.
 
 On the real corpus, ``--dtw-queries`` random excerpts (legs and arms alternately, 3-8 fuzzy
 segments each): ``db.search`` (query to hits table) against
-:func:`workbench.retrieval.dtw_search_database` on the same excerpt (trajectories
+:func:`workbench.eval.dtw.dtw_search_database` on the same excerpt (trajectories
 precomputed for both, as the index is); ``speedup_vs_dtw`` is the ratio of the medians.
 
 Usage: ``python benchmarks/bench_retrieval.py [--frames 1000000] [--runs 3] [--queries 200]
@@ -45,6 +45,7 @@ import _common as common  # noqa: E402
 
 common.ensure_repo_on_path()
 import workbench as wb  # noqa: E402
+from workbench.core.roles import ROLE_INDEX  # noqa: E402
 from workbench.database.search import database_index  # noqa: E402
 from workbench.eval.dtw import dtw_search, dtw_search_database, facing_trajectory  # noqa: E402
 from workbench.features.registry import feature_set  # noqa: E402
@@ -190,7 +191,7 @@ def dtw_on_synthetic(canonical: np.ndarray, clips: pd.DataFrame, index: Inverted
                      count: int, rng: np.random.Generator) -> dict[str, float]:
     """The same comparison on the synthetic database (legs): DTW scales with its size."""
     fs = feature_set("legs")
-    joints = [wb.body.ROLE_INDEX[r] for r in fs.joints]
+    joints = [ROLE_INDEX[r] for r in fs.joints]
     traj = facing_trajectory(canonical, joints)
     starts = clips["analysis_start"].to_numpy(np.int64)
     lengths = clips["analysis_frames"].to_numpy(np.int64)

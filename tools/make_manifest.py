@@ -40,7 +40,7 @@ DEFAULT_OUT = REPO_ROOT / "data_manifest.yaml"
 COMMAND = "python tools/make_manifest.py --mocap ../shared/mocap --out data_manifest.yaml"
 MANIFEST_VERSION = 1
 
-# The canonical order of workbench.body.ROLES; repeated here so the tool runs without the
+# The canonical order of workbench.core.roles.ROLES; repeated here so the tool runs without the
 # package installed. tests/test_manifest.py checks the two agree.
 ROLES = ("root", "spine", "chest", "neck", "head",
          "l_shoulder", "l_elbow", "l_wrist", "r_shoulder", "r_elbow", "r_wrist",
@@ -520,7 +520,7 @@ def emit(manifest: dict[str, Any], evidence: dict[str, list[str]]) -> str:
         "#   positions forward kinematics gives, unit = metres per file unit, fps_override (wins",
         "#   over the file's Frame Time when not null), rest_fix (null, or a rotation Q to apply",
         "#   as a change of rest frame, see hachaj_karate), roles: canonical body role -> joint",
-        "#   name (null = the skeleton lacks it); roles are in workbench.body.ROLES order.",
+        "#   name (null = the skeleton lacks it); roles are in workbench.core.roles.ROLES order.",
         "# files: one entry per file, sorted by path (relative to the data directory); url is",
         "#   the file at the pinned commit (null for licence files compiled by the mirror),",
         "#   unit overrides the source's unit for that file when not null, asf names the",

@@ -1,0 +1,34 @@
+"""The benchmarks still run (tiny sizes): a stale import or name in one fails here, not on the
+day someone measures. Their figures are not checked -- timings belong to the benchmarks."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.realdata
+
+
+def run_benchmark(name: str, *args: str) -> dict:
+    proc = subprocess.run([sys.executable, str(REPO / "benchmarks" / name), "--json", *args],
+                          capture_output=True, text=True, timeout=600, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = proc.stdout.strip().splitlines()
+    assert len(lines) > 2, proc.stdout                  # a readable table before the JSON line
+    return json.loads(lines[-1])
+
+
+def test_bench_retrieval_runs(corpus_build) -> None:
+    figures = run_benchmark("bench_retrieval.py", "--db", str(corpus_build[0]), "--frames", "30000",
+                            "--queries", "5", "--dtw-queries", "2", "--dtw-synthetic-queries", "1",
+                            "--per-clip-frames", "3000")
+    assert {"query_median_ms", "speedup_vs_dtw", "feature_fps_table1"} <= set(figures)
+
+
+def test_bench_assembly_runs(corpus_build) -> None:
+    figures = run_benchmark("bench_assembly.py", "--db", str(corpus_build[0]), "--runs", "1")
+    assert {"assemblies_per_s", "pairs", "median_ms_per_assembly"} <= set(figures)
