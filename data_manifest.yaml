@@ -7,7 +7,7 @@
 #   positions forward kinematics gives, unit = metres per file unit, fps_override (wins
 #   over the file's Frame Time when not null), rest_fix (null, or a rotation Q to apply
 #   as a change of rest frame, see hachaj_karate), roles: canonical body role -> joint
-#   name (null = the skeleton lacks it); roles are in workbench.body.ROLES order.
+#   name (null = the skeleton lacks it); roles are in workbench.core.roles.ROLES order.
 # files: one entry per file, sorted by path (relative to the data directory); url is
 #   the file at the pinned commit (null for licence files compiled by the mirror),
 #   unit overrides the source's unit for that file when not null, asf names the
