@@ -57,3 +57,15 @@ def missing_data() -> str | None:
             shown = ", ".join(gone[:3]) + (f" and {len(gone) - 3} more" if len(gone) > 3 else "")
             parts.append(f"{len(gone)} of {len(listed)} {source} files ({shown})")
     return f"real data incomplete at {MOCAP}: missing " + "; ".join(parts)
+
+
+def require(missing: str | None, what: str = "") -> None:
+    """Go on when ``missing`` is None; otherwise fail under CI (a test that cannot run there
+    is a failure, not a skip) and skip elsewhere, naming what is missing either way."""
+    if missing is None:
+        return
+    import pytest
+
+    if in_ci():
+        pytest.fail(f"CI: {what}{missing}", pytrace=False)
+    pytest.skip(missing)

@@ -4,18 +4,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from _mocap import MOCAP, REPO, in_ci, missing_data
+from _mocap import MOCAP, REPO, missing_data, require
 
 
 def require_data() -> None:
     """Every file data_manifest.yaml lists must be in MOCAP: in CI a missing file or source
     folder fails, naming what is missing; elsewhere the test skips with that reason."""
-    missing = missing_data()
-    if missing is None:
-        return
-    if in_ci():
-        pytest.fail(f"CI: {missing}", pytrace=False)
-    pytest.skip(missing)
+    require(missing_data())
 
 
 def pytest_runtest_setup(item):

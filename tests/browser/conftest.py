@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import pytest
-from _mocap import in_ci
+from _mocap import require
 
 # WORKBENCH_CHROMIUM overrides the path (e.g. to check that a missing browser fails under CI).
 CHROMIUM = Path(os.environ.get("WORKBENCH_CHROMIUM") or "/usr/bin/chromium")
@@ -85,12 +85,7 @@ def _browser_missing() -> str | None:
 
 
 def _require_browser() -> None:
-    missing = _browser_missing()
-    if missing is None:
-        return
-    if in_ci():
-        pytest.fail(f"CI: browser tests cannot run: {missing}", pytrace=False)
-    pytest.skip(missing)
+    require(_browser_missing(), "browser tests cannot run: ")
 
 
 def _free_port() -> int:

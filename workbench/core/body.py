@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..errors import BodyMapError, UnknownNameError
-from .geometry import facing_direction
+from .geometry import facing_direction, femur_length
 from .motion import Motion, resample_times
 from .roles import ANALYSIS_FPS, REQUIRED_ROLES, ROLE_FALLBACK, ROLE_INDEX, ROLES
 from .skeleton import Skeleton
@@ -102,7 +102,7 @@ class BodyMap:
             if up is None:
                 up = infer_up_axis(pose[idx])
             if unit_m is None:
-                unit_m = infer_unit(femur_length(pose[idx]))
+                unit_m = infer_unit(float(femur_length(pose[idx][None])))
         body_map = cls(roles, up or "y", UNITS["cm"] if unit_m is None else unit_m, name=name)
         if skeleton_or_motion is not None:
             check_body_map(skeleton_or_motion, body_map)
@@ -276,14 +276,6 @@ def infer_up_axis(role_pose: np.ndarray) -> str:
         raise BodyMapError(f"the head is below the feet along {'xyz'[axis]} (head - feet = {np.round(d, 3).tolist()} "
                            f"file units): a body map's up axis is +x, +y or +z; rotate the motion first")
     return "xyz"[axis]
-
-
-def femur_length(role_pose: np.ndarray) -> float:
-    """Mean of the left and right hip-to-knee distances of a pose ``(len(ROLES), 3)``, in its units."""
-    p = np.asarray(role_pose, dtype=np.float64)
-    left = np.linalg.norm(p[ROLE_INDEX["l_hip"]] - p[ROLE_INDEX["l_knee"]])
-    right = np.linalg.norm(p[ROLE_INDEX["r_hip"]] - p[ROLE_INDEX["r_knee"]])
-    return float(0.5 * (left + right))
 
 
 def infer_unit(femur_file_units: float) -> float:

@@ -41,7 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BodyMapError
-from .body import BodyMap, check_body_map, femur_length, first_pose, infer_unit, infer_up_axis, side_agreement
+from .body import BodyMap, check_body_map, first_pose, infer_unit, infer_up_axis, side_agreement
+from .geometry import femur_length
 from .motion import Motion
 from .roles import REQUIRED_ROLES, ROLES
 from .skeleton import Skeleton
@@ -285,7 +286,7 @@ def _pose_indices(roles: Mapping[str, str], names: list[str]) -> np.ndarray:
 def _body_map(roles: Mapping[str, str], pose: np.ndarray, names: list[str], name: str) -> BodyMap:
     role_pose = pose[_pose_indices(roles, names)]
     up = infer_up_axis(role_pose)
-    return BodyMap(dict(roles), up, infer_unit(femur_length(role_pose)), name=name)
+    return BodyMap(dict(roles), up, infer_unit(float(femur_length(role_pose[None]))), name=name)
 
 
 def infer_rig_body_map(skeleton_or_motion: Skeleton | Motion) -> BodyMap:

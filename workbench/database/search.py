@@ -17,8 +17,12 @@ import numpy as np
 import pandas as pd
 
 from ..core.geometry import excerpt_bounds, native_to_analysis
+from ..core.motion import Motion
 from ..errors import QueryError, WrongTypeError
+from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
+from ..retrieval.cache import definition_key, feature_set_digest
 from ..retrieval.hits import HitMapper, hits_frame
+from ..retrieval.index import InvertedIndex, Query, search_adaptive_positions, search_positions
 from ..retrieval.query import (
     FuzzyArg,
     RetrievalQuery,
@@ -27,15 +31,7 @@ from ..retrieval.query import (
     query_from_values,
     smooth_segments,
 )
-
-try:  # pandas >= 3: a DataFrame from ready-made column blocks, without per-column inference
-    from pandas.api.internals import create_dataframe_from_blocks as _frame_from_blocks
-except ImportError:  # pragma: no cover - older pandas: the plain constructor
-    _frame_from_blocks = None
-
-from ..core.motion import Motion
-from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
-from ..retrieval.index import InvertedIndex, Query, search_adaptive_positions, search_positions
+from ..retrieval.tables import ClipFeatures, clips_with_body, compute_clip_features, index_for_set, segments_for_set
 
 if TYPE_CHECKING:  # pragma: no cover
     from .store import MotionStore as MotionDatabase
@@ -62,8 +58,6 @@ def database_segments(db: MotionDatabase, feature_set: str | FeatureSet,
     stores it). Cached under :func:`workbench.retrieval.cache.definition_key`, so a
     redefined feature gives a fresh table and an unchanged one the cached table.
     """
-    from ..retrieval.cache import definition_key, feature_set_digest
-    from ..retrieval.tables import ClipFeatures, compute_clip_features, segments_for_set
 
     fs = registry.feature_set(feature_set)
     key = ("segments", definition_key(fs, registry))
@@ -75,7 +69,7 @@ def database_segments(db: MotionDatabase, feature_set: str | FeatureSet,
     if digest is not None and stored is not None and stored.get("digest") == digest and path.exists():
         seg = pd.read_parquet(path)
     else:
-        body = db.clips[db.clips["has_body"].astype(bool) & (db.clips["analysis_frames"] > 0)]
+        body = clips_with_body(db.clips)
         lengths = body["analysis_frames"].to_numpy(np.int64)
         values = compute_clip_features(db.canonical_all, body["analysis_start"].to_numpy(np.int64), lengths,
                                        db.analysis_fps, fs.features, registry)
@@ -90,8 +84,6 @@ def _index_key(fs: FeatureSet, registry: FeatureRegistry, mode: str, features: t
                min_frames: int) -> tuple:
     """Cache key of the index a query under ``mode`` is matched against: the set's
     definition, the mode, the segmented features and the transition rule."""
-    from ..retrieval.cache import definition_key
-
     return ("index", definition_key(fs, registry), mode, features, int(min_frames))
 
 
@@ -112,8 +104,6 @@ def database_index(
     (default: ``"transitions"`` when ``min_frames > 0``, else ``"exact"``); it is part of the
     cache key, so two modes never share an index object (``"sets"`` and ``"adaptive"`` need
     all features and ``min_frames=0``: the exact stored segments)."""
-    from ..retrieval.cache import feature_set_digest
-    from ..retrieval.tables import index_for_set
 
     fs = registry.feature_set(feature_set)
     feats = tuple(fs.features) if features is None else tuple(features)

@@ -33,6 +33,7 @@ from ..database.store import MotionStore
 from ..errors import MotionError, QueryError, TableError
 from ..features import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
 from ..retrieval.index import clip_labels, filter_sort_hits
+from ..retrieval.tables import clips_with_body
 
 __all__ = [
     "database_trajectories",
@@ -332,7 +333,7 @@ def database_trajectories(db: MotionStore, joints: Sequence[str]) -> tuple[list[
     key = ("dtw_trajectories", tuple(joints), _TRAJECTORY_DEFINITION)
     if key in db.tables:
         return db.tables[key]
-    body = db.clips[db.clips["has_body"].astype(bool) & (db.clips["analysis_frames"] > 0)]
+    body = clips_with_body(db.clips)
     starts = body["analysis_start"].to_numpy(np.int64)
     lengths = body["analysis_frames"].to_numpy(np.int64)
     traj = facing_trajectory(np.asarray(db.canonical_all), [ROLE_INDEX[r] for r in joints])

@@ -112,8 +112,8 @@ try:  # pandas >= 3: a DataFrame from ready-made column blocks, without per-colu
 except ImportError:  # pragma: no cover - older pandas: the plain constructor
     _frame_from_blocks = None
 
-from ..core.body import ANALYSIS_FPS, ROLE_INDEX, ROLES, BodyMap, canonical_positions, resample_positions
-from ..core.geometry import excerpt_bounds
+from ..core.body import ANALYSIS_FPS, ROLES, BodyMap, canonical_positions, resample_positions
+from ..core.geometry import excerpt_bounds, femur_length
 from ..core.motion import Motion
 from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
 from .index import Query
@@ -541,11 +541,9 @@ def query_from_sets(
 
 
 def _femur_length_m(global_pos: np.ndarray, joint_names: Sequence[str], bm: BodyMap) -> float:
-    idx = bm.joint_indices(list(joint_names))
-    pos = bm.to_y_up_metres(global_pos[:, idx])
-    left = np.linalg.norm(pos[:, ROLE_INDEX["l_hip"]] - pos[:, ROLE_INDEX["l_knee"]], axis=-1)
-    right = np.linalg.norm(pos[:, ROLE_INDEX["r_hip"]] - pos[:, ROLE_INDEX["r_knee"]], axis=-1)
-    return float(np.median(0.5 * (left + right)))
+    """Femur length in metres (:func:`workbench.core.geometry.femur_length`) of file-unit
+    positions ``(F, J, 3)`` read through the body map ``bm``."""
+    return float(femur_length(bm.to_y_up_metres(global_pos[:, bm.joint_indices(list(joint_names))])))
 
 
 @functools.lru_cache(maxsize=4)

@@ -68,6 +68,7 @@ __all__ = [
     "RETRIEVAL_FORMAT",
     "ClipFeatures",
     "build_retrieval_tables",
+    "clips_with_body",
     "compute_clip_features",
     "index_for_set",
     "segments_for_set",
@@ -103,6 +104,12 @@ def _batches(lengths: np.ndarray, max_frames: int) -> list[tuple[int, int]]:
     cuts = np.flatnonzero(np.diff(batch)) + 1
     bounds = np.concatenate([[0], cuts, [lengths.size]]).astype(np.int64)
     return list(zip(bounds[:-1].tolist(), bounds[1:].tolist()))
+
+
+def clips_with_body(clips: pd.DataFrame) -> pd.DataFrame:
+    """The rows of a clips table that carry canonical positions (``has_body`` and at least
+    one analysis frame): the clips features, segments and trajectories are computed for."""
+    return clips[clips["has_body"].astype(bool) & (clips["analysis_frames"] > 0)]
 
 
 def compute_clip_features(
@@ -217,7 +224,7 @@ def clip_features(
     canonical : (N, len(ROLES), 3) float32, the generation's canonical array.
     cache_dir : folder of the feature cache (created); None: compute everything, cache nothing.
     """
-    body = clips[clips["has_body"].astype(bool) & (clips["analysis_frames"] > 0)]
+    body = clips_with_body(clips)
     ids = body["clip_id"].astype(str).to_numpy()
     starts = body["analysis_start"].to_numpy(np.int64)
     lengths = body["analysis_frames"].to_numpy(np.int64)
