@@ -7,6 +7,8 @@ build reports) goes through this module, and no other module calls ``os.fsync`` 
 * :func:`atomic_open` / :func:`atomic_write_bytes` / :func:`atomic_write_text`: write to a
   temp name in the same folder, flush, fsync, ``os.replace`` onto the final name, fsync the
   folder. A crash or Ctrl-C at any point leaves either the old file or the new one, never a mix.
+* :func:`append_line`: append one line to a log (flush + fsync before it returns), after
+  cutting off a torn last line a crash left mid-write (:func:`cut_torn_tail`).
 * For batches written with ``durable=False`` (a build's cache entries and generation files):
   :func:`fsync_files` or :func:`fsync_tree` once before anything refers to them, then
   :func:`durable_replace` to move a finished file or folder onto its final name.
@@ -24,7 +26,7 @@ from os import PathLike
 from pathlib import Path
 from typing import IO
 
-from .errors import MissingPathError
+from .errors import MissingPathError, TableError
 
 _BLOCK = 1 << 20
 
@@ -168,3 +170,66 @@ def sha256_file(path: str | PathLike[str]) -> str:
         for block in iter(lambda: fh.read(_BLOCK), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+def cut_torn_tail(path: str | PathLike[str]) -> int:
+    """Cut a torn last line (bytes after the last ``\\n``, a record a crash left half-written)
+    off a line log, fsync it, and return how many bytes were cut (0: none, or no file).
+
+    The torn record never reached the disk whole, so its writer never heard back that it was
+    saved: dropping it loses nothing that was acknowledged.
+    """
+    path = Path(path)
+    try:
+        f = open(path, "r+b")
+    except FileNotFoundError:
+        return 0
+    with f:
+        size = f.seek(0, os.SEEK_END)
+        if size == 0:
+            return 0
+        keep, block = size, 4096
+        while keep > 0:                          # find the last newline, reading backwards
+            start = max(0, keep - block)
+            f.seek(start)
+            chunk = f.read(keep - start)
+            nl = chunk.rfind(b"\n")
+            if nl >= 0:
+                keep = start + nl + 1
+                break
+            keep = start
+        if keep == size:
+            return 0
+        f.truncate(keep)
+        f.flush()
+        os.fsync(f.fileno())
+    return size - keep
+
+
+def append_line(path: str | PathLike[str], line: str, encoding: str = "utf-8") -> None:
+    """Append ``line`` (one record, without a newline) plus ``\\n`` to the log ``path``:
+    flushed and fsynced before this returns, so an acknowledged record survives a kill or a
+    power cut. A new file's folder is fsynced too (its name must survive). A torn last line
+    left by an earlier crash is cut first (:func:`cut_torn_tail`), so the new record starts
+    on a line of its own.
+
+    Raises:
+        MissingPathError: ``path``'s folder does not exist.
+        TableError: ``line`` holds a line break (a record must be one line).
+    """
+    if "\n" in line or "\r" in line:
+        raise TableError(f"append_line: a record for {Path(path).name} must be one line, got {line[:60]!r}")
+    path = Path(path)
+    new = not path.exists()
+    if not new:
+        cut_torn_tail(path)
+    try:
+        f = open(path, "ab")
+    except FileNotFoundError:
+        raise _missing_folder(path, path.parent) from None
+    with f:
+        f.write(line.encode(encoding) + b"\n")
+        f.flush()
+        os.fsync(f.fileno())
+    if new:
+        fsync_dir(path.parent)

@@ -152,3 +152,7 @@ class FetchError(WorkbenchError, RuntimeError):
 
 class AssemblyError(WorkbenchError, ValueError):
     """A partial-figure assembly that cannot be made (other rig, other segment sequence, ...)."""
+
+
+class StudyError(WorkbenchError, ValueError):
+    """A rater study that cannot be read or run (a bad definition, ratings file or mark)."""
