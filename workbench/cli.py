@@ -1,4 +1,4 @@
-"""The ``workbench`` command: fetch data, build the database, look at it, export clips.
+"""The ``workbench`` command: fetch data, build the database, look at it, export clips, rater-study tables.
 
 Every command has ``--help``; an error prints one line ``workbench: error: ...`` and exits 1
 (2 for a usage error).
@@ -109,6 +109,48 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study_replay(args: argparse.Namespace) -> int:
+    from .eval.study import replay, replay_summary, sample_size_text
+
+    tables = replay()
+    for t in tables:
+        print(t.to_text())
+        print()
+    print(sample_size_text(tables))
+    if args.json:
+        summary = replay_summary(tables)
+        print(json.dumps({k: summary[k] for k in ("flagged", "availability", "availability_printed",
+                                                  "availability_flagged", "tables")}))
+    return 0
+
+
+def _cmd_study_tables(args: argparse.Namespace) -> int:
+    from .eval.rating import final_marks
+    from .eval.study import kappa_table, study_tables
+    from .errors import MissingPathError
+
+    if not Path(args.ratings).is_file():
+        raise MissingPathError(f"ratings file {args.ratings} does not exist")
+    marks = final_marks(args.ratings, args.study)
+    if marks.empty:
+        print(f"{args.ratings}: no marks yet")
+    out = []
+    for study, part in marks.groupby("study", sort=False):
+        print(f"study {study}: {len(part)} marks by {part['rater'].nunique()} rater(s)")
+        for t in study_tables(part):
+            print(t.to_text())
+            print()
+            out.append({"study": study, **t.to_json()})
+        kappa = kappa_table(part, args.auto) if (part["rater"] == args.auto).any() else None
+        if kappa is not None and len(kappa):
+            print(f"Cohen's kappa of rater {args.auto!r} against each rater:")
+            print(kappa.to_string(index=False))
+    if args.json:
+        print(json.dumps({"tables": out, "availability": {f"{o['study']}/{o['table']}": o["availability"]
+                                                            for o in out}}))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="workbench", description="Motion Workbench: partial-figure motion retrieval and assembly."
@@ -153,6 +195,24 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("clip", metavar="CLIP_ID")
     e.add_argument("out", metavar="OUT.bvh")
     e.set_defaults(func=_cmd_export)
+
+    st = sub.add_parser("study", help="rater studies: the thesis's Tables 3 and 4, a new study's tables")
+    st_sub = st.add_subparsers(dest="study_command", required=True, metavar="SUBCOMMAND")
+    r = st_sub.add_parser("replay", help="recompute the thesis's Tables 3 and 4 from their counts",
+                          description="Print Tables 3 and 4 (section 4.2) recomputed from the thesis's counts "
+                                      "beside the printed values, with Wilson intervals; flag printed averages "
+                                      "that are not the recomputed ones rounded half up.")
+    r.add_argument("--json", action="store_true", help="end with one JSON line (flagged, availability, tables)")
+    r.set_defaults(func=_cmd_study_replay)
+    t = st_sub.add_parser("tables", help="a new study's tables from its ratings file",
+                          description="Print the tables of the marks in RATINGS (a ratings log written by "
+                                      "rater sessions) in the replay's layout, and Cohen's kappa of the automatic "
+                                      "rater against each rater when it rated too.")
+    t.add_argument("ratings", metavar="RATINGS", help="the ratings file (JSON lines)")
+    t.add_argument("--study", help="only this study (default: every study in the file)")
+    t.add_argument("--auto", default="auto", help="name of the automatic rater (default: auto)")
+    t.add_argument("--json", action="store_true", help="end with one JSON line (tables, availability)")
+    t.set_defaults(func=_cmd_study_tables)
     return p
 
 

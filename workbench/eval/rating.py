@@ -430,6 +430,11 @@ class RaterSession:
         return self.marked == self.total
 
     @property
+    def can_undo(self) -> bool:
+        """Whether the rater has an O / X / skip standing that :meth:`undo` would take back."""
+        return bool(self._state.stack)
+
+    @property
     def position(self) -> int:
         """1-based number of the current assembly among the marked ones + 1 (for "k of N")."""
         return min(self.marked + 1, self.total)
