@@ -64,7 +64,7 @@ def test_every_exception_class_of_the_package_derives_from_workbench_error():
 def test_every_error_class_is_a_builtin_too_and_exported_as_wb_name():
     classes = [obj for obj in vars(errors).values()
                if isinstance(obj, type) and issubclass(obj, errors.WorkbenchError)]
-    assert len(classes) == 17
+    assert len(classes) == 18          # 17 + StudyError (rater studies)
     for cls in classes:
         assert getattr(wb, cls.__name__) is cls, cls
         assert cls.__name__ in wb.__all__

@@ -37,6 +37,7 @@ _LAZY = {
     "WrongTypeError": "errors",
     "MissingPathError": "errors",
     "AssemblyError": "errors",
+    "StudyError": "errors",
     "open_database": "database.db",
     "build_database": "database.build",
     "MotionDatabase": "database.db",
@@ -71,6 +72,9 @@ _LAZY = {
     "assemble": "ops.batch",
     "AssemblyBatch": "ops.batch",
     "naturalness": "eval.naturalness",
+    "StudyDefinition": "eval.rating",
+    "RaterSession": "eval.rating",
+    "RaterWidget": "viz.rater",
 }
 
 

@@ -125,9 +125,9 @@ def _cmd_study_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_study_tables(args: argparse.Namespace) -> int:
+    from .errors import MissingPathError
     from .eval.rating import final_marks
     from .eval.study import kappa_table, study_tables
-    from .errors import MissingPathError
 
     if not Path(args.ratings).is_file():
         raise MissingPathError(f"ratings file {args.ratings} does not exist")

@@ -32,7 +32,7 @@ import json
 import zlib
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from os import PathLike
 from pathlib import Path
 from typing import Any, Protocol
@@ -324,7 +324,7 @@ class RatingsLog:
         if mark not in ACTIONS:
             raise StudyError(f"{self.path}: mark must be one of {ACTIONS}, got {mark!r}")
         record = {"study": study, "rater": rater, "assembly_id": assembly_id, "table": table, "query": query,
-                  "mark": mark, "time": time or datetime.now(timezone.utc).isoformat(timespec="milliseconds")}
+                  "mark": mark, "time": time or datetime.now(UTC).isoformat(timespec="milliseconds")}
         append_line(self.path, json.dumps(record, ensure_ascii=False, separators=(",", ":")))
         return record
 

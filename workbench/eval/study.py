@@ -171,10 +171,12 @@ class AcceptanceTable:
                     cis.append(f"[{ci['low'].at[r, q]:4.1f},{ci['high'].at[r, q]:5.1f}]" if n else "")
                 lines.append(f"{_rater_label(r):<{lw}}" + "".join(f"{c:>{w}}" for c in cells))
                 lines.append(f"{'  Wilson 95%':<{lw}}" + "".join(f"{c:>{w}}" for c in cis))
-            lines.append(f"{'Average accepted ratio':<{lw}}" + "".join(f"{float(100 * fr[q]):>{w - 1}.2f}%" for q in qs))
+            lines.append(f"{'Average accepted ratio':<{lw}}"
+                         + "".join(f"{float(100 * fr[q]):>{w - 1}.2f}%" for q in qs))
             lines.append(f"{'  Wilson 95%':<{lw}}" + "".join(
-                f"{'[%.1f,%.1f]' % ci['average'][q]:>{w}}" for q in qs))
-            lines.append(f"{'  rounded half up':<{lw}}" + "".join(f"{round_half_up(100 * fr[q]):>{w - 1}}%" for q in qs))
+                f"{'[{:.1f},{:.1f}]'.format(*ci['average'][q]):>{w}}" for q in qs))
+            lines.append(f"{'  rounded half up':<{lw}}"
+                         + "".join(f"{round_half_up(100 * fr[q]):>{w - 1}}%" for q in qs))
             if self.printed_average:
                 lines.append(f"{'  printed':<{lw}}" + "".join(
                     f"{str(self.printed_average.get(q, '-')) + '%' + ('!' if q in flagged else ' '):>{w}}" for q in qs))

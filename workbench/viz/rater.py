@@ -89,7 +89,7 @@ class RaterWidget(widgets.VBox):
             self.stage.children = (self._player(),) if self.show_player else ()
 
     def _player(self) -> Any:
-        from . import player as _player     # wb.play, looked up at call time (being rewritten)
+        from . import player as _player  # wb.play, looked up at call time (being rewritten)
 
         m = self.session.motion()
         if self.show_sources:
