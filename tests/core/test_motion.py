@@ -292,3 +292,33 @@ def test_resample_to_non_multiple_rate():
     r = m.resample(45.0)
     # Samples at 0, 1/45, ... 4/45 s = frames 0, 2/3, 4/3, 2, 8/3.
     np.testing.assert_allclose(r.translations[:, 0, 0], [0, 2, 4, 6, 8], atol=1e-9)
+
+
+@pytest.mark.parametrize("order", ["XYZ", "ZXY", "YX", "Z", "xyz", "zyx", "zx", "y"])
+def test_euler_to_quaternions_matches_scipy(order: str):
+    """The written-out products give scipy's quaternions, sign of w included, for
+    intrinsic (upper-case) and extrinsic (lower-case) orders of 1 to 3 axes."""
+    angles = np.random.default_rng(7).uniform(-400, 400, (500, 2, len(order)))
+    expected = Rotation.from_euler(order, angles.reshape(-1, len(order)), degrees=True).as_quat()
+    got = kinematics.euler_to_quaternions(angles, order)
+    assert got.shape == (500, 2, 4)
+    np.testing.assert_allclose(got.reshape(-1, 4), expected, rtol=0, atol=1e-15)
+
+
+def test_euler_to_quaternions_refuses_bad_orders():
+    for order in ("XyZ", "XX", "W", "", "XYZX"):
+        with pytest.raises(ValueError):
+            kinematics.euler_to_quaternions(np.zeros((1, max(len(order), 1))), order)
+    with pytest.raises(ValueError):
+        kinematics.euler_to_quaternions(np.zeros((1, 2)), "XYZ")
+
+
+def test_chain_plan_is_shared_per_rig_and_keyed_by_values():
+    """Two skeletons with equal parents and orders share one FK set-up; different ones do not."""
+    parents = np.array([-1, 0, 1, 1, 0])
+    a = kinematics._chain_plan(parents, ("ZXY",) * 5)
+    assert kinematics._chain_plan(parents.astype(np.int32).copy(), ["ZXY"] * 5) is a
+    assert kinematics._chain_plan(np.array([-1, 0, 1, 2, 0]), ("ZXY",) * 5) is not a
+    assert kinematics._chain_plan(parents, ("ZXY",) * 4 + ("XYZ",)) is not a
+    assert [lv[0].tolist() for lv in a.levels] == [[1, 4], [2, 3]]
+    assert a.inner.tolist() == [True, True, False, False, False]

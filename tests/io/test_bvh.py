@@ -189,3 +189,43 @@ def test_motion_file_error_pickles():
     back = pickle.loads(pickle.dumps(err))
     assert type(back) is wb.MotionFileError
     assert (str(back), back.path, back.line, back.reason) == ("a.bvh:3: bad value", "a.bvh", 3, "bad value")
+
+
+def test_hierarchy_cache_shares_skeletons_and_keeps_errors(tmp_path, monkeypatch):
+    """Files with the same header share one Skeleton, equal to a fresh parse; a bad frame
+    block after a cached header still names its own file and line; a bad header is never
+    cached and fails every time."""
+    from workbench.io import bvh as bvh_module
+
+    monkeypatch.setattr(bvh_module, "_SKELETON_CACHE", {})
+    header = ("HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition "
+              "Zrotation Xrotation Yrotation\n\tJOINT Spine\n\t{\n\t\tOFFSET 0 10 0\n\t\tCHANNELS 3 "
+              "Zrotation Xrotation Yrotation\n\t\tEnd Site\n\t\t{\n\t\t\tOFFSET 0 5 0\n\t\t}\n\t}\n}\n")
+    motion = "MOTION\nFrames: 2\nFrame Time: 0.04\n1 2 3 10 20 30 5 6 7\n4 5 6 40 50 60 8 9 10\n"
+    a = parse_bvh(header + motion, path="a.bvh")
+    b = parse_bvh(header + motion.replace("4 5 6", "7 8 9"), path="b.bvh")
+    assert a.skeleton is b.skeleton and len(bvh_module._SKELETON_CACHE) == 1
+    assert not a.skeleton.end_sites[1].flags.writeable and not a.skeleton.offsets.flags.writeable
+    fresh = bvh_module._parse_hierarchy(header, "c.bvh", at_end="MOTION comes")
+    assert fresh is not a.skeleton
+    assert fresh.joint_names == a.skeleton.joint_names and fresh.channels == a.skeleton.channels
+    np.testing.assert_array_equal(fresh.offsets, a.skeleton.offsets)
+    np.testing.assert_array_equal(fresh.parents, a.skeleton.parents)
+    assert fresh.end_sites.keys() == a.skeleton.end_sites.keys()
+    np.testing.assert_array_equal(fresh.end_sites[1], a.skeleton.end_sites[1])
+    np.testing.assert_array_equal(b.translations[1, 0], [7, 8, 9])
+    with pytest.raises(wb.MotionFileError) as info:
+        parse_bvh(header + motion.replace("8 9 10", "8 9 x"), path="d.bvh")
+    assert (info.value.path, info.value.line) == ("d.bvh", 20)
+    bad = header.replace("OFFSET 0 10 0", "OFFSET 0 ten 0")
+    for name in ("e.bvh", "f.bvh"):
+        with pytest.raises(wb.MotionFileError) as info:
+            parse_bvh(bad + motion, path=name)
+        assert (info.value.path, info.value.line) == (name, 8) and "'ten' is not a number" in str(info.value)
+    assert len(bvh_module._SKELETON_CACHE) == 1
+    # Bounded: the oldest header goes first.
+    monkeypatch.setattr(bvh_module, "_SKELETON_CACHE_SIZE", 2)
+    for k in range(3):
+        parse_bvh(header.replace("Spine", f"Spine{k}") + motion)
+    assert len(bvh_module._SKELETON_CACHE) == 2
+    assert header.encode() not in bvh_module._SKELETON_CACHE

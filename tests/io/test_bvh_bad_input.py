@@ -201,13 +201,20 @@ BROKEN: dict[str, tuple[bytes, int | None, tuple[str, ...]]] = {
 
 # The reader picks its frame-parsing path by the block's size (bvh.SMALL_BLOCK_BYTES): every
 # case runs through both, the threshold set so that the test's block is "small" or "large".
-# The children are forked, so they inherit the patched threshold.
+# Each also runs with the hierarchy cache warm (BASE_LINES' header read once before, so a
+# case with that header takes the cached Skeleton) and cold. The children are forked, so
+# they inherit the patched threshold and the cache.
 FRAME_PATHS = {"small_block_path": 1 << 62, "large_block_path": -1}
 
 
-@pytest.fixture(params=sorted(FRAME_PATHS))
+@pytest.fixture(params=[f"{p}-{c}" for p in sorted(FRAME_PATHS) for c in ("cold_cache", "warm_cache")])
 def frame_path(request, monkeypatch) -> str:
-    monkeypatch.setattr(bvh_module, "SMALL_BLOCK_BYTES", FRAME_PATHS[request.param])
+    name, cache = request.param.split("-")
+    monkeypatch.setattr(bvh_module, "SMALL_BLOCK_BYTES", FRAME_PATHS[name])
+    monkeypatch.setattr(bvh_module, "_SKELETON_CACHE", {})
+    if cache == "warm_cache":
+        bvh_module.parse_bvh(text(BASE_LINES))
+        assert len(bvh_module._SKELETON_CACHE) == 1
     return request.param
 
 

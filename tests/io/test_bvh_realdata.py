@@ -81,11 +81,21 @@ def test_reads_and_matches_reference_fk(rel: str, motion: wb.Motion):
 @realdata
 @pytest.mark.parametrize("threshold", [1 << 62, -1], ids=["small_block_path", "large_block_path"])
 def test_both_frame_paths_read_identically(rel: str, motion: wb.Motion, threshold: int, monkeypatch):
-    """Whichever path the block's size picks, the other one reads the same bits."""
+    """Whichever path the block's size picks, the other one reads the same bits; and the
+    hierarchy parsed afresh (cache emptied) is the one the module's read took, most
+    likely from the cache (files of a rig share their header)."""
     monkeypatch.setattr(bvh_module, "SMALL_BLOCK_BYTES", threshold)
+    monkeypatch.setattr(bvh_module, "_SKELETON_CACHE", {})
     other = _load(rel)
     np.testing.assert_array_equal(other.euler_angles(), motion.euler_angles())
     np.testing.assert_array_equal(other.translations, motion.translations)
+    fresh, shared = other.skeleton, motion.skeleton
+    assert fresh.joint_names == shared.joint_names and fresh.channels == shared.channels
+    np.testing.assert_array_equal(fresh.parents, shared.parents)
+    np.testing.assert_array_equal(fresh.offsets, shared.offsets)
+    assert fresh.end_sites.keys() == shared.end_sites.keys()
+    for j, end in fresh.end_sites.items():
+        np.testing.assert_array_equal(end, shared.end_sites[j])
 
 
 @realdata

@@ -8,20 +8,56 @@ every operation inside is vectorised over the frames of a block.
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+_AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
+
 
 def euler_to_quaternions(angles_deg: np.ndarray, order: str) -> np.ndarray:
-    """Intrinsic Euler angles in degrees ``(..., 3)`` (axis ``k`` = ``order[k]``) to quaternions ``(..., 4)``.
+    """Euler angles in degrees ``(..., k)`` (angle ``i`` about axis ``order[i]``) to
+    quaternions ``(..., 4)`` ``(x, y, z, w)``, as ``Rotation.from_euler(order, angles,
+    degrees=True).as_quat()``.
 
-    ``order`` is an uppercase scipy order such as ``"ZXY"``: ``R = R_Z · R_X · R_Y``, i.e.
-    the rotation channels applied in file order.
+    ``order`` is a scipy order of 1 to 3 axes: uppercase is intrinsic (``"ZXY"``: ``R = R_Z ·
+    R_X · R_Y``, the BVH rotation channels applied in file order), lowercase extrinsic (the
+    same axes composed the other way round). Written out as products of the elementary
+    quaternions ``(sin(a/2) e_axis, cos(a/2))``, in scipy's composition order (so the same
+    sign of ``w``): ``Rotation.from_euler`` costs about 20x more per rotation in scipy 1.17,
+    and this sits on the path of every motion read from AMC.
     """
     angles = np.asarray(angles_deg, dtype=np.float64)
-    shape = angles.shape[:-1]
-    quat = Rotation.from_euler(order, angles.reshape(-1, 3), degrees=True).as_quat()
-    return quat.reshape(shape + (4,))
+    if not (1 <= len(order) <= 3 and (order.isupper() or order.islower())
+            and len(set(order.upper())) == len(order) and set(order.upper()) <= set("XYZ")):
+        raise ValueError(f"Euler order must be 1 to 3 distinct axes of one case, got {order!r}")
+    if angles.shape[-1:] != (len(order),):
+        raise ValueError(f"angles must be (..., {len(order)}) for order {order!r}, got {angles.shape}")
+    half = np.deg2rad(angles) * 0.5
+    sin, cos = np.sin(half), np.cos(half)
+    out = np.zeros(angles.shape[:-1] + (4,))
+    out[..., _AXIS_INDEX[order[0].upper()]] = sin[..., 0]
+    out[..., 3] = cos[..., 0]
+    intrinsic = order.isupper()
+    for i in range(1, len(order)):
+        e = np.zeros(angles.shape[:-1] + (4,))
+        e[..., _AXIS_INDEX[order[i].upper()]] = sin[..., i]
+        e[..., 3] = cos[..., i]
+        out = _quaternion_product(out, e) if intrinsic else _quaternion_product(e, out)
+    return out
+
+
+def _quaternion_product(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product ``p · q`` of quaternions ``(..., 4)`` ``(x, y, z, w)``."""
+    px, py, pz, pw = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
+    qx, qy, qz, qw = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
+    out[..., 0] = pw * qx + px * qw + py * qz - pz * qy
+    out[..., 1] = pw * qy - px * qz + py * qw + pz * qx
+    out[..., 2] = pw * qz + px * qy - py * qx + pz * qw
+    out[..., 3] = pw * qw - px * qx - py * qy - pz * qz
+    return out
 
 
 def quaternions_to_euler(quat: np.ndarray, order: str) -> np.ndarray:
@@ -95,7 +131,6 @@ def quaternions_to_matrices(quat: np.ndarray) -> np.ndarray:
 # about 4 MB) stays in cache. Measured on a 27,950-frame, 21-joint BVH (2 shared cores):
 # 2048 -> 44 ms, 4096 -> 45 ms, 1024 -> 48 ms, 8192 -> 62 ms, the whole file -> 70 ms.
 _FK_BLOCK_FRAMES = 2048
-_AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
 
 
 def _inner_joints(parents: np.ndarray) -> np.ndarray:
@@ -314,16 +349,50 @@ def _joint_levels(parents: np.ndarray) -> list[np.ndarray]:
     return np.split(order, bounds)
 
 
-def _positions_by_level(local_rot: np.ndarray, translations: np.ndarray, parents: np.ndarray,
-                        inner: np.ndarray) -> np.ndarray:
+class _ChainPlan:
+    """What FK needs to know about a skeleton besides its frames, computed once per rig.
+
+    Attributes:
+        inner: bool ``(J,)``, joints with children; ``inner_idx`` their indices.
+        roots: the joints of the first level.
+        levels: per further tree level ``(joints, their parents, inner joints of the level,
+            those joints' parents)``, index arrays.
+        order_groups: rotation order -> the inner joints with that order.
+    """
+
+    __slots__ = ("inner", "inner_idx", "roots", "levels", "order_groups")
+
+    def __init__(self, parents: np.ndarray, orders: tuple[str, ...] | None):
+        self.inner = _inner_joints(parents)
+        self.inner_idx = np.flatnonzero(self.inner)
+        levels = _joint_levels(parents)
+        self.roots = levels[0]
+        self.levels = []
+        for level in levels[1:]:
+            keep = level[self.inner[level]]
+            self.levels.append((level, parents[level], keep, parents[keep]))
+        self.order_groups = {} if orders is None else _group_by_order(orders, self.inner_idx)
+
+
+@lru_cache(maxsize=64)
+def _cached_plan(parents_key: bytes, orders: tuple[str, ...] | None) -> _ChainPlan:
+    return _ChainPlan(np.frombuffer(parents_key, dtype=np.int64), orders)
+
+
+def _chain_plan(parents: np.ndarray, orders: tuple[str, ...] | None = None) -> _ChainPlan:
+    """The :class:`_ChainPlan` of ``parents`` (and Euler ``orders``), keyed by their values:
+    files of one rig pay the set-up once."""
+    return _cached_plan(np.asarray(parents, dtype=np.int64).tobytes(), None if orders is None else tuple(orders))
+
+
+def _positions_by_level(local_rot: np.ndarray, translations: np.ndarray, plan: _ChainPlan) -> np.ndarray:
     """FK positions ``(F, J, 3)`` computed one tree level at a time, all its joints together.
 
     Args:
         local_rot: ``(J, 3 rows, 3 cols, F)`` local rotation matrices, frame-last; only rows
-            of ``inner`` joints are read (a leaf's rotation moves no position).
+            of ``plan.inner`` joints are read (a leaf's rotation moves no position).
         translations: ``(F, J, 3)`` local translations.
-        parents: int ``(J,)``, ``-1`` for roots, ``parents[j] < j``.
-        inner: bool ``(J,)``, the joints with children.
+        plan: the skeleton's :class:`_ChainPlan`.
 
     A short clip's cost in the per-joint walk is its numpy calls (about 25 per joint), not
     its frames; here it is about 15 per level of the tree. Frames are the last, contiguous
@@ -335,12 +404,10 @@ def _positions_by_level(local_rot: np.ndarray, translations: np.ndarray, parents
     np.copyto(trans, translations.transpose(1, 2, 0))
     glob_r = np.empty((n_joints, 3, 3, n_frames))
     glob_p = np.empty((n_joints, 3, n_frames))
-    levels = _joint_levels(parents)
-    roots = levels[0]
+    roots = plan.roots
     glob_p[roots] = trans[roots]
     glob_r[roots] = local_rot[roots]
-    for level in levels[1:]:
-        par = parents[level]
+    for level, par, keep, keep_par in plan.levels:
         g_par = glob_r[par]                                # (k, 3, 3, F)
         t = trans[level]                                   # (k, 3, F)
         pos = g_par[:, :, 0] * t[:, None, 0]
@@ -348,10 +415,8 @@ def _positions_by_level(local_rot: np.ndarray, translations: np.ndarray, parents
         pos += g_par[:, :, 2] * t[:, None, 2]
         pos += glob_p[par]
         glob_p[level] = pos
-        has_child = inner[level]
-        if has_child.any():
-            keep = level[has_child]
-            g_keep = g_par[has_child]                      # (m, 3, 3, F)
+        if len(keep):
+            g_keep = glob_r[keep_par]                      # (m, 3, 3, F)
             local = local_rot[keep]
             # R_j = R_parent · L_j: column c of R_j is R_parent · (column c of L_j).
             rot = g_keep[:, :, 0, None] * local[:, None, 0]
@@ -361,11 +426,10 @@ def _positions_by_level(local_rot: np.ndarray, translations: np.ndarray, parents
     return np.ascontiguousarray(glob_p.transpose(2, 0, 1))
 
 
-def _euler_matrices_frame_last(euler_deg: np.ndarray, orders: tuple[str, ...],
-                               joints: np.ndarray) -> np.ndarray:
-    """Local rotation matrices ``(J, 3 rows, 3 cols, F)`` of ``joints`` from Euler angles
-    in degrees ``(F, J, 3)`` (joint ``j`` in intrinsic order ``orders[j]``); other joints'
-    rows are left unset.
+def _euler_matrices_frame_last(euler_deg: np.ndarray, order_groups: dict[str, np.ndarray]) -> np.ndarray:
+    """Local rotation matrices ``(J, 3 rows, 3 cols, F)`` from Euler angles in degrees
+    ``(F, J, 3)`` of the joints in ``order_groups`` (rotation order -> joints with that
+    intrinsic order); other joints' rows are left unset.
 
     The arithmetic of :func:`euler_to_matrices` (first elementary rotation written out,
     then two column-mixing right-multiplications), with frames last and one pass per
@@ -373,7 +437,7 @@ def _euler_matrices_frame_last(euler_deg: np.ndarray, orders: tuple[str, ...],
     """
     n_frames, n_joints = euler_deg.shape[:2]
     out = np.empty((n_joints, 3, 3, n_frames))
-    for order, js in _group_by_order(orders, joints).items():
+    for order, js in order_groups.items():
         rad = np.empty((len(js), 3, n_frames))
         np.copyto(rad, euler_deg[:, js].transpose(1, 2, 0))
         np.deg2rad(rad, out=rad)
@@ -408,12 +472,12 @@ def forward_kinematics_positions(
     """
     parents = np.asarray(parents)
     n_frames, n_joints = rotations.shape[:2]
-    inner = _inner_joints(parents)
-    inner_idx = np.flatnonzero(inner)
+    plan = _chain_plan(parents)
+    inner, inner_idx = plan.inner, plan.inner_idx
     if n_frames <= _FK_LEVELWISE_MAX_FRAMES:
         local = np.empty((n_joints, 3, 3, n_frames))
         local[inner_idx] = quaternions_to_matrices(rotations[:, inner_idx]).transpose(1, 2, 3, 0)
-        return _positions_by_level(local, translations, parents, inner)
+        return _positions_by_level(local, translations, plan)
     out_pos = np.empty((n_frames, n_joints, 3))
 
     def local_cols_of_block(f0, f1):
@@ -445,11 +509,11 @@ def forward_kinematics_positions_euler(
     """
     parents = np.asarray(parents)
     n_frames, n_joints = euler_deg.shape[:2]
-    inner = _inner_joints(parents)
-    inner_idx = np.flatnonzero(inner)
+    plan = _chain_plan(parents, orders)
+    inner, inner_idx = plan.inner, plan.inner_idx
     if n_frames <= _FK_LEVELWISE_MAX_FRAMES:
-        local = _euler_matrices_frame_last(euler_deg, orders, inner_idx)
-        return _positions_by_level(local, translations, parents, inner)
+        local = _euler_matrices_frame_last(euler_deg, plan.order_groups)
+        return _positions_by_level(local, translations, plan)
     slots = _rotation_slots(inner).tolist()
     axes = [tuple(_AXIS_INDEX[a] for a in order) for order in orders]
     out_pos = np.empty((n_frames, n_joints, 3))

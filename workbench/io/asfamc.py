@@ -62,6 +62,7 @@ from typing import cast
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ..core import kinematics
 from ..core.motion import Motion
 from ..core.skeleton import Skeleton
 from ..errors import MotionFileError, UnknownNameError
@@ -821,8 +822,7 @@ def _amc_to_local(values: list[np.ndarray], asf: AsfSkeleton, angle: str) -> tup
         angles = np.stack([values[j][:, [k for k, d in enumerate(labels[j]) if d[0] == "r"]] for j in joints], axis=1)
         if angle == "rad":
             angles = np.rad2deg(angles)
-        m = Rotation.from_euler(seq, angles.reshape(-1, len(seq)), degrees=True)
-        rotations[:, joints] = m.as_quat().reshape(n_frames, len(joints), 4)
+        rotations[:, joints] = kinematics.euler_to_quaternions(angles, seq)
     # C · M · C⁻¹ turns by M's angle about the C-rotated axis of M: its quaternion is M's
     # with the vector part rotated by C (one einsum instead of two quaternion products).
     moving = np.array(sorted(j for js in groups.values() for j in js))

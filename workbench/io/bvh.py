@@ -15,12 +15,18 @@ of every line break, from which the per-line value counts are checked exactly. A
 holding an ``n`` or an ``x`` (``nan``, ``inf``, hex) never reaches the token path. Only when
 a check fails does a slow per-line pass run, to name the offending line; it applies the
 strict rules (decimal numbers only, finite, one per channel on every line).
+
+The hierarchy is parsed once per distinct header (``_SKELETON_CACHE``, keyed by its exact
+bytes): files of one rig share one read-only Skeleton, and with it the per-skeleton set-up
+of the frame sink and of FK.
 """
 from __future__ import annotations
 
 import codecs
 import math
 import re
+import threading
+import weakref
 from itertools import repeat
 from os import PathLike
 from pathlib import Path
@@ -113,7 +119,7 @@ def parse_bvh(data: bytes | str, path: str = "<bvh>", fps: float | None = None) 
         _parse_hierarchy(_decode_header(data, path), path, at_end="file ends")
         raise MotionFileError(path, _count_lines(data), "no MOTION section after the HIERARCHY")
     header = data[: match.start()]
-    skeleton = _parse_hierarchy(_decode_header(header, path), path, at_end="MOTION comes")
+    skeleton = _skeleton_of_header(header, path)
     motion_line = header.count(b"\n") + 1
     head = _parse_motion_header(data, match.end(), motion_line, path)
     if fps is None:
@@ -128,6 +134,30 @@ def parse_bvh(data: bytes | str, path: str = "<bvh>", fps: float | None = None) 
         fps = fps_from_frame_time(head.frame_time)
     sink = _parse_frames(data, head, skeleton, path)
     return Motion.from_euler(skeleton, sink.euler, sink.translations, fps, source=path)
+
+
+# Parsed hierarchies by their exact header bytes. A corpus is many takes of few rigs (the
+# shared one: 606 BVH files, 14 distinct headers), so most files skip the hierarchy parse
+# and share one (immutable) Skeleton; per-skeleton set-up keyed on it then runs once per rig.
+_SKELETON_CACHE: dict[bytes, Skeleton] = {}
+_SKELETON_CACHE_SIZE = 64
+_SKELETON_CACHE_MAX_HEADER = 1 << 20       # a header longer than this is not kept
+_SKELETON_CACHE_LOCK = threading.Lock()
+
+
+def _skeleton_of_header(header: bytes, path: str) -> Skeleton:
+    """The Skeleton of a header (everything before MOTION): from the cache, or parsed
+    (errors name ``path``) and remembered. Only successfully parsed headers are kept."""
+    skeleton = _SKELETON_CACHE.get(header)
+    if skeleton is not None:
+        return skeleton
+    skeleton = _parse_hierarchy(_decode_header(header, path), path, at_end="MOTION comes")
+    if len(header) <= _SKELETON_CACHE_MAX_HEADER:
+        with _SKELETON_CACHE_LOCK:
+            while len(_SKELETON_CACHE) >= _SKELETON_CACHE_SIZE:
+                del _SKELETON_CACHE[next(iter(_SKELETON_CACHE))]      # oldest first
+            _SKELETON_CACHE[header] = skeleton
+    return skeleton
 
 
 def fps_from_frame_time(frame_time: float) -> float:
@@ -330,7 +360,9 @@ def _parse_hierarchy(text: str, path: str, at_end: str) -> Skeleton:
             xyz = (ox, oy, oz)
             block.has_offset = True
             if block.end_site:
-                end_sites[block.joint] = np.array(xyz)
+                end_site = np.array(xyz)
+                end_site.setflags(write=False)      # skeletons are shared: see _SKELETON_CACHE
+                end_sites[block.joint] = end_site
             else:
                 offsets[block.joint] = xyz
             i = k
@@ -456,13 +488,7 @@ class _FrameSink:
         self.euler = euler_cm.transpose(2, 0, 1)
         self._rows_t = trans_cm.reshape(n * 3, frames)
         self._rows_e = euler_cm.reshape(n * 3, frames)
-        pos_cols, rot_cols = channel_columns(skeleton)
-        # Row of the channel-major arrays each position / rotation channel lands in, and
-        # the channel's column in a frame row: ``rows[pos_rows] = values[:, pos_channels].T``.
-        self._pos_rows = np.flatnonzero(pos_cols.reshape(-1) >= 0)
-        self._pos_channels = pos_cols.reshape(-1)[self._pos_rows]
-        self._rot_rows = np.flatnonzero(rot_cols.reshape(-1) >= 0)
-        self._rot_channels = rot_cols.reshape(-1)[self._rot_rows]
+        self._pos_rows, self._pos_channels, self._rot_rows, self._rot_channels = _sink_layout(skeleton)
         self._n_channels = skeleton.n_channels
 
     @property
@@ -479,6 +505,27 @@ class _FrameSink:
         """Copy frame rows ``(F, C)`` into place: two gathers, whatever the channel count."""
         self._rows_t[self._pos_rows] = values[:, self._pos_channels].T
         self._rows_e[self._rot_rows] = values[:, self._rot_channels].T
+
+
+_SINK_LAYOUTS: weakref.WeakKeyDictionary[Skeleton, tuple[np.ndarray, ...]] = weakref.WeakKeyDictionary()
+
+
+def _sink_layout(skeleton: Skeleton) -> tuple[np.ndarray, ...]:
+    """``(pos_rows, pos_channels, rot_rows, rot_channels)`` of :class:`_FrameSink`, once per skeleton.
+
+    Row of the channel-major arrays each position / rotation channel lands in, and the
+    channel's column in a frame row: ``rows[pos_rows] = values[:, pos_channels].T``.
+    """
+    layout = _SINK_LAYOUTS.get(skeleton)
+    if layout is None:
+        pos_cols, rot_cols = channel_columns(skeleton)
+        pos_rows = np.flatnonzero(pos_cols.reshape(-1) >= 0)
+        rot_rows = np.flatnonzero(rot_cols.reshape(-1) >= 0)
+        layout = (pos_rows, pos_cols.reshape(-1)[pos_rows], rot_rows, rot_cols.reshape(-1)[rot_rows])
+        for a in layout:
+            a.setflags(write=False)
+        _SINK_LAYOUTS[skeleton] = layout
+    return layout
 
 
 def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: str) -> _FrameSink:
