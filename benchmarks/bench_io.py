@@ -17,7 +17,9 @@ largest position difference of each library from workbench is printed as an agre
 Then parse + FK over every BVH and AMC file of ``../shared/mocap`` (frame-rate overrides
 from ``data_manifest.yaml``, e.g. 100 fps for the karate files), reported as frames/s and as
 ``corpus_ratio``: the corpus frames/s over the big file's parse + FK frames/s, same run (a
-corpus of short takes should read nearly as fast as one long file). Last, pybvh and
+corpus of short takes should read nearly as fast as one long file): each corpus pass is
+paired with a big-file run just before it and the median of the pairs' ratios reported
+(``corpus_ratio_vs_table`` is the median pass over the table's big-file figure). Last, pybvh and
 upc-pymotion on every corpus BVH file they can read (their failures caught and counted),
 beside workbench on the same files.
 
@@ -315,7 +317,19 @@ def main(argv: list[str] | None = None) -> dict:
     if args.corpus_runs > 0:
         files, note = corpus_files(mocap)
         overrides = fps_overrides(common.REPO_ROOT)
-        passes = [corpus_run(files, mocap, overrides) for _ in range(args.corpus_runs)]
+        # Each corpus pass is paired with one workbench run on the big file just before it,
+        # so a burst of load from elsewhere (2 shared cores) hits both sides of the ratio.
+        passes = []
+        with tempfile.TemporaryDirectory(prefix="bench_io_") as tmp:
+            big_case = WorkbenchCase(build_repeated_bvh(source, args.frames, Path(tmp))[0])
+            for _ in range(args.corpus_runs):
+                big = big_case.run()
+                one = corpus_run(files, mocap, overrides)
+                one["big_fps"] = common.rate(n_frames, big["parse"] + big["fk"])
+                one["ratio"] = common.ratio(common.rate(one["frames"], one["total"]), one["big_fps"])
+                passes.append(one)
+        paired_ratio = common.median(p["ratio"] for p in passes)
+        paired_big_fps = common.median(p["big_fps"] for p in passes)
         passes.sort(key=lambda p: p["total"])
         corpus = passes[len(passes) // 2]
         n_bvh = sum(1 for f in files if f.suffix.lower() == ".bvh")
@@ -336,14 +350,20 @@ def main(argv: list[str] | None = None) -> dict:
             print(f"... and {len(corpus['failures']) - 5} more failures")
         corpus_fps = common.rate(corpus["frames"], corpus["total"])
         corpus_ratio = common.ratio(corpus_fps, both[wb_name])
-        print(f"corpus_ratio (corpus frames/s / big-file parse+FK frames/s, same run): "
+        print(f"corpus frames/s / big-file parse+FK frames/s of the table above: "
               f"{common.fmt_num(corpus_fps)} / {common.fmt_num(both[wb_name])} = {corpus_ratio:.2f}")
+        corpus_ratio = paired_ratio
+        print(f"corpus_ratio (median over passes of corpus frames/s / big-file parse+FK frames/s "
+              f"run just before it; big file median {common.fmt_num(paired_big_fps)} frames/s): "
+              f"{corpus_ratio:.2f}")
         figures.update({
             "corpus_fps": corpus_fps,
             "corpus_files": loaded, "corpus_frames": corpus["frames"],
             "corpus_seconds": corpus["total"], "corpus_failures": len(corpus["failures"]),
             "corpus_amc_skipped": note is not None,
             "corpus_ratio": corpus_ratio,
+            "corpus_big_file_fps": paired_big_fps,
+            "corpus_ratio_vs_table": common.ratio(corpus_fps, both[wb_name]),
         })
 
         # The other libraries on the BVH files they can read (one pass each: they are slow),
