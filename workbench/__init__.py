@@ -70,6 +70,8 @@ _LAZY = {
     "mirror": "ops.mirror",
     "assemble": "ops.batch",
     "AssemblyBatch": "ops.batch",
+    "KeyframeSequence": "ops.keyframes",
+    "example_queries": "ops.keyframes",
     "naturalness": "eval.naturalness",
 }
 
