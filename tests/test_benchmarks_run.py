@@ -32,3 +32,8 @@ def test_bench_retrieval_runs(corpus_build) -> None:
 def test_bench_assembly_runs(corpus_build) -> None:
     figures = run_benchmark("bench_assembly.py", "--db", str(corpus_build[0]), "--runs", "1")
     assert {"assemblies_per_s", "pairs", "median_ms_per_assembly"} <= set(figures)
+
+
+def test_bench_editor_runs() -> None:
+    figures = run_benchmark("bench_editor.py", "--runs", "3")
+    assert {"keyframes_to_motion_ms", "keyframes_to_motion_spline_ms"} <= set(figures)

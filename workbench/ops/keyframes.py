@@ -13,9 +13,9 @@ Interpolation (``interpolation=``)
 ----------------------------------
 ``"slerp"``
     Per joint, spherical linear interpolation between the neighbouring keys' rotations
-    (shortest arc), linear interpolation of translations: the package's one slerp,
-    :func:`workbench.core.kinematics.interpolate_frames`, evaluated at fractional key
-    positions, one call over all frames and joints.
+    (shortest arc), ``R_k · exp(s · log(R_k⁻¹ R_{k+1}))``, and linear interpolation of
+    translations; the logs are taken once per key interval (scipy), the per-frame products
+    in numpy over all frames and joints at once.
 ``"spline"``
     C1 through the key rotations and translations. On key interval ``k`` (times ``t_k``,
     ``t_{k+1}``, ``Δ = t_{k+1} - t_k``, ``s = (t - t_k) / Δ``) a joint's rotation is
@@ -455,8 +455,10 @@ class KeyframeSequence:
         elif self.interpolation == "slerp":
             # fractional key position of every frame: k + alpha on key interval k
             k = np.clip(np.searchsorted(keys, frames, side="right") - 1, 0, len(keys) - 2)
-            alpha = np.clip((frames - keys[k]) / (keys[k + 1] - keys[k]), 0.0, 1.0)
-            rot, trans = kinematics.interpolate_frames(self.rotations, self._translations, k + alpha)
+            alpha = np.clip((frames - keys[k]) / (keys[k + 1] - keys[k]), 0.0, 1.0)[:, None, None]
+            d = _key_steps(self.rotations)                         # (K-1, J, 3), per interval once
+            rot = _quat_multiply(self.rotations[k], _quat_exp(alpha * d[k]))
+            trans = self._translations[k] * (1.0 - alpha) + self._translations[k + 1] * alpha
         else:
             rot, trans = _spline(keys.astype(np.float64), self.rotations, self._translations, frames)
         # the key poses themselves, verbatim (no round trip through a rotation product), at
@@ -582,6 +584,37 @@ def _default_root_joint(skeleton: Skeleton, body_map: BodyMap | None) -> int:
     return with_position[0] if with_position else 0
 
 
+def _key_steps(rotations: np.ndarray) -> np.ndarray:
+    """``log(R_k⁻¹ R_{k+1})`` of consecutive keys ``(K, J, 4)``: rotation vectors ``(K-1, J, 3)``,
+    shortest arc (angle <= pi)."""
+    n_keys, n_joints = rotations.shape[:2]
+    r0 = Rotation.from_quat(rotations[:-1].reshape(-1, 4))
+    r1 = Rotation.from_quat(rotations[1:].reshape(-1, 4))
+    return (r0.inv() * r1).as_rotvec().reshape(n_keys - 1, n_joints, 3)
+
+
+# Per-frame quaternion algebra in plain numpy: scipy's Rotation products cost ~2.5 us per
+# rotation (scipy 1.17), i.e. 7 ms for the 2,640 joint-frames of a 120-frame, 22-joint query,
+# the editor's redraw budget; these fused array expressions take ~0.1 ms.
+def _quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products ``a · b`` of quaternions ``(..., 4)`` (x, y, z, w)."""
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz], axis=-1)
+
+
+def _quat_exp(rotvec: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``(..., 4)`` of rotation vectors ``(..., 3)`` (radians):
+    ``(sin(θ/2) n, cos(θ/2))``, with sin(θ/2)/θ from its series near zero."""
+    theta = np.linalg.norm(rotvec, axis=-1)
+    small = theta < _SMALL_ANGLE
+    half_sinc = np.where(small, 0.5 - theta ** 2 / 48.0, np.sin(0.5 * theta) / np.where(small, 1.0, theta))
+    return np.concatenate([rotvec * half_sinc[..., None], np.cos(0.5 * theta)[..., None]], axis=-1)
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
                      a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
@@ -605,9 +638,7 @@ def _spline(times: np.ndarray, rotations: np.ndarray, translations: np.ndarray,
     """The C1 spline of the module doc at ``frames`` ``(n,)``: rotations ``(n, J, 4)``,
     translations ``(n, J, 3)``; keys at ``times`` ``(K,)``, K >= 2."""
     n_keys, n_joints = rotations.shape[:2]
-    r0 = Rotation.from_quat(rotations[:-1].reshape(-1, 4))
-    r1 = Rotation.from_quat(rotations[1:].reshape(-1, 4))
-    d = (r0.inv() * r1).as_rotvec().reshape(n_keys - 1, n_joints, 3)      # log(R_k⁻¹ R_{k+1})
+    d = _key_steps(rotations)                                              # log(R_k⁻¹ R_{k+1})
     dt = np.diff(times)                                                    # (K-1,)
     rate = d / dt[:, None, None]
     omega = np.zeros((n_keys, n_joints, 3))                                # zero at both ends
@@ -617,12 +648,12 @@ def _spline(times: np.ndarray, rotations: np.ndarray, translations: np.ndarray,
     t = np.asarray(frames, dtype=np.float64)
     k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, n_keys - 2)
     s = np.clip((t - times[k]) / dt[k], 0.0, 1.0)[:, None, None]
-    m0 = omega[k] * dt[k, None, None]
-    m1 = _inverse_right_jacobian_times(d[k], omega[k + 1]) * dt[k, None, None]
+    # Hermite end slopes per key interval (K-1, J, 3), once; then gathered per frame
+    m0 = omega[:-1] * dt[:, None, None]
+    m1 = _inverse_right_jacobian_times(d, omega[1:]) * dt[:, None, None]
     s2, s3 = s * s, s * s * s
-    h = (s3 - 2 * s2 + s) * m0 + (3 * s2 - 2 * s3) * d[k] + (s3 - s2) * m1
-    base = Rotation.from_quat(rotations[k].reshape(-1, 4))
-    rot = (base * Rotation.from_rotvec(h.reshape(-1, 3))).as_quat().reshape(len(t), n_joints, 4)
+    h = (s3 - 2 * s2 + s) * m0[k] + (3 * s2 - 2 * s3) * d[k] + (s3 - s2) * m1[k]
+    rot = _quat_multiply(rotations[k], _quat_exp(h))
     spline = CubicSpline(times, translations.reshape(n_keys, -1), bc_type="clamped", axis=0)
     trans = spline(np.clip(t, times[0], times[-1])).reshape(len(t), n_joints, 3)
     return rot, trans
