@@ -100,8 +100,9 @@ def _on_the_floor(seq: KeyframeSequence, step_m: float) -> KeyframeSequence:
     no sinking), and ``step_m`` of forward (+Z) travel per key."""
     motion = seq.to_motion()
     ankles = [seq.joint_index("l_ankle"), seq.joint_index("r_ankle")]
-    rest_ankle_y = KeyframeSequence(seq.skeleton, np.array([0]), np.tile([0.0, 0.0, 0.0, 1.0], (1, seq.skeleton.n_joints, 1)),
-                                    seq.root_positions[:1], 1).to_motion().global_positions()[0, ankles, 1].min()
+    identity = np.tile([0.0, 0.0, 0.0, 1.0], (1, seq.skeleton.n_joints, 1))
+    rest = KeyframeSequence(seq.skeleton, np.array([0]), identity, seq.root_positions[:1], 1)
+    rest_ankle_y = rest.to_motion().global_positions()[0, ankles, 1].min()
     pos = motion.global_positions()[seq.key_frames][:, ankles, 1].min(axis=1)
     for k, frame in enumerate(seq.key_frames):
         root = seq.root_positions[k].copy()
