@@ -312,3 +312,17 @@ def test_a_pose_copied_from_a_clip_reproduces_its_fk_positions(path, frame) -> N
     other = Motion(standard_skeleton(), np.tile([0, 0, 0, 1.0], (1, 22, 1)), np.zeros((1, 22, 3)), 30)
     with pytest.raises(MotionError, match="another rig"):
         seq.with_pose_from(0, other, 0)
+
+
+@pytest.mark.realdata
+def test_standing_takes_the_first_frame_of_a_walk_clip(corpus_db) -> None:
+    """The corpus has no 'stand' class, so the default is its first walk clip with a body."""
+    clips = corpus_db.clips[corpus_db.clips["has_body"].astype(bool)]
+    first_walk = clips[clips["action_class"] == "walk"]["clip_id"].iloc[0]
+    seq = KeyframeSequence.standing(corpus_db, n_frames=50)
+    motion = corpus_db.motion(first_walk)
+    assert seq.n_frames == 50 and seq.key_frames.tolist() == [0]
+    assert np.abs(seq.to_motion().global_positions()[0] - motion.global_positions()[0]).max() <= 1e-9
+    assert seq.role_joints()["r_elbow"] == motion.skeleton.index(seq.body_map.roles["r_elbow"])
+    chosen = KeyframeSequence.standing(corpus_db, "bandai_ds1/dataset-1_punch_normal_002")
+    assert np.array_equal(chosen.rotations[0], corpus_db.motion("bandai_ds1/dataset-1_punch_normal_002").rotations[0])

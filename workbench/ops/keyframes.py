@@ -302,6 +302,14 @@ class KeyframeSequence:
                                    f"which the rig does not have")
         return sk.joint_names.index(name)
 
+    def role_joints(self) -> dict[str, int]:
+        """Canonical role -> joint index, for the roles :attr:`body_map` maps on this rig
+        (:data:`~workbench.core.roles.ROLES` order; empty without a body map)."""
+        if self.body_map is None:
+            return {}
+        names = self.skeleton.joint_names
+        return {r: names.index(j) for r in ROLES if (j := self.body_map.roles.get(r)) and j in names}
+
     def joint_order(self, joint: int | str) -> str:
         """The joint's own Euler order (its BVH rotation channels, e.g. ``"ZXY"``)."""
         return self.skeleton.rotation_order(self.joint_index(joint))
