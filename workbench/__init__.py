@@ -71,6 +71,8 @@ _LAZY = {
     "mirror": "ops.mirror",
     "assemble": "ops.batch",
     "AssemblyBatch": "ops.batch",
+    "KeyframeSequence": "ops.keyframes",
+    "example_queries": "ops.keyframes",
     "naturalness": "eval.naturalness",
     "StudyDefinition": "eval.rating",
     "RaterSession": "eval.rating",
