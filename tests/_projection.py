@@ -22,9 +22,25 @@ def project(player, points: np.ndarray, width: int = 640, height: int = 400) -> 
     return np.stack([(ndc_x + 1) / 2 * width, (1 - ndc_y) / 2 * height], axis=1)
 
 
-def drawn_vertices(mesh) -> tuple[np.ndarray, np.ndarray]:
-    """(V, 3) world positions and (V, 3) colours of a mesh's vertices (its own transform applied)."""
-    attrs = mesh.geometry.attributes
-    local = np.asarray(attrs["position"].array, float) * np.asarray(mesh.scale)
-    world = Rotation.from_quat(mesh.quaternion).apply(local) + np.asarray(mesh.position)
-    return world, np.asarray(attrs["color"].array, float)
+def drawn_vertices(player, c: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) world positions and (N, 3) RGB colours (0..1) of what the player draws for
+    clip ``c`` at the slider's frame: each joint sphere's centre and each bone's midpoint,
+    placed from the three.js tracks as the browser's mixer would (a bone hangs under its
+    parent joint: centre = parent + R(q) (0, length / 2, 0))."""
+    values = player.track_values(c, player.slider.value)
+    parents = player._clips[c].parents
+    points, colours = [], []
+    for obj in player.joint_objects[c]:
+        points.append(values[f"{obj.name}.position"])
+        colours.append(_rgb(obj.material.color))
+    for b, j in enumerate(player.bone_children[c]):
+        bone = player.bone_objects[c][b]
+        scale = values.get(f"c{c}b{j}.scale", np.asarray(bone.scale))
+        base = values[f"c{c}j{parents[j]}.position"]
+        points.append(base + Rotation.from_quat(values[f"c{c}b{j}.quaternion"]).apply([0.0, 0.5 * float(scale[1]), 0.0]))
+        colours.append(_rgb(bone.material.color))
+    return np.asarray(points, float), np.asarray(colours, float)
+
+
+def _rgb(color: str) -> tuple[float, float, float]:
+    return tuple(int(color[k:k + 2], 16) / 255 for k in (1, 3, 5))

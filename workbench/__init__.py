@@ -45,6 +45,7 @@ _LAZY = {
     "ROLES": "core.roles",
     "load_manifest": "io.manifest",
     "play": "viz.player",
+    "play_hit": "viz.player",
     "preview_body_map": "viz.rig",
     "features": None,
     "ops": None,

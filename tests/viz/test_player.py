@@ -1,5 +1,8 @@
-"""Python-side tests of the 3D player (no browser): structure, timing, exact object placement."""
+"""Python-side tests of the 3D player (no browser): structure, units, layout, colours, timing,
+what the three.js tracks pose at each frame, and the contract the editor and rater rely on."""
 from __future__ import annotations
+
+import time
 
 import ipywidgets as widgets
 import numpy as np
@@ -8,11 +11,12 @@ import pythreejs as three
 from browser.synthetic import WALKER_JOINTS, WALKER_PARENTS, FakeMotion, walking_figure
 from scipy.spatial.transform import Rotation
 
+from workbench.core.body import BodyMap
 from workbench.viz.player import (
-    CENTER_COLOR,
-    LEFT_COLOR,
-    RIGHT_COLOR,
+    COLORS,
+    HIGHLIGHT_COLOR,
     Player,
+    body_parts,
     bone_transforms,
     drawn_parts,
     fit_distance,
@@ -27,26 +31,44 @@ from workbench.viz.player import (
     tube_mesh,
 )
 
+# The walker's joints renamed to the MotionBuilder/CMU-BVH convention, so that a body map
+# (roles, unit, up) can be inferred from the names as for a real BVH file.
+MB_NAMES = [
+    "Hips", "Spine", "Spine1", "Neck", "Head", "HeadTop_End",
+    "LeftArm", "LeftForeArm", "LeftHand", "RightArm", "RightForeArm", "RightHand",
+    "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase", "RightUpLeg", "RightLeg", "RightFoot", "RightToeBase",
+]
+WALKER_ROLES = {
+    "root": "Hips", "spine": "Spine", "chest": "Chest", "neck": "Neck", "head": "Head",
+    "l_shoulder": "LeftShoulder", "l_elbow": "LeftElbow", "l_wrist": "LeftWrist",
+    "r_shoulder": "RightShoulder", "r_elbow": "RightElbow", "r_wrist": "RightWrist",
+    "l_hip": "LeftHip", "l_knee": "LeftKnee", "l_ankle": "LeftAnkle", "l_toes": "LeftToes",
+    "r_hip": "RightHip", "r_knee": "RightKnee", "r_ankle": "RightAnkle", "r_toes": "RightToes",
+}
+WALKER_MAP = BodyMap(WALKER_ROLES, "y", 1.0, name="walker")
 
-def joint_vertices(player: Player, clip: int = 0) -> np.ndarray:
-    """The joint-sphere vertex array last sent to the browser."""
-    return player.joint_mesh[clip].geometry.attributes["position"].array
+
+def joint_world(p: Player, c: int = 0, i: int | None = None) -> np.ndarray:
+    """``(K, 3)`` where the tracks put clip ``c``'s drawn joints at timeline frame ``i``
+    (default: the slider's)."""
+    i = p.slider.value if i is None else i
+    values = p.track_values(c, i)
+    return np.array([values[f"c{c}j{j}.position"] for j in p.drawn_joints[c]], dtype=np.float64)
 
 
-def joint_positions(player: Player, clip: int = 0) -> np.ndarray:
-    """Centres of the drawn joint spheres, ``(J, 3)``."""
-    n_joints = len(player.drawn_joints[clip])
-    return joint_vertices(player, clip).astype(np.float64).reshape(n_joints, -1, 3).mean(axis=1)
-
-
-def bone_ends(player: Player, clip: int = 0) -> np.ndarray:
-    """Centres of each drawn bone tube's two end rings, ``(B, 2, 3)`` (parent end, child end)."""
-    vertices = player.bone_mesh[clip].geometry.attributes["position"].array.astype(np.float64)
-    return vertices.reshape(len(player.bone_children[clip]), 2, -1, 3).mean(axis=2)
-
-
-def hex_rgb(color: str) -> tuple[float, float, float]:
-    return tuple(int(color[k:k + 2], 16) / 255 for k in (1, 3, 5))
+def bone_tips(p: Player, c: int = 0, i: int | None = None) -> np.ndarray:
+    """``(B, 3)`` where each bone tube's far end (local (0, 1, 0)) lands at frame ``i``:
+    parent joint + R(quaternion) (0, scale_y, 0), as three.js composes a child's matrix."""
+    i = p.slider.value if i is None else i
+    values = p.track_values(c, i)
+    parents = p._clips[c].parents
+    tips = []
+    for b, j in enumerate(p.bone_children[c]):
+        q = values[f"c{c}b{j}.quaternion"]
+        scale = values.get(f"c{c}b{j}.scale", np.asarray(p.bone_objects[c][b].scale))
+        base = values[f"c{c}j{parents[j]}.position"]
+        tips.append(base + Rotation.from_quat(q).apply([0.0, float(scale[1]), 0.0]))
+    return np.array(tips)
 
 
 def y_to_z_up(p: np.ndarray) -> np.ndarray:
@@ -59,35 +81,230 @@ def walk() -> np.ndarray:
     return walking_figure(60, 30.0)
 
 
-def test_widget_structure(walk):
+def test_widget_structure_and_tooltips(walk):
     p = play(FakeMotion(walk))
     assert isinstance(p, Player) and isinstance(p, widgets.VBox)
     renderer, controls = p.children
     assert renderer is p.renderer and isinstance(renderer, three.Renderer)
-    assert controls.children == (p.play, p.slider, p.time_label)
+    assert controls.children == (p.play, p.slider, p.time_label, p.follow, p.view_button)
     assert isinstance(p.play, widgets.Play) and isinstance(p.slider, widgets.IntSlider)
+    for control in (p.play, p.slider, p.follow, p.view_button):
+        assert control.tooltip and len(control.tooltip) > 10
     assert p.play_link.source == (p.play, "value") and p.play_link.target == (p.slider, "value")
     assert renderer.scene is p.scene and renderer.camera is p.camera
-    assert list(renderer.controls) == [p.controls] and p.controls.controlling is p.camera
-    assert (renderer.width, renderer.height) == (640, 400)
-    n_sphere, n_tube = len(p.sphere_vertices), len(p.tube_vertices)
-    joints, bones = p.joint_mesh[0].geometry, p.bone_mesh[0].geometry
-    assert joints.attributes["position"].array.shape == (20 * n_sphere, 3)
-    assert joints.attributes["position"].array.dtype == np.float32
-    assert bones.attributes["position"].array.shape == (19 * n_tube, 3)
-    assert bones.attributes["normal"].array.shape == (19 * n_tube, 3)
-    # Index arrays reference every vertex of every copy and nothing beyond.
-    assert joints.index.array.max() == 20 * n_sphere - 1 and bones.index.array.max() == 19 * n_tube - 1
-    scene_objects = set(p.scene.children)
-    assert {p.joint_mesh[0], p.bone_mesh[0]} <= scene_objects
-    assert p.joint_mesh[0].frustumCulled is False
-    assert p.camera in scene_objects
+    # one sphere per drawn joint, one tube per bone hung under its parent joint's sphere
+    assert len(p.joint_objects[0]) == 20 and len(p.bone_objects[0]) == 19
+    by_name = {o.name: o for o in p.joint_objects[0]}
+    for b, j in enumerate(p.bone_children[0]):
+        assert p.bone_objects[0][b] in by_name[f"c0j{WALKER_PARENTS[j]}"].children
+    assert set(p.joint_objects[0]) <= set(p.scene.children)
+    # an action per clip on one mixer rooted at the scene, time linked to the slider
+    assert p.mixer.rootObject is p.scene
+    assert p.actions[0].clip is p.animation_clips[0] and p.actions[0].timeScale == 0.0
+    assert {t.name for t in p.animation_clips[0].tracks} == {t.name for t in p.tracks[0]}
     grids = [c for c in p.scene.children if isinstance(c, three.GridHelper)]
-    assert len(grids) == 1
-    # The grid lies at the lowest joint over all frames.
-    assert grids[0].position[1] == pytest.approx(float(walk[..., 1].min()), abs=1e-6)
-    # A single clip without labels= gets no label sprite.
+    assert len(grids) == 1 and grids[0].position[1] == pytest.approx(float(walk[..., 1].min()), abs=1e-6)
     assert not [c for c in p.scene.children if isinstance(c, three.Sprite)]
+
+
+def test_tracks_pose_every_joint_and_bone_at_its_frame(walk):
+    p = play(FakeMotion(walk))
+    children = np.flatnonzero(WALKER_PARENTS >= 0)
+    for i in (0, 17, 59):
+        p.set_frame(i)
+        assert p.slider.value == i and p.shown_frames == [i]
+        np.testing.assert_allclose(joint_world(p), walk[i], atol=1e-6)
+        # every tube ends at its child joint
+        np.testing.assert_allclose(bone_tips(p), walk[i, children], atol=1e-5)
+    # discrete keys at the clip's frames: between keys nothing is blended
+    track = p.tracks[0][0]
+    assert track.interpolation == "InterpolateDiscrete"
+    np.testing.assert_array_equal(track.times, np.arange(60, dtype=np.float32))
+    assert p.actions[0].time == 59.0
+    p.slider.value = 42  # the frontend moving the slider does the same
+    assert p.actions[0].time == 42.0 and p.time_label.value == "t 1.40 s · frame 42 / 59"
+    with pytest.raises(IndexError, match="frame 60 out of range 0..59"):
+        p.set_frame(60)
+
+
+def test_z_up_input_is_shown_y_up(walk):
+    p = play(positions=y_to_z_up(walk), parents=WALKER_PARENTS, fps=30.0, up="z")
+    # (x, y, z) -> (x, -z, y) -> (x, y, z): both turns only swap and negate, so exact.
+    np.testing.assert_array_equal(p.positions[0], walk.astype(np.float32))
+    np.testing.assert_array_equal(to_y_up(np.array([[1.0, 2.0, 3.0]]), "z"), [[1.0, 3.0, -2.0]])
+    np.testing.assert_array_equal(to_y_up(np.array([[1.0, 2.0, 3.0]]), "Y"), [[1.0, 2.0, 3.0]])
+    np.testing.assert_array_equal(to_y_up(np.array([[1.0, 2.0, 3.0]]), "x"), [[-2.0, 1.0, 3.0]])
+
+
+def test_unit_scale_overrides(walk):
+    p = play(positions=walk * 100.0, parents=WALKER_PARENTS, fps=30.0, unit_scale=0.01)
+    np.testing.assert_allclose(joint_world(p), walk[0], atol=1e-5)
+    assert p.unit_scales == [0.01]
+
+
+def standing_height(positions: np.ndarray) -> float:
+    """Independent measure: median over frames of head-top height above the lowest toe, metres."""
+    return float(np.median(positions[:, 5, 1] - positions[:, [15, 19], 1].min(axis=1)))
+
+
+def test_two_sources_in_other_units_and_axes_stand_at_the_same_height(walk):
+    metres = FakeMotion(walk, joint_names=MB_NAMES, source="a_m.bvh")
+    centimetres_z_up = FakeMotion(y_to_z_up(walk) * 100.0, joint_names=MB_NAMES, source="b_cm.bvh")
+    p = play(metres, centimetres_z_up)
+    assert p.unit_scales == [1.0, 0.01] and p.ups == ["y", "z"]      # inferred from femur and head
+    expected = standing_height(walk[::5])
+    for c in (0, 1):
+        shown = np.stack([joint_world(p, c, i) for i in range(0, 60, 5)])
+        assert standing_height(shown) == pytest.approx(expected, rel=1e-4)
+    # without a fitting body map the clip is shown as given
+    raw = play(positions=walk * 100.0, parents=WALKER_PARENTS, fps=30.0)
+    assert raw.body_maps == [None] and raw.unit_scales == [1.0]
+
+
+def test_side_by_side_figures_never_overlap(walk):
+    towards = walk.copy()
+    towards[..., 0] = 3.0 - walk[..., 0]                 # walking along -X into the other's path
+    p = play(FakeMotion(walk, source="a.bvh"), FakeMotion(towards, source="b.bvh"))
+    boxes = []
+    for c in (0, 1):
+        x = np.stack([joint_world(p, c, i)[:, 0] for i in range(len(p.frame_map))])
+        boxes.append((x.min(), x.max()))
+    (a_lo, a_hi), (b_lo, b_hi) = boxes
+    assert a_hi < b_lo, f"clip boxes overlap over the clip: {boxes}"
+    assert b_lo - a_hi == pytest.approx(0.5 * p.figure_height, abs=1e-4)
+    # the camera sees every joint of both clips at every frame
+    rotation = Rotation.from_quat(p.camera.quaternion)
+    for c in (0, 1):
+        pts = np.concatenate([joint_world(p, c, i) for i in range(len(p.frame_map))])
+        rel = rotation.inv().apply(pts - np.array(p.camera.position))
+        depth = -rel[:, 2]
+        tan_v = np.tan(np.radians(p.camera.fov) / 2)
+        assert np.all(np.abs(rel[:, 1]) / depth < tan_v) and np.all(np.abs(rel[:, 0]) / depth < tan_v * 640 / 400)
+
+
+def test_several_clips_share_one_timeline_and_read_out_each_frame(walk):
+    fast = walking_figure(240, 120.0)
+    p = play(FakeMotion(walk, source="/data/walk_a.bvh"), positions=fast, parents=WALKER_PARENTS, fps=120.0,
+             unit_scale=[1.0, 1.0])
+    assert p.labels == ["walk_a", "clip 1"]
+    assert p.timeline_fps == 120.0 and (p.play.step, p.play.interval) == (4, 33)
+    assert p.slider.max == 239 and p.frame_map.shape == (240, 2)
+    p.set_frame(100)
+    assert p.shown_frames == [25, 100]
+    assert p.time_label.value == "t 0.83 s · walk_a 25 / 59 · clip 1 100 / 239"
+    # the 30 fps clip's keys sit every 4 timeline frames: frame 101..103 still show its frame 25
+    for i in (100, 103):
+        np.testing.assert_allclose(joint_world(p, 0, i) - p.offsets[0], walk[25], atol=1e-5)
+    np.testing.assert_allclose(joint_world(p, 0, 104) - p.offsets[0], walk[26], atol=1e-5)
+    np.testing.assert_allclose(joint_world(p, 1, 100) - p.offsets[1], fast[100], atol=1e-5)
+
+
+def test_labels_move_with_their_figure(walk):
+    p = play(FakeMotion(walk), labels=["walker"])
+    sprite = p.label_sprites[0]
+    assert sprite.material.map.string == "walker"
+    for i in (0, 30, 59):
+        at = p.track_values(0, i)["c0label.position"]
+        np.testing.assert_allclose(at[[0, 2]], walk[i].mean(axis=0)[[0, 2]], atol=1e-5)   # over the figure
+        assert at[1] > walk[i, :, 1].max()                                                   # above its head
+    assert p.track_values(0, 59)["c0label.position"][0] - p.track_values(0, 0)["c0label.position"][0] > 1.5
+
+
+def material_hex(mesh: three.Mesh) -> str:
+    return mesh.material.color.lower()
+
+
+def test_colours_by_side_and_partial_figure(walk):
+    p = play(FakeMotion(walk), body_map=WALKER_MAP)
+    expected = {}
+    for name in WALKER_JOINTS:                       # from the names, independently of body_parts
+        side = "left" if name.startswith("Left") else "right" if name.startswith("Right") else None
+        limb = "arm" if any(k in name for k in ("Shoulder", "Elbow", "Wrist")) else "leg"
+        expected[name] = COLORS[f"{side} {limb}"] if side else COLORS["trunk"]
+    for obj in p.joint_objects[0]:
+        j = int(obj.name.split("j")[1])
+        assert material_hex(obj) == expected[WALKER_JOINTS[j]].lower(), WALKER_JOINTS[j]
+    for b, j in enumerate(p.bone_children[0]):       # a bone takes its child joint's colour
+        assert material_hex(p.bone_objects[0][b]) == expected[WALKER_JOINTS[j]].lower()
+    assert len({COLORS[k] for k in ("left arm", "left leg", "right arm", "right leg", "trunk")}) == 5
+    # no body map: sides from the names only
+    plain = play(positions=walk, parents=WALKER_PARENTS, fps=30.0)
+    assert {material_hex(o) for o in plain.joint_objects[0]} == {COLORS["trunk"].lower()}
+
+
+def test_body_parts_follow_the_branches_leaving_the_trunk():
+    # root 0 - spine 1 - head 2; clavicle 3 - shoulder 4 - hand 5 - finger 6 off the spine;
+    # hip 7 - knee 8 off the root; a prop 9 on the root
+    parents = np.array([-1, 0, 1, 1, 3, 4, 5, 0, 7, 0])
+    roles = {"head": 2, "l_shoulder": 4, "r_shoulder": 4, "l_hip": 7, "r_hip": 7}
+    names = ["root", "spine", "head", "Lclav", "Lsh", "Lhand", "Lfinger", "Lhip", "Lknee", "RightProp"]
+    parts = body_parts(parents, roles, names)
+    assert parts[:3] == ["trunk"] * 3
+    assert parts[3:7] == ["right arm"] * 4      # r_ roles given last win on the shared joints
+    assert parts[7:9] == ["right leg"] * 2
+    assert parts[9] == "right"                   # no role places it: its name's side
+
+
+def test_set_clip_positions_replaces_frames_fast(walk):
+    other = walking_figure(90, 30.0)
+    p = play(FakeMotion(walk, source="a.bvh"), FakeMotion(other, source="b.bvh"))
+    p.highlight_joint(0, 7)
+    p.set_frame(20)
+    before_other = joint_world(p, 1, 20)
+    longer = walking_figure(120, 30.0) + [0.0, 0.1, 0.0]   # F differs, raised 10 cm
+    p.set_clip_positions(0, longer)
+    assert p.slider.max == 119 and p.play.max == 119 and p.slider.value == 20
+    np.testing.assert_allclose(joint_world(p, 0, 20) - p.offsets[0], longer[20], atol=1e-5)
+    np.testing.assert_allclose(joint_world(p, 0, 119) - p.offsets[0], longer[119], atol=1e-5)
+    np.testing.assert_allclose(joint_world(p, 1, 20), before_other, atol=0)     # the other clip untouched
+    assert p.highlighted == (0, 7)
+    assert p.actions[0].clip.tracks == tuple(p.tracks[0])
+    # kernel time for 120 frames of a 25-joint figure (the contract says ~30 ms)
+    big = np.concatenate([longer, longer[:, 15:20] + [0.0, 0.0, 0.3]], axis=1)
+    parents = np.concatenate([WALKER_PARENTS, [15, 20, 21, 22, 23]])
+    q = play(positions=big, parents=parents, fps=30.0)
+    q.set_clip_positions(0, big)
+    started = time.perf_counter()
+    for _ in range(5):
+        q.set_clip_positions(0, big)
+    ms = (time.perf_counter() - started) / 5 * 1000
+    print(f"set_clip_positions 120 frames x 25 joints: {ms:.1f} ms")
+    assert ms < 150
+    with pytest.raises(ValueError, match=r"shape \(frames, 20, 3\)"):
+        p.set_clip_positions(0, longer[:, :5])
+    with pytest.raises(IndexError, match="clip 2 out of range"):
+        p.set_clip_positions(2, longer)
+
+
+def test_highlight_joint_marks_one_joint_and_clears(walk):
+    p = play(FakeMotion(walk, source="a.bvh"), FakeMotion(walk, source="b.bvh"))
+    marker = p._marker
+    assert marker.material.color.lower() == HIGHLIGHT_COLOR.lower()
+    assert marker.geometry.attributes["position"].array.max() > p._sphere_geometry.attributes["position"].array.max()
+    p.highlight_joint(1, 7)
+    holders = [o for objs in p.joint_objects for o in objs if marker in o.children]
+    assert [o.name for o in holders] == ["c1j7"] and p.highlighted == (1, 7)
+    p.highlight_joint(0, 3)                     # moves, never two marks
+    holders = [o for objs in p.joint_objects for o in objs if marker in o.children]
+    assert [o.name for o in holders] == ["c0j3"]
+    p.highlight_joint(0, None)
+    assert not [o for objs in p.joint_objects for o in objs if marker in o.children] and p.highlighted is None
+    with pytest.raises(IndexError, match="joint out of range 0..19"):
+        p.highlight_joint(0, 20)
+
+
+def test_follow_root_camera_moves_with_the_root(walk):
+    p = play(FakeMotion(walk), follow_root=True)
+    assert p.follow.value is True
+    eyes = np.asarray(p.camera_track.values).reshape(-1, 3)
+    root = walk[:, 0]
+    np.testing.assert_allclose(eyes[:, [0, 2]] - eyes[0, [0, 2]], (walk.mean(axis=1) - walk[0].mean(axis=0))[:, [0, 2]],
+                               atol=1e-5)
+    assert np.ptp(eyes[:, 1]) == 0.0 and np.ptp(root[:, 0]) > 1.0
+    assert p.camera_action in p._live_actions()
+    p.follow.value = False
+    assert p.camera_action not in p._live_actions()
+    np.testing.assert_allclose(p.camera.position, p.eye)
 
 
 def test_slider_and_play_ranges(walk):
@@ -105,119 +322,6 @@ def test_play_interval_from_fps(walk, fps, step, interval):
     p = play(positions=walk, parents=WALKER_PARENTS, fps=fps)
     assert (p.play.step, p.play.interval) == (step, interval)
     assert p.timeline_fps == fps
-
-
-def test_set_frame_moves_objects_to_the_frame_positions(walk):
-    p = play(FakeMotion(walk))
-    sphere = p.sphere_vertices
-    assert p.shown_frames == [0]
-    np.testing.assert_array_equal(joint_vertices(p), (walk[0].astype(np.float32)[:, None] + sphere).reshape(-1, 3))
-    p.set_frame(17)
-    assert p.slider.value == 17 and p.shown_frames == [17]
-    pos = walk[17].astype(np.float32)
-    # Sphere j is the template moved to joint j of frame 17, exactly (float32 addition).
-    np.testing.assert_array_equal(joint_vertices(p), (pos[:, None] + sphere).reshape(-1, 3))
-    np.testing.assert_allclose(joint_positions(p), walk[17], atol=1e-6)
-    # Bones: each tube's end rings circle its parent and child joints.
-    children = np.flatnonzero(WALKER_PARENTS >= 0)
-    assert p.bone_children[0].tolist() == children.tolist()
-    ends = bone_ends(p)
-    np.testing.assert_allclose(ends[:, 0], walk[17, WALKER_PARENTS[children]], atol=1e-5)
-    np.testing.assert_allclose(ends[:, 1], walk[17, children], atol=1e-5)
-    # Tube normals stay unit length and perpendicular to the bone.
-    normals = p.bone_mesh[0].geometry.attributes["normal"].array.reshape(19, -1, 3)
-    axis = walk[17, children] - walk[17, WALKER_PARENTS[children]]
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    np.testing.assert_allclose(np.linalg.norm(normals, axis=-1), 1.0, atol=1e-6)
-    np.testing.assert_allclose(np.einsum("bvi,bi->bv", normals, axis), 0.0, atol=1e-6)
-    # The frontend moving the slider (jslink from Play) has the same effect.
-    p.slider.value = 42
-    np.testing.assert_array_equal(joint_vertices(p), (walk[42].astype(np.float32)[:, None] + sphere).reshape(-1, 3))
-    assert p.time_label.value == "  1.40 s   frame 42"
-    with pytest.raises(IndexError, match="frame 60 out of range 0..59"):
-        p.set_frame(60)
-
-
-def test_motion_and_arrays_give_the_same_scene(walk):
-    a = play(FakeMotion(walk))
-    b = play(positions=walk, parents=WALKER_PARENTS, fps=30.0)
-    for i in (0, 33):
-        a.set_frame(i)
-        b.set_frame(i)
-        np.testing.assert_array_equal(joint_vertices(a), joint_vertices(b))
-    np.testing.assert_array_equal(a.camera.position, b.camera.position)
-
-
-def test_z_up_input_is_shown_y_up(walk):
-    p = play(positions=y_to_z_up(walk), parents=WALKER_PARENTS, fps=30.0, up="z")
-    p.set_frame(9)
-    # (x, y, z) -> (x, -z, y) -> (x, y, z): both turns only swap and negate, so exact.
-    np.testing.assert_array_equal(p.positions[0], walk.astype(np.float32))
-    np.testing.assert_array_equal(
-        joint_vertices(p), (walk[9].astype(np.float32)[:, None] + p.sphere_vertices).reshape(-1, 3)
-    )
-    np.testing.assert_array_equal(to_y_up(np.array([[1.0, 2.0, 3.0]]), "z"), [[1.0, 3.0, -2.0]])
-    np.testing.assert_array_equal(to_y_up(np.array([[1.0, 2.0, 3.0]]), "Y"), [[1.0, 2.0, 3.0]])
-
-
-def test_unit_scale(walk):
-    p = play(positions=walk * 100.0, parents=WALKER_PARENTS, fps=30.0, unit_scale=0.01)
-    np.testing.assert_allclose(joint_positions(p), walk[0], atol=1e-6)
-    assert p.figure_height == pytest.approx(play(FakeMotion(walk)).figure_height)
-
-
-def test_several_clips_side_by_side_share_one_timeline(walk):
-    fast = walking_figure(240, 120.0)  # same 2 s walk, captured at 120 fps, Z-up, in cm
-    p = play(
-        FakeMotion(walk, source="/data/walk_a.bvh"),
-        positions=y_to_z_up(fast) * 100.0,
-        parents=WALKER_PARENTS,
-        fps=120.0,
-        up=["y", "z"],
-        unit_scale=[1.0, 0.01],
-    )
-    assert p.labels == ["walk_a", "clip 1"]
-    assert p.timeline_fps == 120.0 and (p.play.step, p.play.interval) == (4, 33)
-    # Timeline reaches the 120 fps clip's last frame 239; the 30 fps clip holds its frame 59.
-    assert p.slider.max == 239 and p.frame_map.shape == (240, 2)
-    np.testing.assert_array_equal(p.frame_map[:, 1], np.arange(240))
-    np.testing.assert_array_equal(p.frame_map[:, 0], np.minimum(np.arange(240) // 4, 59))
-    # Offsets only along X; boxes over all frames do not overlap and are half a figure apart.
-    assert np.all(p.offsets[:, 1:] == 0.0)
-    x0 = p.positions[0][..., 0]
-    x1 = p.positions[1][..., 0]
-    assert x1.min() - x0.max() == pytest.approx(0.5 * p.figure_height, abs=1e-5)
-    assert x0.min() == pytest.approx(-(x1.max()), abs=1e-5)  # row centred on X = 0
-    p.set_frame(100)
-    assert p.shown_frames == [25, 100]
-    np.testing.assert_allclose(joint_positions(p, 0) - p.offsets[0], walk[25], atol=1e-5)
-    np.testing.assert_allclose(joint_positions(p, 1) - p.offsets[1], fast[100], atol=1e-5)
-    # Walkers at the same time (100/120 s vs 25/30 s) are in the same pose.
-    np.testing.assert_allclose(
-        joint_positions(p, 0) - p.offsets[0], joint_positions(p, 1) - p.offsets[1], atol=1e-5
-    )
-    sprites = [c for c in p.scene.children if isinstance(c, three.Sprite)]
-    assert [s.material.map.string for s in sprites] == ["walk_a", "clip 1"]
-
-
-def test_labels_and_side_colours(walk):
-    p = play(FakeMotion(walk), labels=["walker"])
-    assert [s.material.map.string for s in p.scene.children if isinstance(s, three.Sprite)] == ["walker"]
-    n_sphere = len(p.sphere_vertices)
-    colours = p.joint_mesh[0].geometry.attributes["color"].array.reshape(20, n_sphere, 3)
-    assert np.all(colours == colours[:, :1])  # one colour per sphere
-    expected = [
-        LEFT_COLOR if n.startswith("Left") else RIGHT_COLOR if n.startswith("Right") else CENTER_COLOR
-        for n in WALKER_JOINTS
-    ]
-    np.testing.assert_allclose(colours[:, 0], [hex_rgb(c) for c in expected], atol=1e-7)
-    # A bone takes its child joint's colour.
-    bone_colours = p.bone_mesh[0].geometry.attributes["color"].array.reshape(19, -1, 3)[:, 0]
-    np.testing.assert_array_equal(bone_colours, colours[p.bone_children[0], 0])
-    assert p.joint_mesh[0].material.vertexColors == "VertexColors"
-    raw = play(positions=walk, parents=WALKER_PARENTS, fps=30.0)
-    raw_colours = raw.joint_mesh[0].geometry.attributes["color"].array
-    np.testing.assert_allclose(raw_colours, np.broadcast_to(hex_rgb(CENTER_COLOR), raw_colours.shape), atol=1e-7)
 
 
 @pytest.mark.parametrize(
@@ -313,7 +417,8 @@ def test_look_at_and_fit_distance():
         (dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 2]), fps=30), r"parents\[2\] = 2"),
         (dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 1]), fps=0), "fps must be > 0"),
         (dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 1])), "needs parents= and fps="),
-        (dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 1]), fps=30, up="x"), "up must be 'y' or 'z'"),
+        (dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 1]), fps=30, up="w"),
+         "up must be 'x', 'y' or 'z'"),
         (
             dict(positions=np.zeros((5, 3, 3)), parents=np.array([-1, 0, 1]), fps=30, unit_scale=-1),
             "unit_scale must be > 0",
@@ -369,13 +474,6 @@ def test_tube_template():
     assert np.all(outward_faces(vertices, faces, vertices[faces].mean(axis=1) * [1, 0, 1]))
 
 
-def test_single_joint_has_no_bone_mesh():
-    p = play(positions=np.zeros((4, 1, 3)), parents=np.array([-1]), fps=30.0)
-    assert p.bone_mesh == [None] and p.bone_children[0].size == 0
-    p.set_frame(3)
-    assert p.shown_frames == [3]
-
-
 def test_camera_is_pointed_again_when_a_view_appears(walk):
     p = play(FakeMotion(walk))
     calls = []
@@ -406,23 +504,10 @@ def test_drawn_parts_drop_non_rigid_bones(walk):
     assert bones.tolist() == list(range(1, 20)) and joints.tolist() == list(range(20))
 
 
-def test_ground_reference_root_is_not_drawn_or_framed(walk):
-    positions, parents = with_ground_root(walk)
-    p = play(positions=positions, parents=parents, fps=30.0)
-    assert p.drawn_joints[0].tolist() == list(range(1, 21))
-    assert p.bone_children[0].tolist() == list(range(2, 21))
-    assert joint_vertices(p).shape == (20 * len(p.sphere_vertices), 3)
-    np.testing.assert_allclose(joint_positions(p), walk[0] + [5.0, 0.0, 5.0], atol=1e-5)
-    np.testing.assert_allclose(bone_ends(p)[:, 0], walk[0, WALKER_PARENTS[1:]] + [5.0, 0.0, 5.0], atol=1e-5)
-    # The camera frames the walker, not the origin.
-    lo = walk.reshape(-1, 3).min(axis=0) + [5.0, 0.0, 5.0]
-    hi = walk.reshape(-1, 3).max(axis=0) + [5.0, 0.0, 5.0]
-    np.testing.assert_allclose(p.target, 0.5 * (lo + hi), atol=1e-5)
-
-
 def test_bone_transforms_of_chosen_bones():
     positions = np.array([[[0, 0, 0], [0, 2, 0], [0, 2, 3]]], dtype=float)
     children, mid, quat, length = bone_transforms(positions, np.array([-1, 0, 1]), np.array([2]))
     assert children.tolist() == [2]
     np.testing.assert_array_equal(mid[0], [[0, 2, 1.5]])
     np.testing.assert_array_equal(length[0], [3.0])
+

@@ -23,13 +23,7 @@ ROOT = WALKER_JOINTS.index("Hips")
 
 def blue_and_red(player, c: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Screen positions of clip ``c``'s blue (left) and red (right) joint and bone vertices."""
-    points, colours = [], []
-    for mesh in (player.joint_mesh[c], player.bone_mesh[c]):
-        if mesh is not None:
-            p, col = drawn_vertices(mesh)
-            points.append(p)
-            colours.append(col)
-    p, col = np.concatenate(points), np.concatenate(colours)
+    p, col = drawn_vertices(player, c)
     blue = (col[:, 2] - col[:, 0] > 0.3)
     red = (col[:, 0] - col[:, 2] > 0.3)
     return project(player, p[blue]), project(player, p[red])
@@ -49,7 +43,7 @@ def test_left_side_is_blue_where_the_camera_sees_the_figures_left(heading, left_
         right_x = project(player, walk[frame, RIGHT])[:, 0].mean()
         assert (left_x > right_x) == (left_on_screen == "right")
         blue, red = blue_and_red(player)
-        assert len(blue) > 100 and len(red) > 100
+        assert len(blue) > 5 and len(red) > 5
         # drawn: blue where the left joints project, red where the right ones do
         assert abs(blue[:, 0].mean() - left_x) < 0.25 * abs(left_x - right_x)
         assert abs(red[:, 0].mean() - right_x) < 0.25 * abs(left_x - right_x)
@@ -59,12 +53,11 @@ def test_the_root_is_drawn_at_the_clips_root_at_the_slider_frame():
     walk = facing_figure(60, 30.0)
     player = play(FakeMotion(walk, fps=30.0))
     k = list(player.drawn_joints[0]).index(ROOT)
-    n_sphere = len(player.sphere_vertices)
     seen = []
     for frame in (0, 10, 30, 59):
         player.slider.value = frame
-        p, _ = drawn_vertices(player.joint_mesh[0])
-        centre = p[k * n_sphere:(k + 1) * n_sphere].mean(axis=0)
+        p, _ = drawn_vertices(player)
+        centre = p[k]
         np.testing.assert_allclose(centre, walk[frame, ROOT] + player.offsets[0], atol=2e-3)
         seen.append(project(player, centre[None])[0])
     # walking 1.2 m/s towards the camera: the root comes down the screen, frame after frame
@@ -76,19 +69,18 @@ def test_each_clip_shows_its_own_motion_in_argument_order():
     slow = facing_figure(60, 30.0)
     fast = facing_figure(240, 120.0, heading_deg=180.0)       # a different clip: walking away, 120 fps
     player = play(FakeMotion(slow, fps=30.0, source="a.bvh"), FakeMotion(fast, fps=120.0, source="b.bvh"))
-    n_sphere = len(player.sphere_vertices)
     for i in (0, 60, 239):
         player.slider.value = i
         frames = {0: min(i // 4, 59), 1: i}                  # 30 fps clip: the latest frame at i / 120 s
         for c, clip in ((0, slow), (1, fast)):
-            p, _ = drawn_vertices(player.joint_mesh[c])
-            centres = p.reshape(-1, n_sphere, 3).mean(axis=1)
+            p, _ = drawn_vertices(player, c)
+            centres = p[:len(player.drawn_joints[c])]
             shift = centres - clip[frames[c], player.drawn_joints[c]]
             # this clip's pose at its own frame, moved sideways as a whole (the layout)
             np.testing.assert_allclose(shift, np.broadcast_to(shift[0], shift.shape), atol=2e-3)
             assert abs(shift[0, 1]) < 2e-3 and abs(shift[0, 2]) < 2e-3
     # first clip on the left of the screen, second on the right
-    xs = [project(player, drawn_vertices(player.joint_mesh[c])[0])[:, 0].mean() for c in (0, 1)]
+    xs = [project(player, drawn_vertices(player, c)[0])[:, 0].mean() for c in (0, 1)]
     assert xs[0] < xs[1]
     # and the back-turned second clip has its left (blue) on the left, the first on the right
     for c, blue_right in ((0, True), (1, False)):

@@ -1,6 +1,6 @@
-"""Visualisation in Jupyter: the pythreejs 3D skeleton player (``play``, ``Player``)."""
+"""Visualisation in Jupyter: the pythreejs 3D skeleton player (``play``, ``play_hit``, ``Player``)."""
 from __future__ import annotations
 
-from .player import Player, play
+from .player import Player, play, play_hit
 
-__all__ = ["Player", "play"]
+__all__ = ["Player", "play", "play_hit"]

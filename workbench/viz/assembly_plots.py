@@ -9,6 +9,7 @@ from matplotlib.figure import Figure
 
 from ..core.body import BodyMap
 from ..core.motion import Motion
+from .plots import plot_frame_strips
 
 
 def plot_critical_joint(base: Motion, donor_aligned: Motion, result: Motion, joint: int | str,
@@ -40,21 +41,8 @@ def plot_critical_joint(base: Motion, donor_aligned: Motion, result: Motion, joi
 
 def plot_direct_vs_adjusted(direct: Motion, adjusted: Motion, body_map: BodyMap, n_strip: int = 6) -> Figure:
     """Fig. 24: frame strips (front view, Y-up metres) of the same assembly made directly and
-    with statistical adjustment, ``n_strip`` evenly spaced frames each, one row per motion."""
-    fig = Figure(figsize=(2 * n_strip, 5))
-    axes = fig.subplots(2, n_strip, sharey=True)
-    frames = np.linspace(0, direct.n_frames - 1, n_strip).round().astype(int)
-    for row, (m, label) in enumerate(((direct, "assembled directly"), (adjusted, "with statistical adjustment"))):
-        pos = body_map.to_y_up_metres(m.global_positions()[frames])
-        for c, f in enumerate(frames):
-            ax = axes[row, c]
-            p = pos[c] - [pos[c, 0, 0], 0, pos[c, 0, 2]]
-            for j, par in enumerate(m.parents):
-                if par >= 0:
-                    ax.plot(p[[par, j], 0], p[[par, j], 1], color="C0" if row == 0 else "C3", lw=1.5)
-            ax.set_aspect("equal")
-            ax.set_xticks([])
-            ax.set_title(f"frame {f}", fontsize=8)
-        axes[row, 0].set_ylabel(label, fontsize=9)
-    fig.tight_layout()
-    return fig
+    with statistical adjustment, ``n_strip`` evenly spaced frames each, one row per motion
+    (:func:`workbench.viz.plots.plot_frame_strips`)."""
+    frames = np.linspace(0, direct.n_frames - 1, n_strip).round().astype(int).tolist()
+    return plot_frame_strips([direct, adjusted], frames, body_maps=[body_map, body_map],
+                             labels=["assembled directly", "with statistical adjustment"], colors=["C0", "C3"])

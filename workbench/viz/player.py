@@ -1,32 +1,46 @@
-"""3D skeleton player for Jupyter: pythreejs scene + ipywidgets play/pause and frame slider.
+"""3D skeleton player for Jupyter: pythreejs scene, played by three.js in the browser.
 
-``play(m)`` shows one clip; ``play(walk, punch)`` shows several side by side (offset along X)
-under one shared slider. Inputs are duck-typed Motion objects (anything with
-``global_positions()``, ``parents``, ``fps`` and optionally ``joint_names``/``source``) or raw
-arrays ``positions=(F, J, 3)``, ``parents=(J,)``, ``fps=``.
+``play(m)`` shows one clip; ``play(walk, punch)`` shows several side by side under one
+shared slider. Inputs are duck-typed Motion objects (anything with ``global_positions()``,
+``parents``, ``fps`` and optionally ``joint_names``/``source``) or raw arrays
+``positions=(F, J, 3)``, ``parents=(J,)``, ``fps=``.
 
-How it draws: every joint is a small sphere and every bone (parent joint -> child joint) a
-thin tube. pythreejs' old three.js (r97) cannot animate vertices in the browser, so the kernel
-moves them: per clip, all joint spheres form one ``Mesh`` and all bone tubes another, and a
-frame is sent as their vertex arrays (binary buffers, two or three messages per clip). One
-pythreejs object per joint would cost one comm message each, ~0.5 ms apiece through the
-kernel (measured: ~18 ms a frame for a 20-joint figure, vs ~1 ms this way). Everything that
-depends on the frame (joint positions, bone midpoints, rotations, lengths) is precomputed
-once as float32, vectorised over frames and bones; a slider change only indexes it and
-places the template vertices with one ``einsum``.
+Units and axes
+    Every clip is shown Y-up in metres, so figures from different sources stand at the same
+    size: each clip's :class:`~workbench.core.body.BodyMap` (given, else the manifest's or
+    one inferred for any rig by :func:`workbench.retrieval.query.infer_body_map` /
+    :func:`workbench.core.rigs.infer_rig_body_map`: up axis by
+    :func:`~workbench.core.body.infer_up_axis`, unit by :func:`~workbench.core.body.infer_unit`)
+    gives the up axis and metres per file unit. ``up=`` and ``unit_scale=`` override them;
+    a clip no body map fits is shown as given (Y-up, unit 1) unless overridden.
 
-Time: the shared slider counts frames of a *timeline* running at the highest clip rate; clip
-``c`` shows frame ``floor(i * fps_c / timeline_fps)``, its latest frame at that time, so
-clips of different rates stay in sync (a clip that has ended holds its last frame). ``Play``
-ticks at most ``MAX_TICK_HZ`` times a second: ``interval = round(1000 * step / timeline_fps)``
-ms with ``step = max(1, round(timeline_fps / MAX_TICK_HZ))`` frames per tick, e.g. 30 fps ->
-1 frame every 33 ms, 120 fps -> 4 frames every 33 ms, so a high-rate clip still plays in real
-time without flooding the kernel (the interval is whole milliseconds: 30 fps plays 1% fast).
-The frontend coalesces slider messages while the kernel is busy, so a slow kernel drops
-frames rather than lagging behind.
+Drawing
+    Every drawn joint is a sphere ``Mesh`` and every bone (parent joint -> child joint) a
+    solid tube ``Mesh`` hung under its parent joint's sphere, turned onto the bone by a
+    quaternion and stretched along its local +Y to the bone length. Colours say the side and
+    the partial figure (:data:`COLORS`): left / right arm and leg, trunk, from the body map's
+    roles (:func:`body_parts`); joints a rig's roles do not place are coloured by side from
+    their names (:func:`joint_side`). Each clip's label floats above its figure and moves
+    with it.
 
-Display coordinates are Y-up (three.js convention); ``up="z"`` inputs are rotated by -90 deg
-about X, ``(x, y, z) -> (x, z, -y)``, and everything is multiplied by ``unit_scale``.
+Playback in the browser
+    Each clip is one three.js ``AnimationClip``: a ``VectorKeyframeTrack`` of every joint
+    sphere's position, a ``QuaternionKeyframeTrack`` of every bone's orientation (plus a
+    scale track for a bone whose length varies) and a position track for its label; keys
+    sit at the timeline frames where each clip frame first shows, interpolation discrete,
+    so timeline frame ``i`` shows exactly ``frame_map[i]``. Every ``AnimationAction`` has
+    ``timeScale = 0`` and its ``time`` is the slider's value through a ``jsdlink``: the
+    ``ipywidgets.Play`` ticks the slider in the browser, and while it plays the action's
+    render loop draws the pose at the slider's frame -- no kernel round trip per frame.
+    The kernel only starts and stops the render loop when Play starts and stops. While
+    paused, a slider move (from the browser or :meth:`Player.set_frame`) is drawn by the
+    kernel starting and pausing the actions once (one redraw).
+
+Time: the shared slider counts frames of a *timeline* running at the highest clip rate;
+clip ``c`` shows frame ``floor(i * fps_c / timeline_fps)``, its latest frame at that time
+(:func:`timeline`; a clip that has ended holds its last frame). ``Play`` ticks at most
+``MAX_TICK_HZ`` times a second (:func:`playback_timing`: 30 fps -> 1 frame every 33 ms,
+120 fps -> 4 frames every 33 ms).
 """
 from __future__ import annotations
 
@@ -41,21 +55,40 @@ import numpy as np
 import pythreejs as three
 from scipy.spatial.transform import Rotation
 
-from ..errors import DisplayError, MotionError, OutOfRangeError, WrongTypeError
+from ..core.body import _UP_TO_Y, BodyMap
+from ..core.motion import Motion
+from ..errors import DisplayError, MotionError, OutOfRangeError, WorkbenchError, WrongTypeError
 
 MAX_TICK_HZ: float = 30.0
-"""Upper bound on Play ticks per second (kernel round trips per second while playing)."""
+"""Upper bound on Play ticks per second."""
 
 JOINT_RADIUS: float = 0.022
 """Joint sphere radius as a fraction of the figure height."""
-BONE_RADIUS: float = 0.011
+BONE_RADIUS: float = 0.014
 """Bone tube radius as a fraction of the figure height."""
+HIGHLIGHT_RADIUS: float = 0.045
+"""Radius of the highlight marker (:meth:`Player.highlight_joint`), fraction of the figure height."""
 RIGID_TOLERANCE: float = 0.1
 """A bone whose length varies by more than this fraction of the figure height is not drawn."""
+LENGTH_TOLERANCE: float = 1e-4
+"""A drawn bone whose length varies by more than this fraction of the figure height gets a
+scale track (else one constant length)."""
 
-LEFT_COLOR = "#2f6fd6"
-RIGHT_COLOR = "#d94a3d"
-CENTER_COLOR = "#505050"
+#: Colour of each kind of body part: ``"<side> <limb>"`` for the limbs a body map's roles
+#: place, ``"left"``/``"right"`` for sided joints no role places, ``"trunk"`` for the rest.
+COLORS: dict[str, str] = {
+    "left arm": "#3d95e6",
+    "left leg": "#1f4fc4",
+    "right arm": "#f07f35",
+    "right leg": "#c8302a",
+    "left": "#2f6fd6",
+    "right": "#d94a3d",
+    "trunk": "#505050",
+}
+LEFT_COLOR = COLORS["left"]
+RIGHT_COLOR = COLORS["right"]
+CENTER_COLOR = COLORS["trunk"]
+HIGHLIGHT_COLOR = "#ffd21f"
 BACKGROUND_COLOR = "#f4f4f4"
 
 # Side of a joint from its name: "LeftArm", "Shoulder_L", "LHipJoint", "l_hip", "lhumerus"
@@ -78,17 +111,103 @@ def joint_side(name: str) -> str:
 
 
 def to_y_up(positions: np.ndarray, up: str) -> np.ndarray:
-    """Express ``(..., 3)`` points of a ``up``-axis frame ("y" or "z") in Y-up coordinates.
+    """Express ``(..., 3)`` points of an ``up``-axis frame ("x", "y" or "z") in Y-up coordinates.
 
-    Z-up is rotated by -90 deg about X: ``(x, y, z) -> (x, z, -y)`` (right-handed, the old
-    +Z becomes +Y and the old +Y points away from the default camera, along -Z).
+    The turn of :class:`~workbench.core.body.BodyMap` (one definition): Z-up is rotated by
+    -90 deg about X, ``(x, y, z) -> (x, z, -y)``; X-up by +90 deg about Z,
+    ``(x, y, z) -> (-y, x, z)`` (right-handed, never mirrored).
     """
-    up = up.lower()
-    if up == "y":
+    key = str(up).lower()
+    if key not in _UP_TO_Y:
+        raise DisplayError(f"up: expected 'x', 'y' or 'z', got {up!r}")
+    turn = _UP_TO_Y[key]
+    if turn is None:
         return positions
-    if up == "z":
-        return np.stack([positions[..., 0], positions[..., 2], -positions[..., 1]], axis=-1)
-    raise DisplayError(f"up: expected 'y' or 'z', got {up!r}")
+    matrix = np.rint(turn.as_matrix())           # exact signed permutation
+    return np.einsum("ij,...j->...i", matrix, positions)
+
+
+def body_parts(parents: np.ndarray, role_joints: dict[str, int] | None,
+               joint_names: Sequence[str] | None = None) -> list[str]:
+    """Colour class (a key of :data:`COLORS`) of every joint ``(J,)``; a bone takes its child's.
+
+    role_joints: joint index of the roles ``"head"``, ``"l_shoulder"``, ``"r_shoulder"``,
+    ``"l_hip"``, ``"r_hip"`` (from a body map), or None. The trunk is the head's ancestors,
+    the head and everything below it; each limb is the whole branch leaving the trunk that
+    holds its role joint (so a clavicle belongs to its arm, fingers to the hand's arm).
+    Joints outside these take ``"left"``/``"right"`` from their names (:func:`joint_side`)
+    or ``"trunk"``.
+    """
+    n = len(parents)
+    names = list(joint_names) if joint_names is not None else [""] * n
+    out = [{"left": "left", "right": "right"}.get(joint_side(nm), "trunk") for nm in names]
+    if not role_joints:
+        return out
+    children: list[list[int]] = [[] for _ in range(n)]
+    for j, p in enumerate(parents):
+        if p >= 0:
+            children[p].append(j)
+
+    def subtree(j: int) -> list[int]:
+        stack, seen = [j], []
+        while stack:
+            k = stack.pop()
+            seen.append(k)
+            stack.extend(children[k])
+        return seen
+
+    head = role_joints["head"]
+    trunk = set(subtree(head))
+    k = head
+    while k >= 0:
+        trunk.add(k)
+        k = int(parents[k])
+    for j in trunk:
+        out[j] = "trunk"
+    for role, part in (("l_shoulder", "left arm"), ("r_shoulder", "right arm"),
+                       ("l_hip", "left leg"), ("r_hip", "right leg")):
+        j = role_joints[role]
+        if j in trunk:          # a degenerate map: the limb joint lies on the trunk chain
+            continue
+        while int(parents[j]) >= 0 and int(parents[j]) not in trunk:
+            j = int(parents[j])
+        for k in subtree(j):
+            out[k] = part
+    return out
+
+
+def infer_display_body_map(motion: Any, positions: np.ndarray, parents: np.ndarray,
+                           joint_names: Sequence[str] | None) -> BodyMap | None:
+    """The body map a clip is shown by when none is given, or None when no map fits.
+
+    A :class:`~workbench.core.motion.Motion`: :func:`workbench.retrieval.query.infer_body_map`
+    (the manifest's sources first, then any rig). Anything else (duck-typed motions, raw
+    arrays): :func:`workbench.core.rigs.infer_rig_body_map` on a skeleton whose rest pose is
+    the clip's first frame (joint names, else ``j0 .. jN``, whose geometry may still fit).
+    """
+    from ..core.rigs import infer_rig_body_map
+    from ..core.skeleton import Skeleton
+    from ..retrieval.query import infer_body_map
+
+    # Inference fails with a BodyMapError (or a MotionError for an unordered hierarchy) on
+    # rigs it cannot read; anything but a fitting map means "show as given".
+    try:
+        if isinstance(motion, Motion):
+            return infer_body_map(motion)
+        names = tuple(joint_names) if joint_names else tuple(f"j{j}" for j in range(len(parents)))
+        first = positions[0]
+        offsets = first - np.where(parents[:, None] >= 0, first[np.maximum(parents, 0)], 0.0)
+        skeleton = Skeleton(names, parents, offsets, tuple(() for _ in names))
+        return infer_rig_body_map(skeleton)
+    except (WorkbenchError, ValueError, IndexError):
+        return None
+
+
+def key_times(frame_map_column: np.ndarray, n_frames: int) -> np.ndarray:
+    """``(n_frames,)`` float32 timeline frame at which each clip frame first shows (an
+    integer, exact in float32), from one column of :func:`timeline`'s frame map. A discrete
+    keyframe track with these times shows ``frame_map[i]`` at timeline frame ``i``."""
+    return np.searchsorted(frame_map_column, np.arange(n_frames), side="left").astype(np.float32)
 
 
 def drawn_parts(positions: np.ndarray, parents: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
@@ -293,12 +412,6 @@ def tube_mesh(radius: float, radial_segments: int = 8) -> tuple[np.ndarray, np.n
     return vertices.astype(np.float32), normals.astype(np.float32), _outward(vertices, faces, outward)
 
 
-def _tiled_faces(faces: np.ndarray, n_vertices: int, copies: int) -> np.ndarray:
-    """Index array (uint32, flat) of ``copies`` meshes of ``n_vertices`` vertices each."""
-    offsets = n_vertices * np.arange(copies, dtype=np.int64)[:, None, None]
-    return (faces[None] + offsets).reshape(-1).astype(np.uint32)
-
-
 def _rgb(color: str) -> tuple[float, float, float]:
     """``"#rrggbb"`` -> RGB in 0..1."""
     r, g, b = (int(color[k:k + 2], 16) / 255 for k in (1, 3, 5))
@@ -323,6 +436,8 @@ class _Clip:
     label: str
     up: str = "y"
     unit_scale: float = 1.0
+    motion: Any = None          # what was passed (a Motion: its body map is inferred from it)
+    body_map: BodyMap | None = None
 
 
 def _check_clip(positions: Any, parents: Any, fps: Any, what: str) -> tuple[np.ndarray, np.ndarray, float]:
@@ -370,7 +485,7 @@ def _gather_clips(
         if names is not None and len(names) != pos.shape[1]:
             raise MotionError(f"motion {k}: {len(names)} joint_names for {pos.shape[1]} joints")
         source = getattr(m, "source", None)
-        clips.append(_Clip(pos, par, rate, names, Path(source).stem if source else f"clip {k}"))
+        clips.append(_Clip(pos, par, rate, names, Path(source).stem if source else f"clip {k}", motion=m))
     if positions is not None:
         if isinstance(positions, np.ndarray) and positions.ndim == 3:
             positions = [positions]
@@ -402,23 +517,67 @@ def _gather_clips(
     return clips
 
 
+def _role_joints(clip: _Clip) -> dict[str, int] | None:
+    """Joint index of the roles :func:`body_parts` needs, from the clip's body map (or None)."""
+    if clip.body_map is None:
+        return None
+    from ..core.roles import ROLES
+
+    names = clip.joint_names or [f"j{j}" for j in range(len(clip.parents))]
+    try:
+        idx = clip.body_map.joint_indices(names)
+    except (WorkbenchError, KeyError):
+        return None
+    return {r: int(idx[ROLES.index(r)]) for r in ("head", "l_shoulder", "r_shoulder", "l_hip", "r_hip")}
+
+
+def _geometry(vertices: np.ndarray, normals: np.ndarray, faces: np.ndarray) -> three.BufferGeometry:
+    return three.BufferGeometry(
+        index=three.BufferAttribute(array=faces.reshape(-1).astype(np.uint32), normalized=False),
+        attributes={
+            "position": three.BufferAttribute(array=vertices.astype(np.float32), normalized=False),
+            "normal": three.BufferAttribute(array=normals.astype(np.float32), normalized=False),
+        },
+    )
+
+
+def _set_time(action: three.AnimationAction, t: float) -> None:
+    """Set ``action.time`` in the browser even when the kernel's copy already equals ``t``
+    (the browser's may have been reset by ``stop()``)."""
+    if action.time == t:
+        action.send_state("time")
+    else:
+        action.time = t
+
+
 class Player(widgets.VBox):
     """A pythreejs skeleton player (an ``ipywidgets.VBox``: renderer above, controls below).
 
-    Build it with ``play(...)``, which validates the inputs.
+    Build it with ``play(...)``, which validates the inputs. The contract the key-frame
+    editor and the rater widget rely on: :meth:`set_clip_positions`, :meth:`highlight_joint`,
+    :meth:`set_frame`, ``slider``, ``play``, ``renderer``.
 
     Attributes:
-        renderer, scene, camera, controls: the pythreejs objects.
-        play: ``ipywidgets.Play`` (``play_link``: jslinked to ``slider``); slider: ``IntSlider`` over timeline
-            frames ``0 .. len(frame_map) - 1``; time_label: ``Label`` with time and frames.
+        renderer, scene, camera, controls, mixer: the pythreejs objects.
+        play: ``ipywidgets.Play`` (``play_link``: jslinked to ``slider``), ticking in the
+            browser; slider: ``IntSlider`` over timeline frames ``0 .. len(frame_map) - 1``;
+            time_label: ``Label``, e.g. ``"t 1.40 s · frame 42 / 59"``; follow: ToggleButton
+            (camera follows the figures' root); view_button: frames every figure again.
         timeline_fps: float; frame_map: ``(T, C)`` int64 clip frame at each timeline frame.
-        positions: list of ``(F_c, J_c, 3)`` float32 display positions (Y-up, scaled, offset).
+        positions: list of ``(F_c, J_c, 3)`` float32 display positions (Y-up metres, offset).
+        unit_scales, ups, body_maps: per clip, metres per file unit, file up axis and the
+            body map used (None where none fits).
         offsets: ``(C, 3)`` float64 offset added to each clip (side-by-side layout).
-        drawn_joints[c]: joints of clip c that are drawn (see ``drawn_parts``);
-        joint_mesh[c]: one Mesh of its joint spheres (see ``joint_vertices``);
-        bone_mesh[c]: one Mesh of all its bone tubes (``bone_vertices``; None without bones),
-            bone b joining joint bone_children[c][b] to its parent.
-        shown_frames: the frame of each clip currently drawn.
+        figure_height: metres, the tallest clip's median standing height.
+        drawn_joints[c], bone_children[c]: drawn joints and bones (by child joint) of clip c
+            (see ``drawn_parts``); parts[c]: colour class of every joint (``body_parts``).
+        joint_objects[c][k]: sphere Mesh of joint ``drawn_joints[c][k]``;
+        bone_objects[c][b]: tube Mesh of bone ``bone_children[c][b]``, a child of its
+            parent joint's sphere; label_sprites[c]: the clip's label (or None).
+        tracks[c]: the KeyframeTracks of clip c; animation_clips[c], actions[c]: its three.js
+            AnimationClip and AnimationAction; camera_action: the follow-root camera track's.
+        shown_frames: the frame of each clip at the slider's timeline frame.
+        highlighted: ``(clip, joint)`` marked by :meth:`highlight_joint`, or None.
     """
 
     def __init__(
@@ -428,8 +587,13 @@ class Player(widgets.VBox):
         show_labels: bool | None = None,
         width: int = 640,
         height: int = 400,
+        follow_root: bool = False,
     ) -> None:
         clips = list(clips)
+        self._clips = clips
+        self.unit_scales = [c.unit_scale for c in clips]
+        self.ups = [c.up for c in clips]
+        self.body_maps = [c.body_map for c in clips]
         display = [to_y_up(c.positions, c.up) * c.unit_scale for c in clips]
         # Figure height: median per-frame vertical extent, so one raised arm does not count.
         figure_height = max(
@@ -437,153 +601,86 @@ class Player(widgets.VBox):
         )
         if figure_height <= 0:  # e.g. a figure lying flat: use its largest extent instead
             figure_height = max(float(np.ptp(p.reshape(-1, 3), axis=0).max()) for p in display) or 1.0
-        self.figure_height = figure_height
-        parts = [drawn_parts(p, c.parents, RIGID_TOLERANCE * figure_height) for p, c in zip(display, clips)]
+        self.figure_height = h = figure_height
+        parts = [drawn_parts(p, c.parents, RIGID_TOLERANCE * h) for p, c in zip(display, clips)]
         self.bone_children = [bones for bones, _ in parts]
         self.drawn_joints = [joints for _, joints in parts]
         self.offsets = side_by_side_offsets(
-            [p[:, joints] for p, joints in zip(display, self.drawn_joints)], gap=0.5 * figure_height
+            [p[:, joints] for p, joints in zip(display, self.drawn_joints)], gap=0.5 * h
         )
         self.positions = [(p + o).astype(np.float32) for p, o in zip(display, self.offsets)]
-        self.timeline_fps, self.frame_map = timeline(
-            [len(p) for p in self.positions], [c.fps for c in clips]
-        )
+        self.timeline_fps, self.frame_map = timeline([len(p) for p in self.positions], [c.fps for c in clips])
         self.labels = [c.label for c in clips]
+        self.parts = [body_parts(c.parents, _role_joints(c), c.joint_names) for c in clips]
+        self.highlighted: tuple[int, int] | None = None
+        has_labels = show_labels if show_labels is not None else len(clips) > 1
 
-        # All per-frame bone placements at once, vectorised over frames and bones.
-        self._bone_mid: list[np.ndarray] = []
-        self._bone_rot: list[np.ndarray] = []
-        self._bone_scale: list[np.ndarray] = []
-        min_length = np.float32(1e-4 * figure_height)  # keeps zero-length bones non-degenerate
-        for p, clip_c, bones in zip(self.positions, clips, self.bone_children):
-            _, mid, quat, length = bone_transforms(p, clip_c.parents, bones)
-            scale = np.ones((*length.shape, 3), dtype=np.float32)
-            scale[..., 1] = np.maximum(length, min_length)
-            rot = Rotation.from_quat(quat.reshape(-1, 4)).as_matrix().astype(np.float32)
-            self._bone_mid.append(mid)
-            self._bone_rot.append(rot.reshape(*length.shape, 3, 3))
-            self._bone_scale.append(scale)
+        # Shared geometry and materials: a sphere per joint, a tube from y = 0 (the parent
+        # joint) to y = 1 (the child joint) per bone, stretched along Y to the bone length.
+        sphere_v, sphere_f = sphere_mesh(JOINT_RADIUS * h)
+        sphere_n = sphere_v / np.linalg.norm(sphere_v, axis=1, keepdims=True)
+        self._sphere_geometry = _geometry(sphere_v, sphere_n, sphere_f)
+        tube_v, tube_n, tube_f = tube_mesh(BONE_RADIUS * h)
+        self._tube_geometry = _geometry(tube_v + np.float32([0.0, 0.5, 0.0]), tube_n, tube_f)
+        self.materials = {kind: three.MeshLambertMaterial(color=color) for kind, color in COLORS.items()}
+        marker_v, marker_f = sphere_mesh(HIGHLIGHT_RADIUS * h)
+        self._marker = three.Mesh(
+            geometry=_geometry(marker_v, marker_v / np.linalg.norm(marker_v, axis=1, keepdims=True), marker_f),
+            material=three.MeshLambertMaterial(color=HIGHLIGHT_COLOR, emissive="#6b5200"),
+            name="highlight",
+        )
 
-        # One mesh of all joint spheres and one of all bone tubes per clip: a frame is then
-        # two or three binary array messages per clip instead of one message per object
-        # (~0.5 ms each through the kernel's comm, measured).
-        self.sphere_vertices, sphere_faces = sphere_mesh(JOINT_RADIUS * figure_height)
-        self.tube_vertices, self.tube_normals, tube_faces = tube_mesh(BONE_RADIUS * figure_height)
-        sphere_normals = self.sphere_vertices / np.linalg.norm(self.sphere_vertices, axis=1, keepdims=True)
-        material = three.MeshLambertMaterial(vertexColors="VertexColors")
-        side_rgb = {side: _rgb(color) for side, color in
-                    (("left", LEFT_COLOR), ("right", RIGHT_COLOR), ("center", CENTER_COLOR))}
-        self.joint_mesh: list[three.Mesh] = []
-        self.bone_mesh: list[three.Mesh | None] = []
-        self._joint_attr: list[three.BufferAttribute] = []
-        self._bone_attr: list[tuple[three.BufferAttribute, three.BufferAttribute] | None] = []
-        self._shown = self.frame_map[0].copy()
-        for c, clip in enumerate(clips):
-            sides = (
-                [joint_side(n) for n in clip.joint_names] if clip.joint_names
-                else ["center"] * self.positions[c].shape[1]
-            )
-            colors = np.array([side_rgb[s] for s in sides], dtype=np.float32)  # (J, 3) every joint
-            n_joints = len(self.drawn_joints[c])
-            f = int(self._shown[c])
-            n_sphere = len(self.sphere_vertices)
-            position = three.BufferAttribute(array=self.joint_vertices(c, f), normalized=False)
-            geometry = three.BufferGeometry(
-                index=three.BufferAttribute(array=_tiled_faces(sphere_faces, n_sphere, n_joints), normalized=False),
-                attributes={
-                    "position": position,
-                    "normal": three.BufferAttribute(array=np.tile(sphere_normals, (n_joints, 1)), normalized=False),
-                    "color": three.BufferAttribute(
-                        array=np.repeat(colors[self.drawn_joints[c]], n_sphere, axis=0), normalized=False
-                    ),
-                },
-            )
-            # Vertices move away from the geometry's first bounding sphere: never cull.
-            self.joint_mesh.append(three.Mesh(geometry=geometry, material=material, frustumCulled=False))
-            self._joint_attr.append(position)
-            n_bones = len(self.bone_children[c])
-            if n_bones == 0:
-                self.bone_mesh.append(None)
-                self._bone_attr.append(None)
-                continue
-            n_tube = len(self.tube_vertices)
-            vertices, normals = self.bone_vertices(c, f)
-            position = three.BufferAttribute(array=vertices, normalized=False)
-            normal = three.BufferAttribute(array=normals, normalized=False)
-            geometry = three.BufferGeometry(
-                index=three.BufferAttribute(array=_tiled_faces(tube_faces, n_tube, n_bones), normalized=False),
-                attributes={
-                    "position": position,
-                    "normal": normal,
-                    "color": three.BufferAttribute(
-                        array=np.repeat(colors[self.bone_children[c]], n_tube, axis=0), normalized=False
-                    ),
-                },
-            )
-            self.bone_mesh.append(three.Mesh(geometry=geometry, material=material, frustumCulled=False))
-            self._bone_attr.append((position, normal))
+        self.joint_objects: list[list[three.Mesh]] = []
+        self.bone_objects: list[list[three.Mesh]] = []
+        self.label_sprites: list[three.Sprite | None] = []
+        figures: list[three.Object3D] = []
+        for c in range(len(clips)):
+            figures.extend(self._build_figure(c, has_labels))
 
         # Ground grid under the whole-clip bounding box of every clip.
         all_points = np.concatenate([self._drawn_positions(c).reshape(-1, 3) for c in range(len(clips))])
         lo, hi = all_points.min(axis=0).astype(float), all_points.max(axis=0).astype(float)
-        cell = _nice_step(figure_height / 4)
-        extent = max(hi[0] - lo[0], hi[2] - lo[2]) + 2 * figure_height
+        cell = _nice_step(h / 4)
+        extent = max(hi[0] - lo[0], hi[2] - lo[2]) + 2 * h
         divisions = int(np.ceil(extent / cell / 2)) * 2
         centre_xz = np.round(0.5 * (lo + hi) / cell) * cell
         grid = three.GridHelper(
-            size=divisions * cell,
-            divisions=divisions,
-            colorCenterLine="#999999",
-            colorGrid="#c8c8c8",
+            size=divisions * cell, divisions=divisions, colorCenterLine="#999999", colorGrid="#c8c8c8",
             position=(float(centre_xz[0]), float(lo[1]), float(centre_xz[2])),
         )
         self.floor_height = float(lo[1])
 
+        # Camera: in front (+Z), a little to the side and above, just far enough for the
+        # bounding box of every frame (and the labels) to fit the view.
+        self.target = 0.5 * (lo + hi)
+        top = hi[1] + (0.35 * h if has_labels else 0.0)
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], top) for z in (lo[2], hi[2])])
+        fov, aspect = 45.0, width / height
+        self._view_direction = np.array([0.3, 0.3, 1.0]) / np.linalg.norm([0.3, 0.3, 1.0])
+        distance = fit_distance(corners, self.target, self._view_direction, fov, aspect)
+        self.eye = self.target + distance * self._view_direction
+        self.camera = three.PerspectiveCamera(
+            fov=fov, aspect=aspect, near=distance / 100, far=distance * 100,
+            position=tuple(self.eye.tolist()),
+            quaternion=tuple(look_at_quaternion(self.eye, self.target, np.array([0.0, 1.0, 0.0])).tolist()),
+            up=(0.0, 1.0, 0.0), name="camera",
+        )
         # Sky/ground light shades the figure from above. pythreejs' point and directional
         # lights (r97) log "Error setting state: t.on is not a function" in the browser.
         children: list[three.Object3D] = [
             grid,
             three.AmbientLight(color="#ffffff", intensity=0.35),
-            # Its "sky" direction leans toward the default camera so tubes show their roundness.
-            three.HemisphereLight(color="#ffffff", groundColor="#505050", intensity=0.8,
-                                  position=(0.4, 1.0, 0.8)),
+            three.HemisphereLight(color="#ffffff", groundColor="#505050", intensity=0.8, position=(0.4, 1.0, 0.8)),
+            *figures,
+            self.camera,
         ]
-        children.extend(m for m in self.bone_mesh + self.joint_mesh if m is not None)
-        has_labels = show_labels if show_labels is not None else len(clips) > 1
-        if has_labels:
-            children.extend(self._label_sprites(hi))
-
-        # Camera: in front (+Z), a little to the side and above, just far enough for the
-        # bounding box of every frame (and the labels) to fit the view.
-        self.target = 0.5 * (lo + hi)
-        top = hi[1] + (0.35 * figure_height if has_labels else 0.0)
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], top) for z in (lo[2], hi[2])])
-        fov = 45.0
-        aspect = width / height
-        direction = np.array([0.45, 0.35, 1.0])
-        distance = fit_distance(corners, self.target, direction, fov, aspect)
-        eye = self.target + distance * direction / np.linalg.norm(direction)
-        self.camera = three.PerspectiveCamera(
-            fov=fov,
-            aspect=aspect,
-            near=distance / 100,
-            far=distance * 100,
-            position=tuple(eye.tolist()),
-            quaternion=tuple(look_at_quaternion(eye, self.target, np.array([0.0, 1.0, 0.0])).tolist()),
-            up=(0.0, 1.0, 0.0),
-        )
-        children.append(self.camera)
         self.scene = three.Scene(children=children, background=BACKGROUND_COLOR)
         self.controls = three.OrbitControls(controlling=self.camera, target=tuple(self.target.tolist()))
-        self.renderer = three.Renderer(
-            camera=self.camera,
-            scene=self.scene,
-            controls=[self.controls],
-            width=width,
-            height=height,
-            antialias=True,
-        )
-        # OrbitControls ignores its target for the first view unless the camera is pointed
+        self.renderer = three.Renderer(camera=self.camera, scene=self.scene, controls=[self.controls],
+                                       width=width, height=height, antialias=False)
+        # No multisampling: under software GL (SwiftShader, headless Chromium) it halves the
+        # frames drawn per second while playing (measured: ~8 vs ~16 renders/s on a loaded
+        # 2-core machine). OrbitControls ignores its target for the first view unless the camera is pointed
         # again once the view exists; _view_count tracks views being created.
         self.renderer._view_count = 0
         self.renderer.observe(self._on_view_count, names="_view_count")
@@ -591,18 +688,194 @@ class Player(widgets.VBox):
         step, interval = playback_timing(self.timeline_fps)
         last = len(self.frame_map) - 1
         self.play = widgets.Play(value=0, min=0, max=last, step=step, interval=interval, repeat=True,
-                                 description="play")
+                                 description="play", show_repeat=True,
+                                 tooltip=f"Play / pause at the clips' own rate ({self.timeline_fps:g} fps, drawn "
+                                         "in the browser); the loop button repeats")
         self.slider = widgets.IntSlider(value=0, min=0, max=last, step=1, description="frame",
-                                        continuous_update=True,
-                                        layout=widgets.Layout(width=f"{max(width - 320, 200)}px"))
+                                        continuous_update=True, tooltip="Timeline frame: drag to scrub",
+                                        layout=widgets.Layout(width=f"{max(width - 420, 160)}px"))
         self.play_link = widgets.jslink((self.play, "value"), (self.slider, "value"))
         self.time_label = widgets.Label(value=self._time_text(0))
-        self.slider.observe(self._on_slider, names="value")
-        super().__init__(
-            children=[self.renderer, widgets.HBox([self.play, self.slider, self.time_label])]
-        )
+        self.follow = widgets.ToggleButton(value=bool(follow_root), description="follow",
+                                           icon="video-camera", layout=widgets.Layout(width="90px"),
+                                           tooltip="Camera follows the figures' root (off: one view of "
+                                                   "every frame)")
+        self.view_button = widgets.Button(description="view", icon="crosshairs", layout=widgets.Layout(width="80px"),
+                                          tooltip="Frame every figure again (after orbiting)")
 
-    # -- per-frame update ------------------------------------------------------------------
+        self.mixer = three.AnimationMixer(rootObject=self.scene)
+        self.tracks: list[list[three.KeyframeTrack]] = [[] for _ in clips]
+        self.animation_clips: list[three.AnimationClip] = [None] * len(clips)  # type: ignore[list-item]
+        self.actions: list[three.AnimationAction] = [None] * len(clips)  # type: ignore[list-item]
+        self._time_links: list[Any] = [None] * len(clips)
+        for c in range(len(clips)):
+            self._build_animation(c)
+        # the follow-root camera is rebuilt when it is next switched on (~2 ms saved here)
+        self._camera_stale = True
+        if self.follow.value:
+            self._build_camera_animation()
+        self._shown = self.frame_map[0].copy()
+
+        self.slider.observe(self._on_slider, names="value")
+        self.play.observe(self._on_playing, names="playing")
+        self.follow.observe(self._on_follow, names="value")
+        self.view_button.on_click(lambda _: self.reset_view())
+        super().__init__(children=[
+            self.renderer,
+            widgets.HBox([self.play, self.slider, self.time_label, self.follow, self.view_button]),
+        ])
+        if follow_root:
+            self._place_camera(following=True)
+
+    # -- building --------------------------------------------------------------------------
+    def _build_figure(self, c: int, has_labels: bool) -> list[three.Object3D]:
+        """Joint spheres (bones hung under them) and the label of clip ``c`` at its frame 0."""
+        p0 = self.positions[c][0]
+        joints: dict[int, three.Mesh] = {}
+        for j in self.drawn_joints[c].tolist():
+            joints[j] = three.Mesh(geometry=self._sphere_geometry, material=self.materials[self.parts[c][j]],
+                                   position=tuple(p0[j].tolist()), name=f"c{c}j{j}")
+        bones = []
+        _, _, quat, length = bone_transforms(self.positions[c][:1], self._clips[c].parents, self.bone_children[c])
+        for b, j in enumerate(self.bone_children[c].tolist()):
+            bone = three.Mesh(geometry=self._tube_geometry, material=self.materials[self.parts[c][j]],
+                              quaternion=tuple(quat[0, b].tolist()),
+                              scale=(1.0, max(float(length[0, b]), 1e-4 * self.figure_height), 1.0),
+                              name=f"c{c}b{j}")
+            bones.append(bone)
+        by_parent: dict[int, list[three.Mesh]] = {}
+        for bone, j in zip(bones, self.bone_children[c].tolist()):
+            by_parent.setdefault(int(self._clips[c].parents[j]), []).append(bone)
+        for parent, kids in by_parent.items():
+            joints[parent].children = tuple(kids)
+        self.joint_objects.append(list(joints.values()))
+        self.bone_objects.append(bones)
+        out: list[three.Object3D] = list(joints.values())
+        sprite = None
+        if has_labels:
+            label = self.labels[c]
+            texture = three.TextTexture(string=label, size=64, color="#303030", squareTexture=False)
+            # TextTexture's canvas is the text's measured width by (size + 2) px; Arial
+            # averages ~0.58 em per character.
+            aspect = (0.58 * 64 * len(label) + 2) / 66
+            text_height = 0.1 * self.figure_height
+            sprite = three.Sprite(material=three.SpriteMaterial(map=texture, transparent=True),
+                                  position=tuple(self._label_positions(c)[0].tolist()),
+                                  scale=(text_height * aspect, text_height, 1.0), name=f"c{c}label")
+            out.append(sprite)
+        self.label_sprites.append(sprite)
+        return out
+
+    def _label_positions(self, c: int) -> np.ndarray:
+        """``(F, 3)`` float32 label place of clip ``c`` per frame: above its figure's head."""
+        p = self._drawn_positions(c)
+        centre = p.mean(axis=1)
+        centre[:, 1] = p[..., 1].max(axis=1) + 0.15 * self.figure_height
+        return centre.astype(np.float32)
+
+    def _track_data(self, c: int) -> list[tuple[type, str, np.ndarray, np.ndarray]]:
+        """``(track class, name, times, values)`` of clip ``c``'s tracks (float32, flat values);
+        sets the constant length of every bone without a scale track."""
+        pos = self.positions[c]
+        times = key_times(self.frame_map[:, c], len(pos))
+        data: list[tuple[type, str, np.ndarray, np.ndarray]] = [
+            (three.VectorKeyframeTrack, f"c{c}j{j}.position", times, np.ascontiguousarray(pos[:, j]).reshape(-1))
+            for j in self.drawn_joints[c].tolist()
+        ]
+        _, _, quat, length = bone_transforms(pos, self._clips[c].parents, self.bone_children[c])
+        shortest = 1e-4 * self.figure_height          # keeps zero-length bones non-degenerate
+        varying = np.ptp(length, axis=0) > LENGTH_TOLERANCE * self.figure_height
+        typical = np.maximum(np.median(length, axis=0), shortest).tolist()
+        for b, j in enumerate(self.bone_children[c].tolist()):
+            data.append((three.QuaternionKeyframeTrack, f"c{c}b{j}.quaternion", times,
+                         np.ascontiguousarray(quat[:, b]).reshape(-1)))
+            if varying[b]:
+                scale = np.ones((len(pos), 3), dtype=np.float32)
+                scale[:, 1] = np.maximum(length[:, b], shortest)
+                data.append((three.VectorKeyframeTrack, f"c{c}b{j}.scale", times, scale.reshape(-1)))
+            else:
+                self.bone_objects[c][b].scale = (1.0, typical[b], 1.0)
+        if self.label_sprites[c] is not None:
+            data.append((three.VectorKeyframeTrack, f"c{c}label.position", times,
+                         self._label_positions(c).reshape(-1)))
+        return data
+
+    def _build_animation(self, c: int) -> None:
+        """Keyframe tracks, AnimationClip and AnimationAction of clip ``c`` (replacing any).
+
+        Tracks of the same names are updated in place: their arrays are float32 and
+        contiguous already, so they are sent without traitlets' array validation (~0.6 ms per
+        array, most of a redraw for a 25-joint figure). A three.js action keeps the arrays
+        its interpolants were made from, so a new clip and action always follow."""
+        data = self._track_data(c)
+        old = {t.name: t for t in self.tracks[c]}
+        tracks: list[three.KeyframeTrack] = []
+        for cls, name, times, values in data:
+            track = old.get(name)
+            if track is None:
+                track = cls(name=name, times=times, values=values, interpolation="InterpolateDiscrete")
+            else:
+                track._trait_values["times"], track._trait_values["values"] = times, values
+                track.send_state(["times", "values"])
+            tracks.append(track)
+        self.tracks[c] = tracks
+        self.actions[c], self._time_links[c] = self._new_action(
+            self.actions[c], self._time_links[c], f"clip{c}", tracks, float(data[0][2][-1]))
+        self.animation_clips[c] = self.actions[c].clip
+
+    def _new_action(self, old_action: three.AnimationAction | None, old_link: Any, name: str,
+                    tracks: list[three.KeyframeTrack], duration: float) -> tuple[three.AnimationAction, Any]:
+        """An action of a new AnimationClip of ``tracks``, its time linked to the slider; the
+        old action stopped (its bindings would blend with the new one's) and unlinked."""
+        if old_link is not None:
+            old_link.close()
+        if old_action is not None:
+            old_action.stop()
+        clip = three.AnimationClip(name=name, duration=duration, tracks=tracks)
+        action = three.AnimationAction(self.mixer, clip, self.scene, timeScale=0.0,
+                                       time=float(self.slider.value) if hasattr(self, "slider") else 0.0)
+        return action, widgets.jsdlink((self.slider, "value"), (action, "time"))
+
+    def _follow_shift(self) -> np.ndarray:
+        """``(T, 3)`` horizontal move of the figures' mean root from timeline frame 0."""
+        roots = np.stack([self._drawn_positions(c)[self.frame_map[:, c]].mean(axis=1)
+                          for c in range(len(self.positions))]).mean(axis=0)
+        shift = roots - roots[0]
+        shift[:, 1] = 0.0
+        return shift
+
+    def _build_camera_animation(self) -> None:
+        """The follow-root camera: a position track at every timeline frame, far enough that
+        every figure fits the view at every frame while the camera moves with the root."""
+        shift = self._follow_shift()
+        points = []
+        for c in range(len(self.positions)):
+            p = self._drawn_positions(c)[self.frame_map[:, c]] - shift[:, None, :]
+            lo, hi = p.min(axis=1), p.max(axis=1)
+            hi[:, 1] += 0.35 * self.figure_height if any(s is not None for s in self.label_sprites) else 0.0
+            points.append(np.stack([np.stack([np.where(m & 1, hi[:, 0], lo[:, 0]), np.where(m & 2, hi[:, 1], lo[:, 1]),
+                                              np.where(m & 4, hi[:, 2], lo[:, 2])], axis=-1) for m in range(8)]))
+        points_all = np.concatenate([p.reshape(-1, 3) for p in points])
+        lo, hi = points_all.min(axis=0), points_all.max(axis=0)
+        self.follow_target = 0.5 * (lo + hi)
+        distance = fit_distance(points_all, self.follow_target, self._view_direction, self.camera.fov,
+                                self.camera.aspect)
+        self.follow_eye = self.follow_target + distance * self._view_direction
+        eyes = np.ascontiguousarray((self.follow_eye + shift).astype(np.float32)).reshape(-1)
+        times = np.arange(len(shift), dtype=np.float32)
+        track = getattr(self, "camera_track", None)
+        if track is None:
+            self.camera_track = three.VectorKeyframeTrack(name="camera.position", times=times, values=eyes,
+                                                          interpolation="InterpolateDiscrete")
+        else:
+            track._trait_values["times"], track._trait_values["values"] = times, eyes
+            track.send_state(["times", "values"])
+        self._camera_stale = False
+        self.camera_action, self._camera_link = self._new_action(
+            getattr(self, "camera_action", None), getattr(self, "_camera_link", None), "follow",
+            [self.camera_track], float(times[-1]))
+
+    # -- the contract ------------------------------------------------------------------------
     def set_frame(self, i: int) -> None:
         """Show timeline frame ``i`` (0 .. ``slider.max``); moves the slider too."""
         i = int(i)
@@ -613,80 +886,181 @@ class Player(widgets.VBox):
         else:
             self._draw(i)
 
+    def set_clip_positions(self, c: int, positions: np.ndarray) -> None:
+        """Replace clip ``c``'s frames and redraw the current frame.
+
+        positions: ``(F, J, 3)`` in that clip's own units and up axis (what
+        ``Motion.global_positions()`` gives), the same joints and parents; ``F`` may differ
+        from before (the timeline and slider follow). The clip keeps its place in the
+        layout, its drawn joints and bones, colours and highlight.
+        """
+        c = self._clip_index(c)
+        clip = self._clips[c]
+        pos = np.asarray(positions, dtype=np.float64)
+        if pos.ndim != 3 or pos.shape[1:] != clip.positions.shape[1:] or len(pos) < 1:
+            raise MotionError(f"set_clip_positions({c}): positions must have shape (frames, "
+                              f"{clip.positions.shape[1]}, 3), got {pos.shape}")
+        if not np.all(np.isfinite(pos)):
+            frame = int(np.flatnonzero(~np.isfinite(pos).all(axis=(1, 2)))[0])
+            raise MotionError(f"set_clip_positions({c}): positions contain NaN/inf (first at frame {frame})")
+        clip.positions = pos
+        self.positions[c] = (to_y_up(pos, clip.up) * clip.unit_scale + self.offsets[c]).astype(np.float32)
+        self.timeline_fps, self.frame_map = timeline([len(p) for p in self.positions], [k.fps for k in self._clips])
+        last = len(self.frame_map) - 1
+        frame = min(int(self.slider.value), last)
+        with self.hold_trait_notifications():
+            for w in (self.slider, self.play):
+                if w.value > last:
+                    w.value = last
+                w.max = last
+        self._build_animation(c)
+        # the follow-root camera is rebuilt when it is next switched on (~2 ms saved here)
+        self._camera_stale = True
+        if self.follow.value:
+            self._build_camera_animation()
+        if self.play.playing:
+            for action in self._live_actions():
+                action.play()
+        self._draw(frame)
+
+    def highlight_joint(self, c: int, joint: int | None) -> None:
+        """Mark joint ``joint`` (index into clip ``c``'s joints) with a larger yellow sphere
+        that moves with it; ``None`` clears the mark."""
+        c = self._clip_index(c)
+        marker = self._marker
+        for objects in self.joint_objects:
+            for obj in objects:
+                if marker in obj.children:
+                    obj.children = tuple(k for k in obj.children if k is not marker)
+        if joint is None:
+            self.highlighted = None
+            return
+        j = int(joint)
+        n = self._clips[c].positions.shape[1]
+        if not 0 <= j < n:
+            raise OutOfRangeError(f"highlight_joint({c}, {j}): joint out of range 0..{n - 1}")
+        drawn = self.drawn_joints[c].tolist()
+        if j not in drawn:
+            raise DisplayError(f"highlight_joint({c}, {j}): joint {self._joint_name(c, j)} is not drawn "
+                               "(no rigid bone joins it to the figure)")
+        obj = self.joint_objects[c][drawn.index(j)]
+        obj.children = (*obj.children, marker)
+        self.highlighted = (c, j)
+
+    # -- per-frame update ------------------------------------------------------------------
+    def _live_actions(self) -> list[three.AnimationAction]:
+        return [*self.actions, *([self.camera_action] if self.follow.value else [])]
+
     def _on_slider(self, change: dict) -> None:
-        self._draw(int(change["new"]))
+        i = int(change["new"])
+        if self.play.playing:            # the browser draws; only the readout follows
+            self._shown = self.frame_map[min(i, len(self.frame_map) - 1)].copy()
+            self.time_label.value = self._time_text(i)
+        else:
+            self._draw(i)
+
+    def _on_playing(self, change: dict) -> None:
+        for action in self._live_actions():
+            if change["new"]:
+                action.play()             # the action's render loop draws the slider's frame
+            else:
+                action.pause()
+        if not change["new"]:
+            self._draw(int(self.slider.value))
 
     def _draw(self, i: int) -> None:
-        for c, f in enumerate(self.frame_map[i].tolist()):
-            if f == self._shown[c]:
-                continue
-            self._joint_attr[c].array = self.joint_vertices(c, f)
-            bone_attr = self._bone_attr[c]
-            if bone_attr is not None:
-                position, normal = bone_attr
-                position.array, normal.array = self.bone_vertices(c, f)
-            self._shown[c] = f
+        """Pose timeline frame ``i`` in the browser: each action's time set to ``i`` and one
+        mixer update (``play()`` runs one update and a redraw, ``pause()`` stops the loop)."""
+        for action in self._live_actions():
+            _set_time(action, float(i))
+            action.play()
+            action.pause()
+        self._shown = self.frame_map[i].copy()
         self.time_label.value = self._time_text(i)
 
     @property
     def shown_frames(self) -> list[int]:
-        """Frame of each clip currently drawn."""
+        """Frame of each clip at the slider's timeline frame."""
         return self._shown.tolist()
 
-    def joint_vertices(self, c: int, f: int) -> np.ndarray:
-        """``(K * V, 3)`` float32 vertices of clip ``c``'s joint spheres at its frame ``f``:
-        sphere ``k`` (rows ``k*V .. k*V+V-1``) is ``sphere_vertices`` moved to joint
-        ``drawn_joints[c][k]``."""
-        centres = self.positions[c][f][self.drawn_joints[c]]
-        return (centres[:, None, :] + self.sphere_vertices[None]).reshape(-1, 3)
+    def track_values(self, c: int, i: int) -> dict[str, np.ndarray]:
+        """What clip ``c``'s tracks give at timeline frame ``i`` (discrete: the last key at or
+        before ``i``): ``{track name: value (3,) or (4,)}`` float32, e.g. ``"c0j3.position"``."""
+        out = {}
+        for track in self.tracks[c]:
+            times = np.asarray(track.times)
+            k = max(int(np.searchsorted(times, i, side="right")) - 1, 0)
+            values = np.asarray(track.values).reshape(len(times), -1)
+            out[track.name] = values[k]
+        return out
 
     def _drawn_positions(self, c: int) -> np.ndarray:
         """``(F, K, 3)`` display positions of clip ``c``'s drawn joints."""
         return self.positions[c][:, self.drawn_joints[c]]
 
-    def bone_vertices(self, c: int, f: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(B * V, 3)`` float32 vertices and normals of clip ``c``'s bone tubes at frame ``f``:
-        ``tube_vertices`` scaled along Y to the bone length, turned onto the bone and moved to
-        its midpoint, so the tube's ``y = -0.5`` ring circles the parent joint and ``y = +0.5``
-        the child joint (``bone_children[c][b]``)."""
-        rot = self._bone_rot[c][f]
-        local = self.tube_vertices[None] * self._bone_scale[c][f][:, None, :]
-        vertices = self._bone_mid[c][f][:, None, :] + np.einsum("bij,bvj->bvi", rot, local)
-        normals = np.einsum("bij,vj->bvi", rot, self.tube_normals)
-        return vertices.reshape(-1, 3).astype(np.float32), normals.reshape(-1, 3).astype(np.float32)
+    def _clip_index(self, c: int) -> int:
+        c = int(c)
+        if not 0 <= c < len(self._clips):
+            raise OutOfRangeError(f"clip {c} out of range 0..{len(self._clips) - 1}")
+        return c
+
+    def _joint_name(self, c: int, j: int) -> str:
+        names = self._clips[c].joint_names
+        return f"{j} ({names[j]})" if names else str(j)
 
     def _time_text(self, i: int) -> str:
-        frames = " ".join(f"{f}" for f in self.frame_map[i].tolist())
-        return f"{i / self.timeline_fps:6.2f} s   frame {frames}"
+        """``"t 1.40 s · frame 42 / 59"`` (one clip) or ``"t 1.40 s · walk 42 / 59 · punch
+        168 / 240"``: the timeline time and each clip's frame of its last frame."""
+        frames = self.frame_map[min(i, len(self.frame_map) - 1)].tolist()
+        lasts = [len(p) - 1 for p in self.positions]
+        if len(frames) == 1:
+            clips = f"frame {frames[0]} / {lasts[0]}"
+        else:
+            clips = " · ".join(f"{label} {f} / {n}" for label, f, n in zip(self.labels, frames, lasts))
+        return f"t {i / self.timeline_fps:.2f} s · {clips}"
 
-    # -- scene helpers -----------------------------------------------------------------------
+    # -- camera ------------------------------------------------------------------------------
+    def _place_camera(self, following: bool) -> None:
+        i = int(self.slider.value)
+        eye = self.follow_eye + self._follow_shift()[min(i, len(self.frame_map) - 1)] if following else self.eye
+        target = eye - (self.follow_eye - self.follow_target if following else self.eye - self.target)
+        self.camera.position = tuple(eye.tolist())
+        self.camera.quaternion = tuple(look_at_quaternion(eye, target, np.array([0.0, 1.0, 0.0])).tolist())
+        self.controls.target = tuple(target.tolist())
+
+    def _on_follow(self, change: dict) -> None:
+        if change["new"]:
+            if self._camera_stale:
+                self._build_camera_animation()
+            self._draw(int(self.slider.value))
+            if self.play.playing:
+                self.camera_action.play()
+        else:
+            self.camera_action.stop()
+        self._place_camera(bool(change["new"]))
+
+    def reset_view(self) -> None:
+        """Put the camera back where it frames every figure (following or not)."""
+        self._place_camera(bool(self.follow.value))
+        self.point_camera()
+
     def point_camera(self) -> None:
         """Point the camera at the figures' centre (``camera.lookAt`` in the browser)."""
-        self.camera.lookAt(tuple(self.target.tolist()))
+        self.camera.lookAt(tuple(self.controls.target))
 
     def _on_view_count(self, change: dict) -> None:
         if change["new"]:
             self.point_camera()
+            self._draw(int(self.slider.value))     # activates the actions in the new view
 
-    def _label_sprites(self, hi: np.ndarray) -> list[three.Sprite]:
-        """A text sprite above each clip, no wider than the clip's box plus most of the gap."""
-        sprites = []
-        gap = 0.5 * self.figure_height  # as in side_by_side_offsets
-        for c, label in enumerate(self.labels):
-            p = self._drawn_positions(c)
-            x_lo, x_hi = float(p[..., 0].min()), float(p[..., 0].max())
-            z_centre = 0.5 * float(p[..., 2].min() + p[..., 2].max())
-            texture = three.TextTexture(string=label, size=64, color="#303030", squareTexture=False)
-            # TextTexture's canvas is the text's measured width by (size + 2) px; Arial
-            # averages ~0.58 em per character.
-            aspect = (0.58 * 64 * len(label) + 2) / 66
-            text_height = min(0.12 * self.figure_height, (x_hi - x_lo + 0.8 * gap) / aspect)
-            sprites.append(three.Sprite(
-                material=three.SpriteMaterial(map=texture, transparent=True),
-                position=(0.5 * (x_lo + x_hi), float(hi[1]) + 0.2 * self.figure_height, z_centre),
-                scale=(text_height * aspect, text_height, 1.0),
-            ))
-        return sprites
+
+def _per_clip(value: Any, n: int, name: str, scalar_types: tuple[type, ...]) -> list[Any]:
+    if value is None or isinstance(value, scalar_types):
+        return [value] * n
+    values = list(value)
+    if len(values) != n:
+        raise DisplayError(f"play(): {n} clips but {len(values)} {name}")
+    return values
 
 
 def play(
@@ -694,43 +1068,115 @@ def play(
     positions: np.ndarray | Sequence[np.ndarray] | None = None,
     parents: np.ndarray | Sequence[np.ndarray] | None = None,
     fps: float | Sequence[float] | None = None,
-    up: str | Sequence[str] = "y",
-    unit_scale: float | Sequence[float] = 1.0,
+    up: str | Sequence[str | None] | None = None,
+    unit_scale: float | Sequence[float | None] | None = None,
+    body_map: BodyMap | Sequence[BodyMap | None] | None = None,
     labels: Sequence[str] | None = None,
+    follow_root: bool = False,
     width: int = 640,
     height: int = 400,
 ) -> Player:
     """A 3D player widget for one or several clips (display it, or let it be the cell's value).
 
     motions: Motion-like objects (``global_positions() -> (F, J, 3)``, ``parents (J,)``,
-        ``fps``; ``joint_names`` colours left/right joints blue/red, ``source`` names the clip).
+        ``fps``; ``joint_names`` for colours and body maps, ``source`` names the clip).
     positions: raw ``(F, J, 3)`` joint positions (or a list of them), with ``parents`` ``(J,)``
         int (-1 for roots; one array for all, or one per clip) and ``fps`` (one or per clip).
-    up: the inputs' up axis, "y" or "z" (Z-up is shown Y-up), one for all clips or one per
-        clip (Motion objects first, then positions= arrays). unit_scale: multiplies positions
-        (e.g. 0.01 for cm -> m), one or one per clip; sizes of spheres, bones and grid follow
-        the figure, so only clips shown together need a common unit.
+    up, unit_scale: the inputs' up axis ("x", "y" or "z") and metres per file unit (e.g.
+        0.01 for cm), one for all clips or one per clip (Motion objects first, then
+        positions= arrays; None entries inferred). Default: from each clip's body map, so
+        every clip is shown in metres and stands at its true size (module docstring).
+    body_map: a :class:`~workbench.core.body.BodyMap` (or one per clip) to read the clips
+        by (roles colour arms, legs and trunk; its up and unit apply); default inferred.
     labels: one name per clip, drawn above each clip when there are several (or when given).
+    follow_root: start with the camera following the figures' root (the "follow" button).
     width, height: renderer size in pixels.
 
-    Several clips are laid out left to right along X, their timelines mapped onto one slider
-    (see the module docstring). Returns a ``Player`` (an ``ipywidgets.VBox``).
+    Several clips are laid out left to right along X, apart over their whole trajectories,
+    their timelines mapped onto one slider (see the module docstring). Returns a ``Player``
+    (an ``ipywidgets.VBox``).
     """
     clips = _gather_clips(motions, positions, parents, fps, labels)
-    ups = [up] * len(clips) if isinstance(up, str) else list(up)
-    scales = ([float(unit_scale)] * len(clips) if isinstance(unit_scale, (int, float, np.number))  # type: ignore[arg-type]
-              else [float(x) for x in unit_scale])
-    if len(ups) != len(clips) or len(scales) != len(clips):
-        raise DisplayError(f"play(): {len(clips)} clips but {len(ups)} up axes and {len(scales)} unit_scales")
-    for clip, clip_up, scale in zip(clips, ups, scales):
-        if clip_up.lower() not in ("y", "z"):
-            raise DisplayError(f"play(): up must be 'y' or 'z', got {clip_up!r} for {clip.label}")
-        if not (np.isfinite(scale) and scale > 0):
+    n = len(clips)
+    ups = _per_clip(up, n, "up axes", (str,))
+    scales = _per_clip(unit_scale, n, "unit_scales", (int, float, np.number))
+    maps = _per_clip(body_map, n, "body maps", (BodyMap,))
+    for clip, clip_up, scale, bm in zip(clips, ups, scales, maps):
+        if clip_up is not None and str(clip_up).lower() not in ("x", "y", "z"):
+            raise DisplayError(f"play(): up must be 'x', 'y' or 'z', got {clip_up!r} for {clip.label}")
+        if scale is not None and not (np.isfinite(float(scale)) and float(scale) > 0):
             raise DisplayError(f"play(): unit_scale must be > 0, got {scale!r} for {clip.label}")
-        clip.up, clip.unit_scale = clip_up, float(scale)
-    return Player(
-        clips,
-        show_labels=True if labels is not None else None,
-        width=width,
-        height=height,
-    )
+        if bm is None and (clip_up is None or scale is None or clip.joint_names):
+            bm = infer_display_body_map(clip.motion, clip.positions, clip.parents, clip.joint_names)
+        clip.body_map = bm
+        clip.up = str(clip_up).lower() if clip_up is not None else (bm.up if bm is not None else "y")
+        clip.unit_scale = float(scale) if scale is not None else (bm.unit_to_metres if bm is not None else 1.0)
+    return Player(clips, show_labels=True if labels is not None else None, width=width, height=height,
+                  follow_root=follow_root)
+
+
+_DESCRIPTION_FRAMES = re.compile(r"frames (\d+)\.\.(\d+)$")
+
+
+def hit_excerpt(db: Any, hit: Any) -> tuple[str, int, int]:
+    """``(clip_id, start, end)`` of a hit: a row of ``db.search(...)`` (a Series, dict or
+    named tuple with ``clip_id``, ``start_frame``, ``end_frame``; NATIVE frames, inclusive),
+    checked against the clip's frames."""
+    from ..core.geometry import excerpt_bounds
+
+    try:
+        get = hit.get if hasattr(hit, "get") else (lambda k: getattr(hit, k))
+        clip_id, start, end = str(get("clip_id")), get("start_frame"), get("end_frame")
+    except (AttributeError, KeyError):
+        raise DisplayError("play_hit(): a hit is a row of db.search(...) with clip_id, start_frame and "
+                           "end_frame (native frames)") from None
+    if start is None or end is None:
+        raise DisplayError(f"play_hit(): hit of {clip_id!r} lacks start_frame/end_frame")
+    s, e = excerpt_bounds(int(start), int(end), int(db.clip(clip_id)["frames"]), what=f"hit in clip {clip_id!r}")
+    return clip_id, s, e
+
+
+def play_hit(db: Any, hit: Any, query: Any = None, *, query_frames: tuple[int, int] | None = None,
+             **kwargs: Any) -> Player:
+    """A retrieved hit played beside its query, both starting at timeline frame 0.
+
+    db: the :class:`~workbench.database.db.MotionDatabase` searched. hit: one row of
+    ``db.search(...)`` (``clip_id``, ``start_frame``, ``end_frame``: native frames,
+    inclusive); the hit's clip is cut to those frames, so its ``start_frame`` shows at
+    timeline frame 0. query: what was searched -- a Motion (shown from its frame 0), a
+    query made by ``db.query_from_clip`` (its clip cut to the native frames it was made
+    from, read from its description ``"<clip> frames s..e"``, or ``query_frames``), a clip
+    id with ``query_frames=(start, end)`` (native, inclusive), or None (the hit alone).
+    kwargs: passed to :func:`play` (``labels=`` replaces "query ..." / "hit ...").
+    """
+    from ..core.geometry import excerpt_bounds
+
+    clip_id, s, e = hit_excerpt(db, hit)
+    motions = []
+    labels = []
+    if query is not None:
+        if isinstance(query, Motion) or callable(getattr(query, "global_positions", None)):
+            q_motion, q_label = query, "query"
+            if query_frames is not None:
+                qs, qe = excerpt_bounds(*query_frames, len(query.global_positions()), what="query")
+                q_motion = query.slice(qs, qe + 1)
+                q_label = f"query {qs}..{qe}"
+        else:
+            q_clip = query if isinstance(query, str) else getattr(query, "clip_id", None)
+            if not q_clip:
+                raise DisplayError("play_hit(): query must be a Motion, a clip id or a query made from a "
+                                   f"database clip (db.query_from_clip); got {type(query).__name__}")
+            frames = query_frames
+            if frames is None:
+                found = _DESCRIPTION_FRAMES.search(str(getattr(query, "description", "")))
+                frames = (int(found.group(1)), int(found.group(2))) if found else (None, None)  # type: ignore[assignment]
+            q_full = db.motion(q_clip)
+            qs, qe = excerpt_bounds(frames[0], frames[1], q_full.n_frames, what=f"query clip {q_clip!r}")
+            q_motion = q_full.slice(qs, qe + 1)
+            q_label = f"query {Path(q_clip).name} {qs}..{qe}"
+        motions.append(q_motion)
+        labels.append(q_label)
+    motions.append(db.motion(clip_id).slice(s, e + 1))
+    labels.append(f"hit {Path(clip_id).name} {s}..{e}")
+    kwargs.setdefault("labels", labels)
+    return play(*motions, **kwargs)

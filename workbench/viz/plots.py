@@ -7,7 +7,9 @@ figure displays itself; elsewhere call ``fig.savefig``).
 - :func:`plot_feature_matrix` -- thesis Fig. 14: per-frame features as a binary/ternary image,
   optionally with the continuous quantity behind each feature and its on/off thresholds;
 - :func:`plot_segmentation` -- thesis Fig. 15: segment blocks, labelled with their vectors;
-- :func:`plot_hits` -- a hit list: per hit a strip of stick-figure poses (side view).
+- :func:`plot_hits` -- a hit list: per hit a strip of stick-figure poses (side view);
+- :func:`plot_frame_strips` -- thesis Figs. 25-27: chosen frames of motions as strips;
+- :func:`plot_query_vs_hit` -- thesis Fig. 23: a query and a retrieved hit side by side.
 """
 from __future__ import annotations
 
@@ -25,7 +27,8 @@ from ..core.body import ROLE_INDEX
 from ..core.geometry import mean_facing_direction, native_to_analysis
 from ..errors import DisplayError, TableError
 
-__all__ = ["BONE_CHAINS", "plot_feature_matrix", "plot_hits", "plot_segmentation"]
+__all__ = ["BONE_CHAINS", "plot_feature_matrix", "plot_frame_strips", "plot_hits", "plot_query_vs_hit",
+           "plot_segmentation"]
 
 # value -> colour: 0 white, 1 black (thesis Fig. 14), 2 grey ("still" of the ternary form)
 _VALUE_COLOURS = ["white", "black", "0.6"]
@@ -301,3 +304,106 @@ def plot_hits(
     if title:
         fig.suptitle(title)
     return fig
+
+
+def plot_frame_strips(
+    motions: Sequence[Any],
+    frames: Sequence[int] | Sequence[Sequence[int]] | None = None,
+    *,
+    body_maps: Sequence[Any] | None = None,
+    labels: Sequence[str] | None = None,
+    n_strip: int = 6,
+    colors: Sequence[str | None] | None = None,
+) -> Figure:
+    """Frame strips (thesis Figs. 23-27): one row per motion, one front-view panel per frame.
+
+    motions: Motion objects (or anything :func:`workbench.viz.play` takes). frames: native
+    frames to show, one list for every row or one list per row; default ``n_strip`` evenly
+    spaced frames of each. body_maps: one :class:`~workbench.core.body.BodyMap` (or None:
+    inferred as the player does) per motion -- its up axis and unit put every figure in
+    Y-up metres, its roles colour arms, legs and trunk (:data:`workbench.viz.player.COLORS`).
+    labels: row titles. colors: one colour per row instead of the body-part colours (None
+    entries keep them). Each pose is drawn with its root at x = 0 (X right, Y up, metres);
+    panels share their axes, so sizes compare across rows.
+    """
+    from .player import COLORS, body_parts, infer_display_body_map
+
+    n_rows = len(motions)
+    if n_rows == 0:
+        raise DisplayError("plot_frame_strips(): no motions")
+    maps = list(body_maps) if body_maps is not None else [None] * n_rows
+    if frames is None:
+        rows = [np.linspace(0, len(m.global_positions()) - 1, n_strip).round().astype(int).tolist() for m in motions]
+    elif len(frames) and np.ndim(frames[0]) == 0:
+        rows = [[int(f) for f in frames]] * n_rows  # type: ignore[union-attr]
+    else:
+        rows = [[int(f) for f in r] for r in frames]  # type: ignore[union-attr]
+    if len(rows) != n_rows or len(maps) != n_rows:
+        raise DisplayError(f"plot_frame_strips(): {n_rows} motions but {len(rows)} frame lists, {len(maps)} body maps")
+    n_cols = max(len(r) for r in rows)
+    fig = Figure(figsize=(1.9 * n_cols, 3.2 * n_rows))
+    axes = np.asarray(fig.subplots(n_rows, n_cols, sharex=True, sharey=True, squeeze=False))
+    for r, (m, row, bm) in enumerate(zip(motions, rows, maps)):
+        pos_all = np.asarray(m.global_positions(), dtype=np.float64)
+        names = list(getattr(m, "joint_names", None) or [])
+        parents = np.asarray(m.parents)
+        if bm is None:
+            bm = infer_display_body_map(m, pos_all, parents, names or None)
+        for f in row:
+            if not 0 <= f < len(pos_all):
+                raise DisplayError(f"plot_frame_strips(): frame {f} outside row {r}'s frames 0..{len(pos_all) - 1}")
+        pos = bm.to_y_up_metres(pos_all[row]) if bm is not None else pos_all[row]
+        roles = None
+        if bm is not None:
+            idx = bm.joint_indices(names or [f"j{j}" for j in range(len(parents))])
+            roles = {k: int(idx[ROLE_INDEX[k]]) for k in ("head", "l_shoulder", "r_shoulder", "l_hip", "r_hip")}
+            root = int(idx[ROLE_INDEX["root"]])
+        else:
+            root = 0
+        parts = body_parts(parents, roles, names or None)
+        row_colour = colors[r] if colors is not None else None
+        for k, f in enumerate(row):
+            ax = axes[r, k]
+            p = pos[k] - [pos[k, root, 0], 0.0, pos[k, root, 2]]
+            for j, par in enumerate(parents):
+                if par >= 0:
+                    ax.plot(p[[par, j], 0], p[[par, j], 1], color=row_colour or COLORS[parts[j]], lw=1.6,
+                            solid_capstyle="round")
+            ax.set_aspect("equal")
+            ax.set_xticks([])
+            ax.set_title(f"frame {f}", fontsize=8)
+        for k in range(len(row), n_cols):
+            axes[r, k].axis("off")
+        if labels is not None:
+            axes[r, 0].set_ylabel(labels[r], fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def plot_query_vs_hit(db: Any, hit: Any, query: Any, *, query_frames: tuple[int, int] | None = None,
+                      n_strip: int = 6) -> Figure:
+    """Thesis Fig. 23: the query (top) and a retrieved hit (bottom) side by side as frame
+    strips, ``n_strip`` frames each at the same fractions of their lengths (both from their
+    first frame: the hit's ``start_frame``). Arguments as :func:`workbench.viz.player.play_hit`."""
+    from ..core.geometry import excerpt_bounds
+    from .player import hit_excerpt
+
+    clip_id, s, e = hit_excerpt(db, hit)
+    if isinstance(query, str) or getattr(query, "clip_id", None):
+        q_clip = query if isinstance(query, str) else query.clip_id
+        frames = query_frames
+        if frames is None:
+            from .player import _DESCRIPTION_FRAMES
+
+            found = _DESCRIPTION_FRAMES.search(str(getattr(query, "description", "")))
+            frames = (int(found.group(1)), int(found.group(2))) if found else (None, None)  # type: ignore[assignment]
+        q_full = db.motion(q_clip)
+        qs, qe = excerpt_bounds(frames[0], frames[1], q_full.n_frames, what=f"query clip {q_clip!r}")
+        q_motion, q_label = q_full.slice(qs, qe + 1), f"query {q_clip.split('/')[-1]} {qs}..{qe}"
+    else:
+        q_motion, q_label = query, "query"
+    h_motion = db.motion(clip_id).slice(s, e + 1)
+    fractions = np.linspace(0.0, 1.0, n_strip)
+    rows = [(fractions * (m.n_frames - 1)).round().astype(int).tolist() for m in (q_motion, h_motion)]
+    return plot_frame_strips([q_motion, h_motion], rows,
+                             labels=[q_label, f"hit {clip_id.split('/')[-1]} {s}..{e}"])
