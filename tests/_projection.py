@@ -37,7 +37,8 @@ def drawn_vertices(player, c: int = 0) -> tuple[np.ndarray, np.ndarray]:
         bone = player.bone_objects[c][b]
         scale = values.get(f"c{c}b{j}.scale", np.asarray(bone.scale))
         base = values[f"c{c}j{parents[j]}.position"]
-        points.append(base + Rotation.from_quat(values[f"c{c}b{j}.quaternion"]).apply([0.0, 0.5 * float(scale[1]), 0.0]))
+        turn = Rotation.from_quat(values[f"c{c}b{j}.quaternion"])
+        points.append(base + turn.apply([0.0, 0.5 * float(scale[1]), 0.0]))
         colours.append(_rgb(bone.material.color))
     return np.asarray(points, float), np.asarray(colours, float)
 

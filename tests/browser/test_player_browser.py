@@ -184,3 +184,33 @@ def test_screen_shows_left_blue_where_the_camera_sees_it_and_the_root_moving(jup
     assert want_shift[1] > 20
     assert shift[1] > 0.5 * want_shift[1] and abs(shift[1] - want_shift[1]) < 0.5 * abs(want_shift[1]) + 10
     assert lab_page.console_errors == []
+
+
+LONG_WALK = (
+    "from workbench.viz import play\n"
+    "walker = FakeMotion(walking_figure(300, 30.0), fps=30.0)\n"
+    "player = play(walker)\n"
+    "player"
+)
+
+
+def test_play_draws_at_least_25_frames_per_second_in_the_browser(jupyter_server, lab_page, tmp_path):
+    # the acceptance: Play of a 30 fps clip shows >= 25 frames/s in headless Chromium,
+    # drawn by three.js keyframe tracks (the kernel only starts and stops the render loop)
+    write_player_notebook(jupyter_server.root / "player_long.ipynb", code=LONG_WALK)
+    from .measure import measure_play_fps
+
+    result = measure_play_fps(lab_page, jupyter_server, "player_long.ipynb", seconds=3.0)
+    print(f"play: {result}")
+    assert result["fps"] >= 25, f"Play showed {result['fps']:.1f} frames/s ({result})"
+    assert lab_page.console_errors == []
+
+
+def test_scrubbing_the_slider_redraws_the_canvas(jupyter_server, lab_page, tmp_path):
+    write_player_notebook(jupyter_server.root / "player_scrub.ipynb", code=LONG_WALK)
+    shots = notebook_canvas_screenshots(lab_page, jupyter_server, "player_scrub.ipynb", frames=(0, 150),
+                                        save_dir=tmp_path)
+    assert changed_pixels(*shots) > 300
+    for shot, name in zip(shots, ("frame0", "frame150")):
+        shot.save(Path("/tmp") / f"player_scrub_{name}.png")
+    assert lab_page.console_errors == []
