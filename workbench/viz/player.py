@@ -621,7 +621,7 @@ class Player(widgets.VBox):
         sphere_n = sphere_v / np.linalg.norm(sphere_v, axis=1, keepdims=True)
         self._sphere_geometry = _geometry(sphere_v, sphere_n, sphere_f)
         tube_v, tube_n, tube_f = tube_mesh(BONE_RADIUS * h)
-        self._tube_geometry = _geometry(tube_v + np.float32([0.0, 0.5, 0.0]), tube_n, tube_f)
+        self._tube_geometry = _geometry(tube_v + np.array([0.0, 0.5, 0.0], dtype=np.float32), tube_n, tube_f)
         self.materials = {kind: three.MeshLambertMaterial(color=color) for kind, color in COLORS.items()}
         marker_v, marker_f = sphere_mesh(HIGHLIGHT_RADIUS * h)
         self._marker = three.Mesh(
@@ -1166,10 +1166,11 @@ def play_hit(db: Any, hit: Any, query: Any = None, *, query_frames: tuple[int, i
             if not q_clip:
                 raise DisplayError("play_hit(): query must be a Motion, a clip id or a query made from a "
                                    f"database clip (db.query_from_clip); got {type(query).__name__}")
-            frames = query_frames
-            if frames is None:
-                found = _DESCRIPTION_FRAMES.search(str(getattr(query, "description", "")))
-                frames = (int(found.group(1)), int(found.group(2))) if found else (None, None)  # type: ignore[assignment]
+            frames: tuple[int | None, int | None] = (None, None)
+            if query_frames is not None:
+                frames = query_frames
+            elif found := _DESCRIPTION_FRAMES.search(str(getattr(query, "description", ""))):
+                frames = (int(found.group(1)), int(found.group(2)))
             q_full = db.motion(q_clip)
             qs, qe = excerpt_bounds(frames[0], frames[1], q_full.n_frames, what=f"query clip {q_clip!r}")
             q_motion = q_full.slice(qs, qe + 1)

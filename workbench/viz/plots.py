@@ -335,7 +335,7 @@ def plot_frame_strips(
     if frames is None:
         rows = [np.linspace(0, len(m.global_positions()) - 1, n_strip).round().astype(int).tolist() for m in motions]
     elif len(frames) and np.ndim(frames[0]) == 0:
-        rows = [[int(f) for f in frames]] * n_rows  # type: ignore[union-attr]
+        rows = [[int(f) for f in frames]] * n_rows  # type: ignore[arg-type]
     else:
         rows = [[int(f) for f in r] for r in frames]  # type: ignore[union-attr]
     if len(rows) != n_rows or len(maps) != n_rows:
@@ -391,12 +391,13 @@ def plot_query_vs_hit(db: Any, hit: Any, query: Any, *, query_frames: tuple[int,
     clip_id, s, e = hit_excerpt(db, hit)
     if isinstance(query, str) or getattr(query, "clip_id", None):
         q_clip = query if isinstance(query, str) else query.clip_id
-        frames = query_frames
-        if frames is None:
-            from .player import _DESCRIPTION_FRAMES
+        from .player import _DESCRIPTION_FRAMES
 
-            found = _DESCRIPTION_FRAMES.search(str(getattr(query, "description", "")))
-            frames = (int(found.group(1)), int(found.group(2))) if found else (None, None)  # type: ignore[assignment]
+        frames: tuple[int | None, int | None] = (None, None)
+        if query_frames is not None:
+            frames = query_frames
+        elif found := _DESCRIPTION_FRAMES.search(str(getattr(query, "description", ""))):
+            frames = (int(found.group(1)), int(found.group(2)))
         q_full = db.motion(q_clip)
         qs, qe = excerpt_bounds(frames[0], frames[1], q_full.n_frames, what=f"query clip {q_clip!r}")
         q_motion, q_label = q_full.slice(qs, qe + 1), f"query {q_clip.split('/')[-1]} {qs}..{qe}"
