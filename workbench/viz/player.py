@@ -449,6 +449,7 @@ class Player(widgets.VBox):
             [len(p) for p in self.positions], [c.fps for c in clips]
         )
         self.labels = [c.label for c in clips]
+        self._clip_layout = [(c.parents, c.fps, c.up, c.unit_scale) for c in clips]  # set_clip_positions
 
         # All per-frame bone placements at once, vectorised over frames and bones.
         self._bone_mid: list[np.ndarray] = []
@@ -658,6 +659,67 @@ class Player(widgets.VBox):
     def _time_text(self, i: int) -> str:
         frames = " ".join(f"{f}" for f in self.frame_map[i].tolist())
         return f"{i / self.timeline_fps:6.2f} s   frame {frames}"
+
+    # -- editing a clip in place (key-frame editor; the player contract's two methods) --------
+    def set_clip_positions(self, c: int, positions: np.ndarray) -> None:
+        """Replace clip ``c``'s frames and redraw the current frame.
+
+        positions: ``(F, J, 3)`` in the clip's own units and up axis (what
+        ``Motion.global_positions()`` gives), the clip's joints (same parents); ``F`` may
+        differ from before (the timeline, slider and Play range follow). The side-by-side
+        offset, the drawn joints and bones and the camera stay as built.
+        """
+        parents, fps, up, scale = self._clip_layout[c]
+        pos = np.asarray(positions, dtype=np.float64)
+        if pos.ndim != 3 or pos.shape[1:] != (len(parents), 3) or len(pos) < 1:
+            raise MotionError(f"clip {c}: positions must have shape (frames, {len(parents)}, 3), got {pos.shape}")
+        self.positions[c] = (to_y_up(pos, up) * scale + self.offsets[c]).astype(np.float32)
+        _, mid, quat, length = bone_transforms(self.positions[c], parents, self.bone_children[c])
+        bone_scale = np.ones((*length.shape, 3), dtype=np.float32)
+        bone_scale[..., 1] = np.maximum(length, np.float32(1e-4 * self.figure_height))
+        self._bone_mid[c], self._bone_scale[c] = mid, bone_scale
+        self._bone_rot[c] = Rotation.from_quat(quat.reshape(-1, 4)).as_matrix().astype(np.float32).reshape(
+            *length.shape, 3, 3)
+        old_length = len(self.frame_map)
+        self.timeline_fps, self.frame_map = timeline(
+            [len(p) for p in self.positions], [layout[1] for layout in self._clip_layout])
+        last = len(self.frame_map) - 1
+        if len(self.frame_map) != old_length:
+            if self.slider.value > last:     # the frame shown no longer exists: show the last
+                self._shown[:] = -1
+                self.slider.value = last
+            self.play.max = self.slider.max = last
+        self._shown[c] = -1                  # force this clip's redraw
+        self._draw(int(self.slider.value))
+        self._place_highlight()
+
+    def highlight_joint(self, c: int, joint: int | None) -> None:
+        """Mark joint ``joint`` of clip ``c`` with a larger translucent sphere that follows
+        the frame; ``None`` clears the mark."""
+        halo = getattr(self, "_halo", None)
+        if halo is None:
+            radius = 2.2 * JOINT_RADIUS * self.figure_height
+            halo = self._halo = three.Mesh(
+                geometry=three.SphereGeometry(radius=radius, widthSegments=16, heightSegments=12),
+                material=three.MeshLambertMaterial(color="#f2b600", transparent=True, opacity=0.75),
+                visible=False,
+            )
+            self.scene.children = (*self.scene.children, halo)
+            self.slider.observe(lambda change: self._place_highlight(), names="value")
+        self._highlight = None if joint is None else (int(c), int(joint))
+        self._place_highlight()
+
+    def _place_highlight(self) -> None:
+        halo, mark = getattr(self, "_halo", None), getattr(self, "_highlight", None)
+        if halo is None:
+            return
+        if mark is None:
+            halo.visible = False
+            return
+        c, joint = mark
+        f = int(self.frame_map[min(int(self.slider.value), len(self.frame_map) - 1), c])
+        halo.position = tuple(float(x) for x in self.positions[c][f, joint])
+        halo.visible = True
 
     # -- scene helpers -----------------------------------------------------------------------
     def point_camera(self) -> None:
