@@ -45,6 +45,8 @@ _LAZY = {
     "ROLES": "core.roles",
     "load_manifest": "io.manifest",
     "play": "viz.player",
+    "editor": "viz.editor",
+    "KeyframeEditor": "viz.editor",
     "preview_body_map": "viz.rig",
     "features": None,
     "ops": None,
