@@ -135,6 +135,7 @@ class KeyframeEditor(widgets.VBox):
         self._hit_playing: str | None = None
         self.query: RetrievalQuery | None = None
         self.motion: Motion = sequence.to_motion()
+        self._positions = self.motion.global_positions()     # FK once per edit
         self.body_map: BodyMap = sequence.body_map or infer_body_map(self.motion)
         self.key = int(sequence.key_frames[0])
         self.joint = self._default_joint()
@@ -398,8 +399,9 @@ class KeyframeEditor(widgets.VBox):
 
     def _sequence_changed(self) -> None:
         self.motion = self.sequence.to_motion()
+        self._positions = self.motion.global_positions()
         # the 3D view first (what the eye waits for), then the live readout
-        self.player.set_clip_positions(0, self.motion.global_positions())
+        self.player.set_clip_positions(0, self._positions)
         self._refresh(motion_changed=True)
 
     # -- search -------------------------------------------------------------------------
@@ -530,7 +532,7 @@ class KeyframeEditor(widgets.VBox):
             "angles": [round(float(x), 4) for x in self.joint_angles()],
             "root": [round(float(x), 4) for x in self.sequence.root_position(self.key)],
             "n_frames": int(self.motion.n_frames), "frame": self.frame,
-            "motion_digest": round(float(np.abs(self.motion.global_positions()).sum()), 3),
+            "motion_digest": round(float(np.abs(self._positions).sum()), 3),
             "features": [int(v) for v in self.values[a]],
             "segments": 0 if self.query is None else len(self.query), "edits": self.edits,
             "undo_depth": len(self.history), "hits": None if self.hits is None else len(self.hits),
