@@ -69,7 +69,7 @@ cells = [
         "## The editor\n\n"
         "Move a slider: the figure, the feature readout and the query's segments follow. Play runs the "
         "interpolated motion; Search lists the hits; choose a row to play that hit beside the query."),
-    new_code_cell("punch.select_key(14)\npunch.select_joint('right shoulder')\npunch"),
+    new_code_cell("punch.select_key(14)\npunch.select_joint('right elbow')\npunch"),
 ]
 nb = new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}})
 path = Path(__file__).resolve().parents[1] / "02_keyframe_editor.ipynb"

@@ -34,8 +34,9 @@ For tests and benchmarks the editor exposes its kernel state as JSON in a hidden
 ``ipywidgets.Text`` (``editor.state``, DOM class ``wb-editor-state``): key, joint, angles,
 root, frames, a digest of the motion's positions (``motion_digest``), the current frame's
 feature values, the number of query segments, hits and edits, and the hit being played.
-Other widgets carry DOM classes too (``wb-editor-angle-0`` .. ``-2``, ``wb-editor-features``,
-``wb-editor-segments``, ``wb-editor-search``, ``wb-editor-hits``, ``wb-editor-hit-view``).
+The editor box has the DOM class ``wb-editor``, its parts ``wb-editor-angle-0`` .. ``-2``,
+``wb-editor-root-0`` .. ``-2``, ``wb-editor-features``, ``wb-editor-segments``,
+``wb-editor-search``, ``wb-editor-hits`` and ``wb-editor-hit-view``.
 """
 from __future__ import annotations
 
@@ -56,6 +57,7 @@ from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry
 from ..ops.keyframes import KeyframeSequence, example_queries
 from ..retrieval.index import counts_by_class
 from ..retrieval.query import RetrievalQuery, infer_body_map, query_from_values
+from . import player as player_module
 from .player import Player, play
 
 __all__ = ["KeyframeEditor", "editor", "role_label"]
@@ -207,7 +209,7 @@ class KeyframeEditor(widgets.VBox):
             s.add_class(f"wb-editor-root-{k}")
 
         self.player: Player = play(self.motion, up=self.body_map.up if self.body_map.up in ("y", "z") else "y",
-                                   labels=[self.sequence.name or "query"], width=width, height=height)
+                                   width=width, height=height)
         self.features_html = widgets.HTML(layout=widgets.Layout(width="330px"))
         self.features_html.add_class("wb-editor-features")
         self.segments_html = widgets.HTML(layout=widgets.Layout(width="330px"))
@@ -239,6 +241,7 @@ class KeyframeEditor(widgets.VBox):
             widgets.HBox([controls, self.player, live], layout=widgets.Layout(flex_flow="row wrap")),
             search, self.state,
         ])
+        self.add_class("wb-editor")
 
         self.key_select.observe(self._on_key, names="value")
         self.role_select.observe(self._on_role, names="value")
@@ -434,10 +437,8 @@ class KeyframeEditor(widgets.VBox):
             raise OutOfRangeError(f"play_hit({i}): no such hit (last search: "
                                  f"{0 if self.hits is None else len(self.hits)} hits)")
         hit = self.hits.iloc[int(i)]
-        try:
-            from .player import play_hit as player_play_hit   # the in-browser player's, when present
-        except ImportError:
-            player_play_hit = None
+        # the in-browser player's play_hit when the player has one (aligned at the hit's start)
+        player_play_hit = getattr(player_module, "play_hit", None)
         if player_play_hit is not None:
             viewer = player_play_hit(self.db, hit, query=self.motion)
         else:
