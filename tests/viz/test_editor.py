@@ -210,3 +210,32 @@ def test_editor_on_the_corpus_finds_the_shipped_punch(corpus_db):
     hits = ed.search()
     assert len(hits) > 0 and len(ed.hits_select.options) == len(hits)
     assert state(ed)["hits"] == len(hits)
+
+
+def test_slider_drag_in_a_running_event_loop_debounces_the_readout_not_the_view(ed):
+    import asyncio
+
+    from workbench.viz.editor import LIVE_DEBOUNCE_S
+
+    ed.select_key(45)
+    ed.select_joint("right elbow")
+    readout = ed.features_html.value
+
+    async def drag() -> tuple[str, str, bool]:
+        for step in (20.0, 40.0, 60.0):                   # three slider events, as a kernel gets them
+            ed.angle_sliders[2].value = ed.angle_sliders[2].value + step
+        view_now = np.allclose(ed.player.positions[0], ed._positions + ed.player.offsets[0], atol=1e-3)
+        during = ed.features_html.value
+        await asyncio.sleep(3 * LIVE_DEBOUNCE_S)
+        return during, ed.features_html.value, view_now
+
+    during, after, view_now = asyncio.run(drag())
+    assert view_now                                       # the figure follows every step
+    assert during == readout                              # the readout waits for the drag to rest
+    assert after != readout and f"{elbow_angle_deg(ed.motion, 45):.0f}°" in after
+    # readers never see a stale readout
+    async def read() -> float:
+        ed.angle_sliders[2].value = ed.angle_sliders[2].value - 30.0
+        return float(ed.feature_table(45).loc["F3", "quantity"])
+
+    assert asyncio.run(read()) == pytest.approx(elbow_angle_deg(ed.motion, 45), abs=0.5)

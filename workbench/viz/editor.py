@@ -40,6 +40,7 @@ The editor box has the DOM class ``wb-editor``, its parts ``wb-editor-angle-0`` 
 """
 from __future__ import annotations
 
+import asyncio
 import html
 import json
 from typing import Any
@@ -64,6 +65,10 @@ __all__ = ["KeyframeEditor", "editor", "role_label"]
 
 #: Units of feature quantities as shown in the readout.
 _UNIT_TEXT = {"deg": "°"}
+
+#: Seconds a slider must rest before the live readout of a slider edit is recomputed (the
+#: 3D view is redrawn at once); only while the kernel's event loop runs, i.e. in a notebook.
+LIVE_DEBOUNCE_S = 0.06
 
 #: Range of the orientation sliders, degrees.
 ANGLE_RANGE = (-180.0, 180.0)
@@ -136,6 +141,13 @@ class KeyframeEditor(widgets.VBox):
         self.hit_player: Any = None
         self._hit_playing: str | None = None
         self.query: RetrievalQuery | None = None
+        self._from_slider = False                # an edit from a slider: its readout may be debounced
+        self._pending: asyncio.TimerHandle | None = None
+        self._live_stale = True
+        self._drawn_frame: int | None = None
+        fs = registry.feature_set(feature_set)
+        self._descriptions = [registry.feature(n).description.split(":")[0] for n in fs.features]
+        self._rules: list[str] = []
         self.motion: Motion = sequence.to_motion()
         self._positions = self.motion.global_positions()     # FK once per edit
         self.body_map: BodyMap = sequence.body_map or infer_body_map(self.motion)
@@ -284,6 +296,7 @@ class KeyframeEditor(widgets.VBox):
     def feature_table(self, frame: int | None = None) -> pd.DataFrame:
         """The live readout as a table: one row per feature of the set at motion frame
         ``frame`` (default the current one): description, quantity, unit, rule, value."""
+        self._flush_live()
         a = self.analysis_frame(frame)
         th = self.quantities.thresholds
         rows = []
@@ -411,6 +424,7 @@ class KeyframeEditor(widgets.VBox):
     def search(self) -> pd.DataFrame:
         """Retrieve the edited motion's query on the database; fills the hit list and
         returns the hits table (``db.search``'s columns)."""
+        self._flush_live()
         if self.query is None:
             raise QueryError(f"search(): the edited motion has no stable {self.feature_set} segment to "
                                  "search for (every segment is a transition)")
@@ -458,8 +472,40 @@ class KeyframeEditor(widgets.VBox):
 
     # -- redrawing ------------------------------------------------------------------------
     def _refresh(self, motion_changed: bool) -> None:
+        """Recompute and redraw the live readout; edits made from the sliders while the
+        kernel's event loop runs are debounced (:data:`LIVE_DEBOUNCE_S`): a drag redraws the
+        figure at every step and the readout once it pauses."""
+        if not motion_changed:                       # first draw
+            self._live_stale = True
+            self._flush_live()
+            self._sync_controls()
+            self.player.highlight_joint(0, self.joint)
+            return
+        if self._from_slider and LIVE_DEBOUNCE_S > 0:
+            try:
+                loop = asyncio.get_running_loop()
+            except RuntimeError:
+                loop = None
+            if loop is not None:
+                if self._pending is not None:
+                    self._pending.cancel()
+                self._pending = loop.call_later(LIVE_DEBOUNCE_S, self._flush_live)
+                self._live_stale = True
+                return
+        self._live_stale = True
+        self._flush_live()
+
+    def _flush_live(self) -> None:
+        """Bring the live readout up to date with the motion (no-op when it is)."""
+        if self._pending is not None:
+            self._pending.cancel()
+            self._pending = None
+        if not self._live_stale:
+            return
+        self._live_stale = False
         pos = canonical_positions(self.motion, self.body_map, fps=self.analysis_fps)
         self.quantities = feature_quantities(pos, self.analysis_fps, self.feature_set, registry=self.registry)
+        self._quantity_array = self.quantities.values.to_numpy()
         self.values = self.registry.compute_features(pos, self.analysis_fps, self.feature_set)
         try:
             self.query = query_from_values(self.values, self.feature_set, self.fuzzy, analysis_fps=self.analysis_fps,
@@ -467,41 +513,55 @@ class KeyframeEditor(widgets.VBox):
                                            registry=self.registry)
         except WorkbenchError:
             self.query = None
-        if not motion_changed:
-            self._sync_controls()
-            self.player.highlight_joint(0, self.joint)
-        self._draw_segments()
-        self._draw_features()
+        self._segment_rows: list[tuple[int, int, str]] = []
+        if self.query is not None and self.query.segments is not None:
+            seg = self.query.segments
+            names = [c for c in seg.columns if c not in ("seg_no", "start_frame", "end_frame", "frames", "code")]
+            vectors = seg[names].to_numpy()
+            for no, a, b, v in zip(seg["seg_no"], seg["start_frame"], seg["end_frame"], vectors):
+                self._segment_rows.append((int(a), int(b), f"<td>{no}</td><td>{a}–{b}</td>"
+                                                           f"<td>({', '.join(str(int(x)) for x in v)})</td>"))
+            self._segment_header = (f"<div><b>query</b> ({self.feature_set}, fuzzy {self.query.fuzzy}): "
+                                    f"{len(seg)} segments</div><table class='wb-segment-table' style='font-size:12px'>"
+                                    f"<tr><th>seg</th><th>frames</th><th>({', '.join(names)})</th></tr>")
+        self._drawn_frame = None
+        self._draw_live()
+
+    def _draw_live(self) -> None:
+        """Features and segments at the current frame, and the state Text."""
+        if self._live_stale:
+            return                                   # drawn when the debounced refresh runs
+        a = self.analysis_frame()
+        if a != self._drawn_frame:
+            self._drawn_frame = a
+            self._draw_features(a)
+            self._draw_segments(a)
         self._write_state()
 
-    def _draw_features(self) -> None:
-        table = self.feature_table()
-        rows = "".join(
-            f"<tr><td><b>{html.escape(name)}</b></td><td>{html.escape(r.description)}</td>"
-            f"<td style='text-align:right'><b>{html.escape(r.shown)}</b></td><td>{html.escape(r.rule)}</td>"
-            f"<td style='text-align:center;background:{'#cfe8cf' if r.value == 1 else '#eeeeee'}'>{r.value}</td></tr>"
-            for name, r in table.iterrows())
+    def _draw_features(self, a: int) -> None:
+        th = self.quantities.thresholds
+        if not self._rules:                          # the thresholds do not change with the motion
+            self._rules = [_rule_text(th.iloc[j]) for j in range(len(th))]
+        rows = []
+        for j, name in enumerate(th.index):
+            unit, value = th["unit"].iloc[j], int(self.values[a, j])
+            rows.append(
+                f"<tr><td><b>{html.escape(name)}</b></td><td>{html.escape(self._descriptions[j])}</td>"
+                f"<td style='text-align:right'><b>{html.escape(_fmt_quantity(self._quantity_array[a, j], unit))}</b>"
+                f"</td><td>{html.escape(self._rules[j])}</td>"
+                f"<td style='text-align:center;background:{'#cfe8cf' if value == 1 else '#eeeeee'}'>{value}</td></tr>")
         self.features_html.value = (
             f"<div><b>{self.feature_set}</b> at frame {self.frame} "
             f"({self.frame / self.motion.fps:.2f} s)</div>"
-            f"<table class='wb-feature-table' style='font-size:12px'>{rows}</table>")
+            f"<table class='wb-feature-table' style='font-size:12px'>{''.join(rows)}</table>")
 
-    def _draw_segments(self) -> None:
-        if self.query is None or self.query.segments is None:
+    def _draw_segments(self, a: int) -> None:
+        if not self._segment_rows:
             self.segments_html.value = "<div><b>query</b>: nothing stable to search for</div>"
             return
-        seg = self.query.segments
-        names = [c for c in seg.columns if c not in ("seg_no", "start_frame", "end_frame", "frames", "code")]
-        current = self.analysis_frame()
-        rows = "".join(
-            f"<tr style='{'background:#fff2bf' if r['start_frame'] <= current <= r['end_frame'] else ''}'>"
-            f"<td>{r['seg_no']}</td><td>{r['start_frame']}–{r['end_frame']}</td>"
-            f"<td>({', '.join(str(int(r[n])) for n in names)})</td></tr>"
-            for _, r in seg.iterrows())  # a handful of query segments
-        self.segments_html.value = (
-            f"<div><b>query</b> ({self.feature_set}, fuzzy {self.query.fuzzy}): {len(seg)} segments</div>"
-            f"<table class='wb-segment-table' style='font-size:12px'><tr><th>seg</th><th>frames</th>"
-            f"<th>({', '.join(names)})</th></tr>{rows}</table>")
+        rows = "".join(f"<tr style='{'background:#fff2bf' if lo <= a <= hi else ''}'>{cells}</tr>"
+                       for lo, hi, cells in self._segment_rows)
+        self.segments_html.value = f"{self._segment_header}{rows}</table>"
 
     def _sync_controls(self) -> None:
         """Set every control from the state without firing edits."""
@@ -563,11 +623,18 @@ class KeyframeEditor(widgets.VBox):
 
     def _on_angle(self, change: dict) -> None:
         if not self._syncing:
-            self._guard(self.set_joint_angles, [s.value for s in self.angle_sliders])
+            self._slider_edit(self.set_joint_angles, [s.value for s in self.angle_sliders])
 
     def _on_root(self, change: dict) -> None:
         if not self._syncing:
-            self._guard(self.set_root_position, [s.value for s in self.root_sliders])
+            self._slider_edit(self.set_root_position, [s.value for s in self.root_sliders])
+
+    def _slider_edit(self, method: Any, values: list[float]) -> None:
+        self._from_slider = True
+        try:
+            self._guard(method, values)
+        finally:
+            self._from_slider = False
 
     def _on_length(self, change: dict) -> None:
         if not self._syncing:
@@ -578,9 +645,7 @@ class KeyframeEditor(widgets.VBox):
             self._guard(self.set_interpolation, change["new"])
 
     def _on_frame(self, change: dict) -> None:
-        self._draw_features()
-        self._draw_segments()
-        self._write_state()
+        self._draw_live()
 
     def _on_hit(self, change: dict) -> None:
         if not self._syncing and change["new"] is not None:
