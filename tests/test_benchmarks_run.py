@@ -42,8 +42,9 @@ def test_bench_editor_runs() -> None:
 @pytest.mark.browser
 def test_bench_editor_browser_figures_run() -> None:
     # JupyterLab + Chromium + a notebook run: about 1-2 min, so a browser test
-    if not Path("/usr/bin/chromium").exists():
-        pytest.skip("no /usr/bin/chromium")
+    from _mocap import require
+
+    require(None if Path("/usr/bin/chromium").exists() else "/usr/bin/chromium not found", "browser bench: ")
     figures = run_benchmark("bench_editor.py", "--runs", "3", "--moves", "3", "--play-seconds", "1")
     assert {"slider_redraw_median_ms", "slider_redraw_p95_ms", "play_fps", "keyframes_to_motion_ms"} <= set(figures)
     assert figures["slider_moves"] == 3
