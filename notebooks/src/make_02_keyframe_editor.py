@@ -63,6 +63,16 @@ cells = [
     new_code_cell(
         "walk_hits = walk.search()\nprint(len(walk_hits), 'walk hits')\n"
         "wb.counts_by_class(walk_hits)"),
+    new_markdown_cell(
+        "## The shipped example queries\n\n"
+        "`wb.example_queries()`: the thesis's punch (Fig. 21, five key poses) and walk (Fig. 22, four key poses), "
+        "authored by role on a standard skeleton; opened in the editor and searched the same way."),
+    new_code_cell(
+        "for name, feature_set in (('punch', 'arms'), ('walk', 'legs')):\n"
+        "    shipped = wb.editor(db, name, feature_set)\n"
+        "    hits = shipped.search()\n"
+        "    print(f'shipped {name}: {len(shipped.query)} segments, {len(hits)} hits')\n"
+        "    display(wb.counts_by_class(hits).head(6))"),
     new_markdown_cell("## A hit beside the query\n\nThe first walk hit, played beside the edited walk."),
     new_code_cell("walk.play_hit(0)"),
     new_markdown_cell(

@@ -20,7 +20,9 @@ def test_keyframe_editor_notebook_builds_searches_and_shows_the_editor() -> None
     walk_hits = int(out.split(" walk hits")[0].split()[-1])
     assert punch_hits > 0 and walk_hits > 0
     counts = [t for t in plain_texts(nb) if "action_class" in t and "clips" in t]
-    assert len(counts) == 2 and "walk" in counts[1]
+    assert len(counts) == 4 and "walk" in counts[1] and "walk" in counts[3]
+    for name in ("punch", "walk"):                       # the shipped Fig. 21 / 22 queries find hits
+        assert int(out.split(f"shipped {name}: ")[1].split(" hits")[0].split()[-1]) > 0
     # the hit player and the editor are widgets
     widgets = [o for kind in ("display_data", "execute_result") for o in outputs_of(nb, kind) if WIDGET in o.get("data", {})]
     assert len(widgets) >= 2
