@@ -35,5 +35,16 @@ def test_bench_assembly_runs(corpus_build) -> None:
 
 
 def test_bench_editor_runs() -> None:
-    figures = run_benchmark("bench_editor.py", "--runs", "3")
+    figures = run_benchmark("bench_editor.py", "--runs", "3", "--no-browser")
     assert {"keyframes_to_motion_ms", "keyframes_to_motion_spline_ms"} <= set(figures)
+
+
+@pytest.mark.browser
+def test_bench_editor_browser_figures_run() -> None:
+    # JupyterLab + Chromium + a notebook run: about 1-2 min, so a browser test
+    from _mocap import require
+
+    require(None if Path("/usr/bin/chromium").exists() else "/usr/bin/chromium not found", "browser bench: ")
+    figures = run_benchmark("bench_editor.py", "--runs", "3", "--moves", "3", "--play-seconds", "1")
+    assert {"slider_redraw_median_ms", "slider_redraw_p95_ms", "play_fps", "keyframes_to_motion_ms"} <= set(figures)
+    assert figures["slider_moves"] == 3

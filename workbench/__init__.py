@@ -47,6 +47,8 @@ _LAZY = {
     "load_manifest": "io.manifest",
     "play": "viz.player",
     "play_hit": "viz.player",
+    "editor": "viz.editor",
+    "KeyframeEditor": "viz.editor",
     "preview_body_map": "viz.rig",
     "features": None,
     "ops": None,
