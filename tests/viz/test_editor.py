@@ -34,6 +34,9 @@ class FakeDatabase:
     def motion(self, clip_id: str):
         return self.motions[clip_id]
 
+    def clip(self, clip_id: str) -> dict:
+        return {"frames": self.motions[clip_id].n_frames}
+
     def search(self, query, exclude_clip=None, max_hits=None):
         self.queries.append(query)
         return pd.DataFrame({"clip_id": [PUNCH, WALK], "action_class": ["punch", "walk"],
@@ -74,7 +77,7 @@ def test_joint_selector_by_role_and_by_rig_name(ed):
     ed.select_joint("right elbow")
     assert ed.joint_name == "LowerArm_R" and ed.joint_select.value == "LowerArm_R" and ed.role_select.value == "r_elbow"
     ed.select_joint("UpperLeg_L")
-    assert ed.role_select.value == "l_hip" and ed.player._highlight == (0, ed.motion.joint_names.index("UpperLeg_L"))
+    assert ed.role_select.value == "l_hip" and ed.player.highlighted == (0, ed.motion.joint_names.index("UpperLeg_L"))
     ed.role_select.value = "l_shoulder"                     # through the widget
     assert ed.joint_name == "UpperArm_L" and ed.joint_select.value == "UpperArm_L"
     ed.joint_select.value = "Hand_R"
@@ -95,7 +98,8 @@ def test_slider_move_changes_the_motion_the_view_and_the_readout(ed):
     angles = [s.value for s in ed.angle_sliders]
     np.testing.assert_allclose(ed.sequence.joint_euler(45, "LowerArm_R"), angles, atol=1e-6)
     # the 3D view shows the new motion's FK positions at the frame shown
-    np.testing.assert_allclose(ed.player.positions[0], ed.motion.global_positions() * 1.0
+    assert ed.player.ups[0] == "y"                          # Bandai is Y-up; shown in metres
+    np.testing.assert_allclose(ed.player.positions[0], ed.motion.global_positions() * ed.player.unit_scales[0]
                                + ed.player.offsets[0], atol=1e-3 * np.abs(ed.player.positions[0]).max())
     # the readout shows the elbow angle of the new motion (independent: FK positions)
     now = elbow_angle_deg(ed.motion, 45)
@@ -149,7 +153,7 @@ def test_a_drag_is_one_undo_step_and_undo_restores_the_sequence(ed):
     assert ed.undo() and ed.sequence is original
     assert not ed.undo()
     np.testing.assert_allclose([s.value for s in ed.angle_sliders], original.joint_euler(45, "LowerArm_R"))
-    np.testing.assert_allclose(ed.player.positions[0], original.to_motion().global_positions() + ed.player.offsets[0],
+    np.testing.assert_allclose(ed.player.positions[0], original.to_motion().global_positions() * ed.player.unit_scales[0] + ed.player.offsets[0],
                                atol=1e-3)
 
 
@@ -224,7 +228,7 @@ def test_slider_drag_in_a_running_event_loop_debounces_the_readout_not_the_view(
     async def drag() -> tuple[str, str, bool]:
         for step in (20.0, 40.0, 60.0):                   # three slider events, as a kernel gets them
             ed.angle_sliders[2].value = ed.angle_sliders[2].value + step
-        view_now = np.allclose(ed.player.positions[0], ed._positions + ed.player.offsets[0], atol=1e-3)
+        view_now = np.allclose(ed.player.positions[0], ed._positions * ed.player.unit_scales[0] + ed.player.offsets[0], atol=1e-3)
         during = ed.features_html.value
         await asyncio.sleep(3 * LIVE_DEBOUNCE_S)
         return during, ed.features_html.value, view_now

@@ -6,19 +6,24 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from browser.synthetic import FakeMotion, walking_figure
+from viz.test_player import bone_tips, joint_world
 
 from workbench.errors import MotionError
 from workbench.viz.player import play
 
 
 def sphere_centres(player, clip: int = 0) -> np.ndarray:
-    vertices = player.joint_mesh[clip].geometry.attributes["position"].array.astype(np.float64)
-    return vertices.reshape(len(player.drawn_joints[clip]), -1, 3).mean(axis=1)
+    """Where the clip's keyframe tracks put its drawn joints at the slider's frame."""
+    return joint_world(player, clip)
 
 
 def bone_ends(player, clip: int = 0) -> np.ndarray:
-    vertices = player.bone_mesh[clip].geometry.attributes["position"].array.astype(np.float64)
-    return vertices.reshape(len(player.bone_children[clip]), 2, -1, 3).mean(axis=2)
+    """``(B, 2, 3)`` parent end (the parent joint's sphere, where the tube hangs) and far end."""
+    children = player.bone_children[clip]
+    drawn = player.drawn_joints[clip].tolist()
+    joints = joint_world(player, clip)
+    parents = np.array([joints[drawn.index(j)] for j in p_parents(children)])
+    return np.stack([parents, bone_tips(player, clip)], axis=1)
 
 
 def test_set_clip_positions_redraws_the_current_frame_and_resizes_the_timeline():
@@ -69,16 +74,20 @@ def test_set_clip_positions_rejects_another_joint_count():
 def test_highlight_joint_follows_the_frame_and_clears():
     walk = walking_figure(30, 30.0)
     p = play(FakeMotion(walk))
+    marker = p._marker
+    def holder():
+        held = [o for o in p.joint_objects[0] if marker in o.children]
+        assert len(held) <= 1                     # one marker, reused
+        return held[0] if held else None
     p.highlight_joint(0, 10)                     # RightElbow
-    halo = p._halo
-    assert halo in p.scene.children and halo.visible
-    np.testing.assert_allclose(halo.position, walk[0, 10], atol=1e-6)
+    # the marker is a child of the joint's sphere, so it moves with the joint's track
+    assert holder() is p.joint_objects[0][p.drawn_joints[0].tolist().index(10)]
     p.set_frame(12)
-    np.testing.assert_allclose(halo.position, walk[12, 10], atol=1e-6)
+    np.testing.assert_allclose(sphere_centres(p)[p.drawn_joints[0].tolist().index(10)], walk[12, 10], atol=1e-5)
     p.set_clip_positions(0, walk + 1.0)
-    np.testing.assert_allclose(halo.position, walk[12, 10] + 1.0, atol=1e-6)
+    assert p.highlighted == (0, 10) and holder().name == "c0j10"
+    np.testing.assert_allclose(sphere_centres(p)[p.drawn_joints[0].tolist().index(10)], walk[12, 10] + 1.0, atol=1e-5)
     p.highlight_joint(0, 3)
-    np.testing.assert_allclose(halo.position, walk[12, 3] + 1.0, atol=1e-6)
+    assert holder().name == "c0j3" and p.highlighted == (0, 3)
     p.highlight_joint(0, None)
-    assert not halo.visible
-    assert sum(1 for c in p.scene.children if c is halo) == 1   # one halo, reused
+    assert holder() is None and p.highlighted is None
