@@ -90,15 +90,32 @@ def test_donor_equal_to_base_reproduces_the_base(method: str, adjust: bool) -> N
     assert np.allclose(out.global_positions(), m.global_positions()[5:81], atol=1e-6)
 
 
-def test_adjusted_critical_joint_has_the_base_statistics_and_the_donor_shape() -> None:
+TAIT_BRYAN = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+
+
+def _adjusted_coordinates(space: str, *motions: Motion, joint: int = 2):
+    """The coordinates each adjustment space promises its statistics in, computed with numpy
+    and scipy alone: (result, base, donor) ``(F, 3)`` each."""
+    if space == "euler":          # the channel order's angles, as written
+        return tuple(np.unwrap(m.euler_angles(joint), period=360, axis=0) for m in motions)
+    out, base, donor = (Rotation.from_quat(m.rotations[:, joint]) for m in motions)
+    if space == "rotvec":
+        mb, md = base.mean(), donor.mean()
+        return ((mb.inv() * out).as_rotvec(), (mb.inv() * base).as_rotvec(), (md.inv() * donor).as_rotvec())
+    # euler_auto: the order whose middle angle stays farthest from +-90 over base and donor
+    margins = [90 - max(np.abs(r.as_euler(o, degrees=True)[:, 1]).max() for r in (base, donor)) for o in TAIT_BRYAN]
+    order = TAIT_BRYAN[int(np.argmax(margins))]
+    return tuple(np.unwrap(r.as_euler(order, degrees=True), period=360, axis=0) for r in (out, base, donor))
+
+
+@pytest.mark.parametrize("space", ["rotvec", "euler", "euler_auto"])
+def test_adjusted_critical_joint_has_the_base_statistics_and_the_donor_shape(space: str) -> None:
     base, donor = _motion(80, seed=4), _motion(80, seed=5, amplitude=70)
     knots = np.array([0, 20, 45, 79])
     c = correspond(knots, knots, 30.0, 30.0)                  # identity time map: aligned donor = donor
     arm = np.flatnonzero(subtree_mask(base.parents, [2]))
-    out = assemble_motions(base, donor, c, arm, np.array([2]), "bezier", adjust=True)
-    got = np.unwrap(out.euler_angles(2), period=360, axis=0)
-    q = np.unwrap(base.euler_angles(2), period=360, axis=0)
-    r = np.unwrap(donor.euler_angles(2), period=360, axis=0)
+    out = assemble_motions(base, donor, c, arm, np.array([2]), "bezier", adjust=True, adjust_space=space)
+    got, q, r = _adjusted_coordinates(space, out, base, donor)
     assert np.allclose(got.mean(axis=0), q.mean(axis=0), atol=1e-6)
     assert np.allclose(got.std(axis=0), q.std(axis=0), atol=1e-6)
     for k in range(3):
@@ -107,6 +124,55 @@ def test_adjusted_critical_joint_has_the_base_statistics_and_the_donor_shape() -
     assert np.allclose(out.euler_angles(3), np.unwrap(donor.euler_angles(3), period=360, axis=0), atol=1e-9)
     assert np.allclose(out.euler_angles(5), base.euler_angles(5), atol=1e-9)
     assert np.allclose(out.translations, base.translations)
+
+
+def test_assembly_defaults_to_the_rotation_vector_adjustment() -> None:
+    base, donor = _motion(60, seed=12), _motion(60, seed=13, amplitude=60)
+    c = correspond(np.array([0, 30, 59]), np.array([0, 30, 59]), 30.0, 30.0)
+    arm = np.flatnonzero(subtree_mask(base.parents, [2]))
+    default = assemble_motions(base, donor, c, arm, np.array([2]))
+    rotvec = assemble_motions(base, donor, c, arm, np.array([2]), adjust_space="rotvec")
+    assert np.array_equal(default.rotations, rotvec.rotations)
+
+
+def _shoulder_motion(seed: int, first: np.ndarray, middle: np.ndarray, third: np.ndarray) -> Motion:
+    m = _motion(len(first), seed=seed, amplitude=5)
+    e = m.euler_angles()
+    e[:, 2] = np.c_[first, middle, third]
+    return Motion.from_euler(m.skeleton, e, m.translations, m.fps)
+
+
+def test_gimbal_lock_in_the_channel_order_is_what_the_rotation_vector_space_avoids() -> None:
+    """The CMU boxing shoulders' situation in miniature: the donor's middle (X) angle passes
+    within 0.5 deg of 90 while first and third angle swing 180 deg in opposite senses (the
+    rotation hardly moves: at X = 90 only their sum counts). Scaling the two axes by the base's
+    different spreads (the thesis's "euler") turns that swing into a real rotation; the
+    default rotation-vector space moves no faster than the sources."""
+    t = np.linspace(0, 1, 90)
+    swing = 90 * np.tanh((t - 0.5) / 0.03)
+    donor = _shoulder_motion(2, swing, 89.5 - 400 * (t - 0.5) ** 2, -swing)
+    base = _shoulder_motion(1, 60 * np.sin(4 * t), 30 + 10 * np.sin(3 * t), 15 * np.sin(5 * t))
+    c = correspond(np.array([0, 45, 89]), np.array([0, 45, 89]), 30.0, 30.0)
+    sources = max(frame_steps_deg(m, np.array([2])).max() for m in (base, donor))
+    steps = {space: frame_steps_deg(assemble_motions(base, donor, c, np.array([2, 3, 4]), np.array([2]),
+                                                     adjust_space=space), np.array([2])).max()
+             for space in ("euler", "rotvec")}
+    assert steps["euler"] > 2 * sources
+    assert steps["rotvec"] <= sources
+
+
+def test_constant_donor_rotation_gives_the_base_mean_rotation() -> None:
+    base, donor = _motion(50, seed=14), _motion(50, seed=15)
+    e = donor.euler_angles()
+    e[:, 2] = [10.0, -20.0, 30.0]
+    donor = Motion.from_euler(donor.skeleton, e, donor.translations, donor.fps)
+    c = correspond(np.array([0, 25, 49]), np.array([0, 25, 49]), 30.0, 30.0)
+    with np.errstate(divide="raise", invalid="raise"):
+        out = assemble_motions(base, donor, c, np.array([2, 3, 4]), np.array([2]))
+    rb = Rotation.from_quat(base.rotations[:, 2])
+    mean = rb.mean()          # S = M_Q: the base's mean rotation vector about its mean rotation
+    expected = mean * Rotation.from_rotvec((mean.inv() * rb).as_rotvec().mean(axis=0))
+    assert _same_rotations(out.rotations[:, 2], np.broadcast_to(expected.as_quat(), (50, 4))) < 1e-6
 
 
 def test_constant_donor_axis_does_not_divide_by_zero() -> None:

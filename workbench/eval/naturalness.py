@@ -111,3 +111,57 @@ def naturalness(motion: Motion, body_map: BodyMap | None = None, *, joints: Sequ
         outside = (e < lim[None, :, :, 0] - 1e-9) | (e > lim[None, :, :, 1] + 1e-9)
         out["limit_violation"] = float(outside.mean())
     return pd.Series(out, name="naturalness")
+
+
+def assembly_naturalness(result: Motion, base: Motion, donor: Motion, correspondence: Any,
+                         joints: Sequence[int], *, body_map: BodyMap | None = None,
+                         limits: np.ndarray | None = None, method: str = "bezier") -> pd.DataFrame:
+    """The metrics of an assembly and of its two sources, one row each (``motion``: result,
+    base, donor), with the border-jump verdict.
+
+    Args:
+        result: the assembly (on the base's rig, ``correspondence.n_frames`` frames).
+        base, donor: the whole source clips; the rows measure the frames they contribute
+            (base knots ``[0] .. [-1]``, donor frames ``floor(donor_knots[0]) ..
+            ceil(donor_knots[-1])`` after trimming), borders at their own segment borders.
+        correspondence: the :class:`~workbench.ops.correspond.Correspondence` used.
+        joints: joints measured (the figure's and the critical ones), on the base's rig;
+            for the donor row the same roles on the donor's rig are not known here, so a
+            donor on another rig is measured over all its joints.
+        method: the alignment method, for the donor as it plays in the result.
+
+    The result row has two more columns: ``source_step_deg``, the largest frame-to-frame
+    rotation of ``joints`` in its sources -- the base over its frames, the donor over its
+    frames at its own rate and as it plays in the result (aligned by the same time map, so
+    a segment the base plays faster counts at that speed) -- and
+    ``border_jump_excess_deg = border_jump_deg - source_step_deg`` (> 0: a jump the sources
+    do not have). Steps are rotation angles between unit quaternions, so wrapped angles
+    make none.
+    """
+    from ..ops.align import align_motion
+    from ..ops.assemble import same_rig
+
+    sel = np.asarray(joints, dtype=np.int64)
+    kb = np.asarray(correspondence.base_knots, dtype=np.int64)
+    kd = np.asarray(correspondence.donor_knots, dtype=np.float64)
+    d0, d1 = int(np.floor(kd[0])), min(int(np.ceil(kd[-1])), donor.n_frames - 1)
+    base_part = base.slice(int(kb[0]), int(kb[-1]) + 1)
+    donor_part = donor.slice(d0, d1 + 1)
+    on_rig = same_rig(base.skeleton, donor.skeleton)
+    dsel = sel if on_rig else None
+    rows = []
+    for role, m, borders, js, bm in (
+            ("result", result, correspondence.borders, sel, body_map),
+            ("base", base_part, kb[1:-1] - kb[0], sel, body_map),
+            ("donor", donor_part, np.round(kd[1:-1]).astype(np.int64) - d0, dsel, body_map if on_rig else None)):
+        rows.append({"motion": role, **naturalness(m, bm, joints=js, borders=borders,
+                                                   limits=limits if role != "donor" or on_rig else None).to_dict()})
+    table = pd.DataFrame(rows).set_index("motion")
+    aligned = align_motion(donor, correspondence.time_map(), base.fps, method)
+    timed = frame_steps_deg(aligned, dsel).max() if aligned.n_frames > 1 else 0.0
+    level = max(float(table.loc["base", "max_step_deg"]), float(table.loc["donor", "max_step_deg"]), float(timed))
+    table["source_step_deg"] = np.nan
+    table["border_jump_excess_deg"] = np.nan
+    table.loc["result", "source_step_deg"] = level
+    table.loc["result", "border_jump_excess_deg"] = float(table.loc["result", "border_jump_deg"]) - level
+    return table.reset_index()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core import kinematics
 from ..errors import AssemblyError
 from .align import unwrap_degrees
 
@@ -72,3 +73,34 @@ def adjust_rotations(donor_quats: np.ndarray, base_quats: np.ndarray, eps: float
         s = adjust_statistics(vr, vb, eps, unwrap=False)
         out[:, k] = (mb * Rotation.from_rotvec(np.radians(s))).as_quat()
     return out
+
+
+#: The six Tait-Bryan orders (three distinct axes) an ``"euler_auto"`` adjustment chooses from.
+TAIT_BRYAN_ORDERS: tuple[str, ...] = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+
+
+def gimbal_margin_deg(quats: np.ndarray, order: str) -> float:
+    """How far the middle angle of ``order`` stays from +-90 deg over rotations ``(..., 4)``:
+    ``90 - max |middle angle|`` in degrees (0 = gimbal lock somewhere)."""
+    middle = kinematics.quaternions_to_euler(quats, order)[..., 1]
+    return float(90.0 - np.max(np.abs(middle)))
+
+
+def far_from_gimbal_order(*quats: np.ndarray, prefer: str | None = None) -> str:
+    """The Tait-Bryan order whose middle angle stays farthest from +-90 deg over all of
+    ``quats`` (each ``(..., 4)``). Ties (within 1e-9 deg) go to ``prefer`` (the joint's own
+    channel order), then to the order listed first in :data:`TAIT_BRYAN_ORDERS`."""
+    orders = ([prefer] if prefer in TAIT_BRYAN_ORDERS else []) + [o for o in TAIT_BRYAN_ORDERS if o != prefer]
+    margins = [min(gimbal_margin_deg(q, o) for q in quats) for o in orders]
+    return orders[int(np.argmax(np.asarray(margins) > max(margins) - 1e-9))]
+
+
+def adjust_euler_order(donor_quats: np.ndarray, base_quats: np.ndarray, order: str,
+                       eps: float = SIGMA_EPS_DEG) -> np.ndarray:
+    """The thesis's per-axis adjustment on the Euler angles of ``order`` (any Tait-Bryan
+    order, not necessarily the joint's channel order). ``donor_quats (F, 4)``, ``base_quats
+    (F', 4)``; returns the adjusted rotations ``(F, 4)``. Both are decomposed in ``order``,
+    unwrapped, adjusted by :func:`adjust_statistics` and composed back."""
+    r = kinematics.quaternions_to_euler(donor_quats, order)
+    q = kinematics.quaternions_to_euler(base_quats, order)
+    return kinematics.euler_to_quaternions(adjust_statistics(r, q, eps), order)

@@ -19,7 +19,7 @@ from ..core.body import BodyMap
 from ..core.motion import Motion
 from ..core.skeleton import Skeleton
 from ..errors import AssemblyError
-from .adjust import adjust_rotations, adjust_statistics
+from .adjust import adjust_euler_order, adjust_rotations, adjust_statistics, far_from_gimbal_order
 from .align import METHODS, align_angles, align_quaternions, unwrap_degrees
 from .correspond import Correspondence
 
@@ -80,6 +80,48 @@ def critical_joints(skeleton: Skeleton, body_map: BodyMap, figure: str | Sequenc
     return np.unique([_role_or_joint(skeleton, body_map, n) for n in names])
 
 
+ADJUST_SPACES = ("euler", "euler_auto", "rotvec")
+
+
+def adjust_critical(donor_angles: np.ndarray, base_angles: np.ndarray, orders: Sequence[str],
+                    joints: np.ndarray, adjust_space: str = "euler") -> np.ndarray:
+    """The statistical adjustment of critical joints, in one of :data:`ADJUST_SPACES`.
+
+    Args:
+        donor_angles: the aligned donor's unwrapped Euler angles ``(F, K, 3)`` degrees, each
+            joint in its own channel order ``orders[joints[k]]`` (``R``).
+        base_angles: the base's ``(F, K, 3)`` over the same frames (``Q``).
+        orders: the rig's rotation orders; ``joints``: the ``K`` joints' indices.
+        adjust_space: ``"euler"`` -- the thesis: per axis of the joint's channel order;
+            ``"euler_auto"`` -- per axis of the Tait-Bryan order whose middle angle stays
+            farthest from +-90 deg over base and donor
+            (:func:`~workbench.ops.adjust.far_from_gimbal_order`; the channel order on a
+            tie), so first and third angles near gimbal lock are not scaled apart;
+            ``"rotvec"`` -- per rotation-vector component about each motion's mean
+            rotation (:func:`~workbench.ops.adjust.adjust_rotations`).
+
+    Returns:
+        ``(F, K, 3)`` adjusted angles in the channel orders, unwrapped and continuing from
+        the base's first frame (whole turns), so the curve has no wrap.
+    """
+    if adjust_space not in ADJUST_SPACES:
+        raise AssemblyError(f"adjust_space must be one of {ADJUST_SPACES}, got {adjust_space!r}")
+    if adjust_space == "euler":
+        return adjust_statistics(donor_angles, base_angles, unwrap=False)
+    out = np.empty_like(donor_angles)
+    for n, j in enumerate(joints):         # one order (and one mean rotation) per joint
+        order = orders[j]
+        dq = kinematics.euler_to_quaternions(donor_angles[:, n], order)
+        bq = kinematics.euler_to_quaternions(base_angles[:, n], order)
+        if adjust_space == "rotvec":
+            adj = adjust_rotations(dq[:, None], bq[:, None])[:, 0]
+        else:
+            adj = adjust_euler_order(dq, bq, far_from_gimbal_order(bq, dq, prefer=order))
+        e = unwrap_degrees(kinematics.quaternions_to_euler(adj, order))
+        out[:, n] = e + 360.0 * np.round((base_angles[0, n] - e[0]) / 360.0)
+    return out
+
+
 def same_rig(a: Skeleton, b: Skeleton) -> bool:
     """Whether two skeletons share joint names and hierarchy (rotations transfer as they are)."""
     return a is b or (a.joint_names == b.joint_names and np.array_equal(a.parents, b.parents)
@@ -117,7 +159,7 @@ def assemble_motions(
     method: str = "bezier",
     adjust: bool = True,
     smooth_sigma: float = 0.0,
-    adjust_space: str = "euler",
+    adjust_space: str = "rotvec",
 ) -> Motion:
     """The base's frames ``correspondence.base_knots[0] .. [-1]`` with ``joints`` from the
     donor aligned to the base's segment timing.
@@ -133,9 +175,16 @@ def assemble_motions(
         method: ``"bezier"`` (Euler angles) or ``"slerp"`` (quaternions), see
             :mod:`workbench.ops.align`.
         smooth_sigma: optional Gaussian pass (frames) over the aligned angles.
-        adjust_space: ``"euler"`` (the thesis: per Euler axis, unwrapped) or ``"rotvec"``
-            (per rotation-vector component about each motion's mean rotation, see
-            :func:`workbench.ops.adjust.adjust_rotations`).
+        adjust_space: where the formula is applied, see :func:`adjust_critical`:
+            ``"rotvec"`` (default: rotation-vector components about each motion's mean
+            rotation -- no gimbal lock, no wrap), ``"euler"`` (the thesis: per axis of the
+            joint's channel order, unwrapped) or ``"euler_auto"`` (per axis of the order
+            farthest from gimbal lock). The default is ``"rotvec"`` because on the CMU
+            boxing takes the shoulders' channel order (ZYX) comes within 2 deg of gimbal
+            lock, where the thesis's per-axis scaling pulls first and third angle apart
+            and makes border steps up to 45 deg above the sources' (5 of 20 punch
+            assemblies); ``"euler_auto"`` removes most of that, but its first axis can
+            still be scaled 4x (a base spread far wider than the donor's).
 
     Returns:
         a Motion of ``correspondence.n_frames`` frames at the base's rate on the base's
@@ -168,19 +217,7 @@ def assemble_motions(
     euler[:, joints] = aligned[:, in_take]
     if adjust and len(critical):
         k = np.searchsorted(take, critical)
-        if adjust_space == "euler":
-            euler[:, critical] = adjust_statistics(aligned[:, k], bp.angles[b0:b1 + 1, critical], unwrap=False)
-        elif adjust_space == "rotvec":
-            orders = bp.motion.skeleton.rotation_orders
-            donor_q = np.stack([kinematics.euler_to_quaternions(aligned[:, kk], orders[j])
-                                for kk, j in zip(k, critical)], axis=1)
-            adj = adjust_rotations(donor_q, bp.motion.rotations[b0:b1 + 1, critical])
-            for n, j in enumerate(critical):
-                e = kinematics.quaternions_to_euler(adj[:, n], orders[j])
-                # continue from the base's angles (whole turns), so the curve has no wrap
-                e = unwrap_degrees(e)
-                euler[:, j] = e + 360.0 * np.round((bp.angles[b0, j] - e[0]) / 360.0)
-        else:
-            raise AssemblyError(f"adjust_space must be 'euler' or 'rotvec', got {adjust_space!r}")
+        euler[:, critical] = adjust_critical(aligned[:, k], bp.angles[b0:b1 + 1, critical],
+                                             bp.motion.skeleton.rotation_orders, critical, adjust_space)
     return Motion.from_euler(bp.motion.skeleton, euler, bp.motion.translations[b0:b1 + 1].copy(),
                              bp.motion.fps, bp.motion.source)

@@ -77,13 +77,13 @@ class AssemblyBatch:
     """Assemblies of ordered pairs (base, donor) of one hits table, computed on demand.
 
     ``table``: one row per assembly -- assembly_id, base, donor (row positions in
-    ``hits``), base_clip, donor_clip, figure, method, adjust. ``batch[i]`` is assembly
+    ``hits``), base_clip, donor_clip, figure, method, adjust, adjust_space. ``batch[i]`` is assembly
     ``i``'s Motion; each clip's motion and unwrapped angles are read once per batch.
 
     Args:
         db: the database the hits come from.
         hits: a hits table of one query (``db.search(q)``).
-        figure, critical_joint, method, adjust, smooth_sigma: see :func:`assemble`.
+        figure, critical_joint, method, adjust, smooth_sigma, adjust_space: see :func:`assemble`.
         pairs: ``None`` for all ``n (n - 1)`` ordered pairs, or a number of pairs drawn
             without replacement with ``seed``.
         same_rig_only: keep only pairs whose two clips share a skeleton (cross-rig pairs are
@@ -95,7 +95,7 @@ class AssemblyBatch:
     def __init__(self, db: Any, hits: pd.DataFrame, figure: str | Sequence[str] = "arms",
                  critical_joint: str | Sequence[str] | None = None, method: str = "bezier", adjust: bool = True,
                  *, pairs: int | None = None, seed: int = 0, same_rig_only: bool = False, query: Any = None,
-                 smooth_sigma: float = 0.0, trim: bool = True, adjust_space: str = "euler"):
+                 smooth_sigma: float = 0.0, trim: bool = True, adjust_space: str = "rotvec"):
         self.adjust_space = adjust_space
         self.db, self.hits = db, hits.reset_index(drop=True)
         self.figure, self.critical_joint, self.method, self.adjust = figure, critical_joint, method, adjust
@@ -120,7 +120,7 @@ class AssemblyBatch:
         self.table = pd.DataFrame({"assembly_id": np.arange(b.size), "base": b, "donor": d,
                                    "base_clip": clip[b], "donor_clip": clip[d],
                                    "figure": [figure if isinstance(figure, str) else "+".join(figure)] * b.size,
-                                   "method": method, "adjust": adjust})
+                                   "method": method, "adjust": adjust, "adjust_space": adjust_space})
 
     def __len__(self) -> int:
         return len(self.table)
@@ -172,7 +172,7 @@ class AssemblyBatch:
 def assemble(db: Any, base: HitLike | Motion, donor: HitLike, figure: str | Sequence[str] = "arms",
              critical_joint: str | Sequence[str] | None = None, method: str = "bezier", adjust: bool = True,
              *, base_knots: Sequence[int] | None = None, query: Any = None, trim: bool = True,
-             smooth_sigma: float = 0.0) -> Motion:
+             smooth_sigma: float = 0.0, adjust_space: str = "rotvec") -> Motion:
     """A new motion: ``base`` with the partial ``figure`` of ``donor``, aligned segment by
     segment to the base's timing and with the critical joint statistically adjusted.
 
@@ -191,6 +191,8 @@ def assemble(db: Any, base: HitLike | Motion, donor: HitLike, figure: str | Sequ
         query: the hits' RetrievalQuery, when not the default fuzzy query of the figure's set.
         trim: trim the donor's first/last segment to the base's duration.
         smooth_sigma: an extra Gaussian pass over the aligned angles (frames; 0 = none).
+        adjust_space: ``"rotvec"`` (default), ``"euler"`` (thesis) or ``"euler_auto"``,
+            see :func:`workbench.ops.assemble.adjust_critical`.
 
     Returns:
         a Motion on the base's rig over the base hit's frames (at its frame rate).
@@ -210,4 +212,5 @@ def assemble(db: Any, base: HitLike | Motion, donor: HitLike, figure: str | Sequ
     skel = bp.motion.skeleton
     corr = correspond(bk, lookup.knots(donor), bp.motion.fps, dp.motion.fps, trim)
     return assemble_motions(bp, dp, corr, figure_joints(skel, bm, figure),
-                            critical_joints(skel, bm, figure, critical_joint), method, adjust, smooth_sigma)
+                            critical_joints(skel, bm, figure, critical_joint), method, adjust, smooth_sigma,
+                            adjust_space)
