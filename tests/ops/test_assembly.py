@@ -202,17 +202,19 @@ def test_wrap_around_180_creates_no_spike() -> None:
     assert np.all(np.isfinite(out.euler_angles()))
 
 
-def test_other_rig_is_refused_with_a_clear_message() -> None:
+def test_an_unmappable_other_rig_is_refused_with_a_clear_message() -> None:
+    """Across rigs the figure goes through the canonical roles: a rig whose roles cannot be
+    found is refused, naming the missing roles and the call that fixes it."""
     m = _motion(30, seed=8)
     sk = m.skeleton
     other = Skeleton(tuple(n + "_x" for n in sk.joint_names), sk.parents, sk.offsets, sk.channels)
     donor = Motion.from_euler(other, m.euler_angles(), m.translations, m.fps)
-    from workbench.errors import AssemblyError, WorkbenchError
+    from workbench.errors import AssemblyError, BodyMapError, WorkbenchError
 
-    with pytest.raises(AssemblyError, match="different rigs"):
+    with pytest.raises(BodyMapError, match="missing roles root, l_shoulder"):
         assemble_motions(m, donor, correspond(np.array([0, 29]), np.array([0, 29]), 30.0, 30.0),
                          np.array([2]), np.array([2]))
-    assert issubclass(AssemblyError, WorkbenchError)
+    assert issubclass(AssemblyError, WorkbenchError) and issubclass(BodyMapError, WorkbenchError)
 
 
 def test_rotation_oracle_agrees_with_scipy() -> None:

@@ -123,6 +123,63 @@ def test_wb_assemble_from_hits_rows_and_bvh_round_trip(corpus_db, tmp_path) -> N
     assert np.max(np.abs(back.global_positions() - out.global_positions())) < 1e-4
     series = wb.naturalness(out)
     assert {"foot_skate_m_s", "penetration_m", "jerk_m_s3", "border_jump_deg", "limit_violation"} <= set(series.index)
-    with pytest.raises(wb.WorkbenchError, match="different rigs"):
-        other = hits[hits["source"] == "cmu_bfa_m21"].iloc[0]
-        wb.assemble(corpus_db, base, other, figure="legs")
+
+
+ARM_BONES = [("l_shoulder", "l_elbow"), ("l_elbow", "l_wrist"), ("r_shoulder", "r_elbow"), ("r_elbow", "r_wrist")]
+
+
+def _heading_free_directions(positions: np.ndarray, bm, names, bones) -> np.ndarray:
+    """Unit bone directions ``(F, B, 3)`` (Y-up), turned so the body faces +Z: numpy on the
+    role joints' positions (the body map only says which joint plays which role)."""
+    from workbench.core.roles import ROLES
+
+    idx = dict(zip(ROLES, bm.joint_indices(names)))
+    p = bm.to_y_up_metres(positions)
+    left = p[:, idx["l_hip"]] - p[:, idx["r_hip"]] + p[:, idx["l_shoulder"]] - p[:, idx["r_shoulder"]]
+    yaw = np.arctan2(-left[:, 2], left[:, 0])
+    c, s = np.cos(-yaw), np.sin(-yaw)
+    out = []
+    for a, b in bones:
+        d = p[:, idx[b]] - p[:, idx[a]]
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        out.append(np.c_[c * d[:, 0] + s * d[:, 2], d[:, 1], -s * d[:, 0] + c * d[:, 2]])
+    return np.stack(out, axis=1)
+
+
+def test_cmu_boxing_arms_onto_a_bandai_walk(corpus_db) -> None:
+    """Across rigs end to end: the arms of a CMU boxing take (a hit of the walk query) on a
+    Bandai walk. At the base's segment borders the time map lands on the donor's own (whole)
+    knot frames, so there the spliced arm's heading-free bone directions must be the
+    donor's recorded ones; 1e-6 (unit vectors) allows for the float64 round trips through
+    Euler angles in degrees, the transfer itself is exact. With the adjustment the
+    shoulders move to the base's statistics; the elbow bend stays the donor's."""
+    from workbench.ops.batch import SegmentLookup
+    from workbench.ops.correspond import correspond
+
+    q = corpus_db.query_from_clip(WALK, "legs", *WALK_FRAMES)
+    hits = corpus_db.search(q, exclude_clip=True)
+    base = hits[hits["source"] == "bandai_ds1"].iloc[0]
+    donor = hits[hits["source"] == "cmu_bfa_m21"].iloc[0]
+    bm_, dm_ = (corpus_db.motion(str(h["clip_id"])) for h in (base, donor))
+    assert bm_.joint_names != dm_.joint_names
+    lookup = SegmentLookup(corpus_db, "legs")
+    corr = correspond(lookup.knots(base), lookup.knots(donor), bm_.fps, dm_.fps)
+    inner = corr.borders
+    donor_frames = corr.donor_knots[1:-1]
+    assert np.array_equal(donor_frames, np.round(donor_frames))
+    bmap, dmap = infer_body_map(bm_), infer_body_map(dm_)
+    want = _heading_free_directions(dm_.global_positions()[donor_frames.astype(int)], dmap, dm_.joint_names,
+                                    ARM_BONES)
+    direct = wb.assemble(corpus_db, base, donor, figure="arms", query=q, adjust=False)
+    assert direct.joint_names == bm_.joint_names and direct.n_frames == corr.n_frames
+    got = _heading_free_directions(direct.global_positions()[inner], bmap, direct.joint_names, ARM_BONES)
+    assert np.max(np.linalg.norm(got - want, axis=-1)) < 1e-6
+    adjusted = wb.assemble(corpus_db, base, donor, figure="arms", query=q)
+    got = _heading_free_directions(adjusted.global_positions()[inner], bmap, adjusted.joint_names, ARM_BONES)
+    bend = lambda d: np.sum(d[:, 0] * d[:, 1], axis=-1)          # noqa: E731  upper arm . forearm
+    assert np.allclose(bend(got[:, :2]), bend(want[:, :2]), atol=1e-6)
+    assert np.allclose(bend(got[:, 2:]), bend(want[:, 2:]), atol=1e-6)
+    table = assembly_naturalness(adjusted, bm_, dm_, corr, np.arange(bm_.n_joints), body_map=bmap)
+    print("\nCMU boxing arms on a Bandai walk\n" + table.set_index("motion").round(4).to_string())
+    assert np.all(np.isfinite(table.set_index("motion").loc["result", ["foot_skate_m_s", "jerk_m_s3",
+                                                                       "border_jump_deg"]].to_numpy(float)))

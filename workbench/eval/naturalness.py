@@ -55,8 +55,9 @@ def joint_ranges(motions: Iterable[Motion]) -> np.ndarray:
     return np.stack([np.min(lows, axis=0), np.max(highs, axis=0)], axis=-1)
 
 
-def naturalness(motion: Motion, body_map: BodyMap | None = None, *, joints: Sequence[int] | None = None,
-                borders: Sequence[int] | None = None, limits: np.ndarray | None = None,
+def naturalness(motion: Motion, body_map: BodyMap | None = None, *,
+                joints: Sequence[int] | np.ndarray | None = None,
+                borders: Sequence[int] | np.ndarray | None = None, limits: np.ndarray | None = None,
                 ground: float | None = None, contact_m: float = CONTACT_M) -> pd.Series:
     """The naturalness metrics of the module doc as a Series.
 

@@ -122,6 +122,28 @@ def adjust_critical(donor_angles: np.ndarray, base_angles: np.ndarray, orders: S
     return out
 
 
+def _assemble_across_rigs(base: Motion, donor: Motion, correspondence: Correspondence, joints: np.ndarray,
+                          critical: np.ndarray, method: str, adjust: bool, smooth_sigma: float, adjust_space: str,
+                          base_map: BodyMap | None, donor_map: BodyMap | None) -> Motion:
+    """:func:`assemble_motions` for a donor on another rig: align on the donor's rig, transfer
+    the role bone directions onto the base's, then splice and adjust on one rig."""
+    from ..retrieval.query import infer_body_map
+    from .align import align_motion
+    from .correspond import correspond
+    from .transfer import transfer_figure
+
+    base_map = base_map or infer_body_map(base)
+    donor_map = donor_map or infer_body_map(donor)
+    b0, b1 = int(correspondence.base_knots[0]), int(correspondence.base_knots[-1])
+    part = base.slice(b0, b1 + 1)
+    aligned = align_motion(donor, correspondence.time_map(), base.fps, method)
+    taken = np.union1d(joints, critical) if adjust else np.asarray(joints, dtype=np.int64)
+    moved = transfer_figure(part, aligned, base_map, donor_map, taken)
+    same_frames = correspond(np.array([0, part.n_frames - 1]), np.array([0, part.n_frames - 1]),
+                             base.fps, base.fps, trim=False)
+    return assemble_motions(part, moved, same_frames, joints, critical, method, adjust, smooth_sigma, adjust_space)
+
+
 def same_rig(a: Skeleton, b: Skeleton) -> bool:
     """Whether two skeletons share joint names and hierarchy (rotations transfer as they are)."""
     return a is b or (a.joint_names == b.joint_names and np.array_equal(a.parents, b.parents)
@@ -160,6 +182,9 @@ def assemble_motions(
     adjust: bool = True,
     smooth_sigma: float = 0.0,
     adjust_space: str = "rotvec",
+    *,
+    base_map: BodyMap | None = None,
+    donor_map: BodyMap | None = None,
 ) -> Motion:
     """The base's frames ``correspondence.base_knots[0] .. [-1]`` with ``joints`` from the
     donor aligned to the base's segment timing.
@@ -190,22 +215,28 @@ def assemble_motions(
         a Motion of ``correspondence.n_frames`` frames at the base's rate on the base's
         skeleton; root translation and bone lengths are the base's.
 
+        base_map, donor_map: the rigs' body maps, needed only when the donor is on another
+            rig (default: :func:`workbench.retrieval.query.infer_body_map`).
+
+    A donor on another rig (joint names, hierarchy or rotation orders differ) is first
+    aligned on its own rig, then its role bone directions are transferred onto the base's
+    rig (:func:`workbench.ops.transfer.transfer_figure`, for the figure's and the critical
+    joints); splice and adjustment then run as within one rig.
+
     Raises:
-        AssemblyError: the donor is on another rig (joint names, hierarchy or rotation
-            orders differ); cross-rig transfer is not implemented yet.
+        AssemblyError: base frames outside the base; across rigs, a role the figure needs
+            is missing on either rig (naming it).
     """
     if method not in METHODS:
         raise AssemblyError(f"method must be one of {METHODS}, got {method!r}")
     bp = base if isinstance(base, AssemblyParts) else AssemblyParts.of(base)
     dp = donor if isinstance(donor, AssemblyParts) else AssemblyParts.of(donor)
-    if not same_rig(bp.motion.skeleton, dp.motion.skeleton):
-        raise AssemblyError(
-            f"donor ({dp.motion.source}) and base ({bp.motion.source}) are on different rigs (joint names, "
-            "hierarchy or rotation orders differ); cross-rig transfer of bone directions is not implemented yet: "
-            "pick a donor of the base's source")
     b0, b1 = int(correspondence.base_knots[0]), int(correspondence.base_knots[-1])
     if not 0 <= b0 <= b1 < bp.motion.n_frames:
         raise AssemblyError(f"base frames {b0}..{b1} outside the base's 0..{bp.motion.n_frames - 1}")
+    if not same_rig(bp.motion.skeleton, dp.motion.skeleton):
+        return _assemble_across_rigs(bp.motion, dp.motion, correspondence, joints, critical, method, adjust,
+                                     smooth_sigma, adjust_space, base_map, donor_map)
     pos = correspondence.time_map()
     take = np.union1d(joints, critical) if adjust else np.asarray(joints, dtype=np.int64)
     if method == "bezier":

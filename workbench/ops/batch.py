@@ -86,8 +86,8 @@ class AssemblyBatch:
         figure, critical_joint, method, adjust, smooth_sigma, adjust_space: see :func:`assemble`.
         pairs: ``None`` for all ``n (n - 1)`` ordered pairs, or a number of pairs drawn
             without replacement with ``seed``.
-        same_rig_only: keep only pairs whose two clips share a skeleton (cross-rig pairs are
-            refused by :func:`~workbench.ops.assemble.assemble_motions`).
+        same_rig_only: keep only pairs whose two clips share a skeleton (cross-rig pairs go
+            through the role bone transfer of :mod:`workbench.ops.transfer`, slower).
         query: the RetrievalQuery of the hits (its features and fuzzy rule), if not the
             default fuzzy one of the figure's feature set.
     """
