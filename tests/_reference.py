@@ -144,3 +144,74 @@ def sample_frames(n_frames: int, inner: int = 8) -> list[int]:
     picks = {0, n_frames - 1}
     picks.update(int(round(x)) for x in np.linspace(0, n_frames - 1, inner + 2)[1:-1])
     return sorted(picks)
+
+
+# ----------------------------------------------------------------------------------------
+# quaternions, written out (w, x, y, z tuples inside; scalar-last (x, y, z, w) at the edges)
+# ----------------------------------------------------------------------------------------
+def _qmul(a, b):
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def _qconj(a):
+    return (a[0], -a[1], -a[2], -a[3])
+
+
+def _qlog(a):
+    """Pure quaternion log of a unit quaternion: (0, axis * half angle)."""
+    w = max(-1.0, min(1.0, a[0]))
+    v = math.sqrt(a[1] ** 2 + a[2] ** 2 + a[3] ** 2)
+    if v < 1e-15:
+        return (0.0, 0.0, 0.0, 0.0)
+    k = math.atan2(v, w) / v
+    return (0.0, a[1] * k, a[2] * k, a[3] * k)
+
+
+def _qexp(a):
+    v = math.sqrt(a[1] ** 2 + a[2] ** 2 + a[3] ** 2)
+    if v < 1e-15:
+        return (1.0, 0.0, 0.0, 0.0)
+    k = math.sin(v) / v
+    return (math.cos(v), a[1] * k, a[2] * k, a[3] * k)
+
+
+def _qpow(a, t):
+    lg = _qlog(a)
+    return _qexp(tuple(t * c for c in lg))
+
+
+def _slerp(a, b, t):
+    """a (a^-1 b)^t, on the quaternions as given (no hemisphere flip)."""
+    return _qmul(a, _qpow(_qmul(_qconj(a), b), t))
+
+
+def squad(knots_xyzw, at) -> np.ndarray:
+    """Shoemake's squad (SIGGRAPH 1985 course notes / 1987) through unit quaternion knots
+    ``(F, 4)`` (x, y, z, w) at fractional positions ``at`` -> ``(K, 4)`` (x, y, z, w).
+
+    Knots are first made sign-consistent (q_{i+1} -> -q_{i+1} when the dot product is
+    negative); intermediate points s_i = q_i exp(-(log(q_i^-1 q_{i+1}) + log(q_i^-1 q_{i-1})) / 4),
+    the end knots repeated; squad = slerp(slerp(q_i, q_{i+1}, h), slerp(s_i, s_{i+1}, h), 2h(1-h)).
+    """
+    q = [(float(k[3]), float(k[0]), float(k[1]), float(k[2])) for k in knots_xyzw]
+    for i in range(1, len(q)):
+        if sum(x * y for x, y in zip(q[i - 1], q[i])) < 0:
+            q[i] = tuple(-c for c in q[i])
+    n = len(q)
+    s = []
+    for i in range(n):
+        prev, nxt = q[max(i - 1, 0)], q[min(i + 1, n - 1)]
+        inv = _qconj(q[i])
+        a, b = _qlog(_qmul(inv, nxt)), _qlog(_qmul(inv, prev))
+        s.append(_qmul(q[i], _qexp(tuple(-(x + y) / 4.0 for x, y in zip(a, b)))))
+    out = []
+    for p in at:
+        p = min(max(float(p), 0.0), n - 1.0)
+        i = min(int(math.floor(p)), n - 2)
+        h = p - i
+        r = _slerp(_slerp(q[i], q[i + 1], h), _slerp(s[i], s[i + 1], h), 2 * h * (1 - h))
+        out.append((r[1], r[2], r[3], r[0]))
+    return np.array(out)

@@ -501,3 +501,40 @@ def interpolate_frames(
     rot = (r0 * step).as_quat().reshape(len(pos), n_joints, 4)
     trans = translations[i0] * (1 - alpha[:, :, None]) + translations[i1] * alpha[:, :, None]
     return rot, trans
+
+
+def squad_frames(rotations: np.ndarray, frame_pos: np.ndarray) -> np.ndarray:
+    """Sample rotations at fractional frames with squad (spherical cubic, C1; Shoemake 1987).
+
+    Args:
+        rotations: ``(F, J, 4)`` quaternions ``(x, y, z, w)``, the knots (one per frame).
+        frame_pos: ``(K,)`` fractional frame indices, clipped to ``[0, F-1]``.
+
+    Returns:
+        ``(K, J, 4)``: between knots ``q_i`` and ``q_{i+1}`` at ``h`` in ``[0, 1]``,
+        ``slerp(slerp(q_i, q_{i+1}, h), slerp(s_i, s_{i+1}, h), 2h(1 - h))`` with the
+        intermediate control points ``s_i = q_i exp(-(log(q_i^-1 q_{i+1}) + log(q_i^-1
+        q_{i-1})) / 4)`` (the end knots repeated beyond the ends, so ``s_0 = q_0``). It
+        passes through every knot and its angular velocity is continuous there. Logs and
+        slerps take the shortest arc (rotations, not signed quaternions).
+    """
+    n_frames, n_joints = rotations.shape[:2]
+    pos = np.clip(np.asarray(frame_pos, dtype=np.float64), 0, max(n_frames - 1, 0))
+    i0 = np.minimum(np.floor(pos).astype(np.int64), max(n_frames - 2, 0))
+    i1 = np.minimum(i0 + 1, n_frames - 1)
+    h = (pos - i0)[:, None]
+    r = Rotation.from_quat(rotations.reshape(-1, 4))
+    prev = Rotation.from_quat(rotations[np.r_[0, np.arange(n_frames - 1)]].reshape(-1, 4))
+    nxt = Rotation.from_quat(rotations[np.r_[np.arange(1, n_frames), n_frames - 1]].reshape(-1, 4))
+    inv = r.inv()
+    s = r * Rotation.from_rotvec(-((inv * nxt).as_rotvec() + (inv * prev).as_rotvec()) / 4.0)
+    s_q = s.as_quat().reshape(n_frames, n_joints, 4)
+
+    def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> Rotation:
+        ra, rb = Rotation.from_quat(a.reshape(-1, 4)), Rotation.from_quat(b.reshape(-1, 4))
+        return ra * Rotation.from_rotvec((ra.inv() * rb).as_rotvec() * t.reshape(-1, 1))
+
+    t = np.broadcast_to(h, (len(pos), n_joints))
+    outer = slerp(rotations[i0], rotations[i1], t).as_quat()
+    inner = slerp(s_q[i0], s_q[i1], t).as_quat()
+    return slerp(outer, inner, 2.0 * t * (1.0 - t)).as_quat().reshape(len(pos), n_joints, 4)

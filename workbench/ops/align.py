@@ -8,7 +8,10 @@ takes the base segment's number of frames. Two interpolants, on the same time ma
   piecewise cubic Bezier curve through the frames (Catmull-Rom control points
   ``P_i +- (P_{i+1} - P_{i-1}) / 6``); it passes through every frame, so an identity time
   map reproduces the donor exactly;
-* ``"slerp"``: the local quaternions, slerp between neighbouring frames (shortest arc).
+* ``"slerp"``: the local quaternions, slerp between neighbouring frames (shortest arc, C0);
+* ``"squad"``: the local quaternions on Shoemake's spherical cubic through the frames
+  (:func:`workbench.core.kinematics.squad_frames`, C1: no kink in angular velocity at a
+  frame, the quaternion counterpart of the Bezier curve).
 
 The thesis then runs "another Bezier interpolation on the whole assembly" to remove
 discontinuities at segment borders. Here the donor's segments are consecutive frames of one
@@ -25,7 +28,7 @@ from ..core import kinematics
 from ..core.motion import Motion
 from ..errors import AssemblyError
 
-METHODS = ("bezier", "slerp")
+METHODS = ("bezier", "slerp", "squad")
 
 
 def unwrap_degrees(angles_deg: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -69,12 +72,16 @@ def align_angles(donor_angles: np.ndarray, frame_pos: np.ndarray, smooth_sigma: 
     return out
 
 
-def align_quaternions(donor: Motion, joints: np.ndarray, frame_pos: np.ndarray) -> np.ndarray:
-    """The donor's local rotations of ``joints`` slerped at ``frame_pos``, as unwrapped Euler
-    angles ``(K, len(joints), 3)`` in each joint's own order (the quaternion alternative)."""
+def align_quaternions(donor: Motion, joints: np.ndarray, frame_pos: np.ndarray, method: str = "slerp") -> np.ndarray:
+    """The donor's local rotations of ``joints`` at ``frame_pos`` by ``"slerp"`` or
+    ``"squad"``, as unwrapped Euler angles ``(K, len(joints), 3)`` in each joint's own order
+    (the quaternion alternatives)."""
     joints = np.asarray(joints, dtype=np.int64)
     rot = donor.rotations[:, joints]
-    q, _ = kinematics.interpolate_frames(rot, np.zeros(rot.shape[:2] + (3,)), frame_pos)
+    if method == "squad":
+        q = kinematics.squad_frames(rot, frame_pos)
+    else:
+        q, _ = kinematics.interpolate_frames(rot, np.zeros(rot.shape[:2] + (3,)), frame_pos)
     out = np.empty(q.shape[:2] + (3,))
     orders = donor.skeleton.rotation_orders
     for k, j in enumerate(joints):       # one conversion per joint: each has its own order
@@ -95,7 +102,7 @@ def align_motion(donor: Motion, frame_pos: np.ndarray, fps: float, method: str =
     if method == "bezier":
         euler = align_angles(unwrap_degrees(donor.euler_angles()), pos, smooth_sigma)
     else:
-        euler = align_quaternions(donor, np.arange(donor.n_joints), pos)
+        euler = align_quaternions(donor, np.arange(donor.n_joints), pos, method)
         if smooth_sigma > 0:
             euler = gaussian_filter1d(euler, smooth_sigma, axis=0, mode="nearest")
     trans = _linear_sample(donor.translations, pos)

@@ -197,7 +197,7 @@ def assemble_motions(
             aligned donor's angles adjusted per axis to the base's mean and standard
             deviation over the result frames (it need not be in the figure: the chest of a
             walk). Without ``adjust`` the critical joint is treated like any other.
-        method: ``"bezier"`` (Euler angles) or ``"slerp"`` (quaternions), see
+        method: ``"bezier"`` (Euler angles), ``"slerp"`` or ``"squad"`` (quaternions), see
             :mod:`workbench.ops.align`.
         smooth_sigma: optional Gaussian pass (frames) over the aligned angles.
         adjust_space: where the formula is applied, see :func:`adjust_critical`:
@@ -242,7 +242,7 @@ def assemble_motions(
     if method == "bezier":
         aligned = align_angles(dp.columns(take), pos, smooth_sigma)
     else:
-        aligned = align_quaternions(dp.motion, take, pos)
+        aligned = align_quaternions(dp.motion, take, pos, method)
     euler = bp.angles[b0:b1 + 1].copy()
     in_take = np.searchsorted(take, joints)
     euler[:, joints] = aligned[:, in_take]

@@ -186,7 +186,8 @@ def assemble(db: Any, base: HitLike | Motion, donor: HitLike, figure: str | Sequ
             whose subtrees make the figure.
         critical_joint: role or joint name(s); default: the shoulders for arms, the chest for
             legs (thesis section 3.2.2).
-        method: ``"bezier"`` (unwrapped Euler angles, thesis) or ``"slerp"`` (quaternions).
+        method: ``"bezier"`` (unwrapped Euler angles, thesis), ``"slerp"`` or ``"squad"``
+            (quaternions, C0 / C1), see :mod:`workbench.ops.align`.
         adjust: apply the statistical adjustment to the critical joint.
         query: the hits' RetrievalQuery, when not the default fuzzy query of the figure's set.
         trim: trim the donor's first/last segment to the base's duration.
