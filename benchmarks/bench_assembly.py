@@ -3,13 +3,15 @@
 The punch query of the thesis sets (Bandai ``dataset-1_punch_normal_002``, arms, native
 frames 40-120, fuzzy, own clip excluded) is run on the corpus database; its first 30 hits
 on one rig (the CMU boxing takes, ``cmu_bfa_m21``, 60 fps: the rig with the most punch hits;
-cross-rig pairs are refused) give 30 * 29 = 870 ordered (base, donor) pairs, each assembled
-with :class:`workbench.ops.batch.AssemblyBatch` (Bezier alignment, statistical adjustment of
-both shoulders). Clip motions and angles are read once per batch (untimed warm-up run), as
+one rig, so no pair goes through the slower cross-rig transfer) give 30 * 29 = 870 ordered
+(base, donor) pairs, each assembled with :class:`workbench.ops.batch.AssemblyBatch` with its
+defaults (Bezier alignment, statistical adjustment of both shoulders on rotation vectors,
+``adjust_space="rotvec"``). Clip motions and angles are read once per batch (untimed warm-up run), as
 a batch does; the timed runs assemble every pair. Reported: median over ``--runs`` of
 assemblies per second, median milliseconds per assembly.
 
-Usage: ``python benchmarks/bench_assembly.py [--runs 5] [--db DB] [--json]``. Without
+Usage: ``python benchmarks/bench_assembly.py [--runs 5] [--db DB] [--adjust-space rotvec|euler|euler_auto]
+[--json]``. Without
 ``--db`` the corpus database is built in a temporary folder from ``../shared/mocap``.
 Target: >= 200 assemblies/s.
 """
@@ -37,6 +39,8 @@ TARGET = 200.0
 def main() -> None:
     parser = common.base_parser(__doc__.splitlines()[0])
     parser.add_argument("--db", help="an existing corpus database folder")
+    parser.add_argument("--adjust-space", default="rotvec", choices=("rotvec", "euler", "euler_auto"),
+                        help="where the critical joint's adjustment runs (default: the assembly's default)")
     args = parser.parse_args()
     tmp = None
     if args.db:
@@ -49,7 +53,7 @@ def main() -> None:
     hits = db.search(db.query_from_clip(PUNCH, "arms", *PUNCH_FRAMES), exclude_clip=True)
     rig = hits["source"].value_counts().index[0]
     hits = hits[hits["source"] == rig].head(N_HITS)
-    batch = AssemblyBatch(db, hits, "arms")
+    batch = AssemblyBatch(db, hits, "arms", adjust_space=args.adjust_space)
     for i in range(len(batch)):          # warm-up: clip motions, angles, knots read once
         batch[i]
     per_run = []
@@ -69,6 +73,7 @@ def main() -> None:
         "rig": rig,
         "median_ms_per_assembly": float(np.median(one) * 1e3),
         "frames_per_assembly": float(np.mean([batch.correspondence(i).n_frames for i in range(0, len(batch), 7)])),
+        "adjust_space": args.adjust_space,
         "runs": args.runs,
         "target_assemblies_per_s": TARGET,
     }

@@ -16,26 +16,103 @@ def euler_to_quaternions(angles_deg: np.ndarray, order: str) -> np.ndarray:
     """Intrinsic Euler angles in degrees ``(..., 3)`` (axis ``k`` = ``order[k]``) to quaternions ``(..., 4)``.
 
     ``order`` is an uppercase scipy order such as ``"ZXY"``: ``R = R_Z · R_X · R_Y``, i.e.
-    the rotation channels applied in file order.
+    the rotation channels applied in file order. Written out (the product of the three
+    axis quaternions, ``q = q_0 q_1 q_2``) rather than through scipy, whose per-call
+    overhead dominated the assembly's adjustment; scipy's ``from_euler`` is the tests'
+    reference. The sign of ``q`` is not normalised.
     """
-    angles = np.asarray(angles_deg, dtype=np.float64)
-    shape = angles.shape[:-1]
-    quat = Rotation.from_euler(order, angles.reshape(-1, 3), degrees=True).as_quat()
-    return quat.reshape(shape + (4,))
+    half = np.deg2rad(np.asarray(angles_deg, dtype=np.float64)) * 0.5
+    c, s = np.cos(half), np.sin(half)
+    out = np.zeros(half.shape[:-1] + (4,))
+    out[..., _AXIS_INDEX[order[0]]] = s[..., 0]
+    out[..., 3] = c[..., 0]
+    for k in (1, 2):
+        axis = np.zeros(half.shape[:-1] + (4,))
+        axis[..., _AXIS_INDEX[order[k]]] = s[..., k]
+        axis[..., 3] = c[..., k]
+        out = quaternion_multiply(out, axis)
+    return out
 
 
 def quaternions_to_euler(quat: np.ndarray, order: str) -> np.ndarray:
-    """Quaternions ``(..., 4)`` to intrinsic Euler angles in degrees ``(..., 3)`` in ``order``."""
-    quat = np.asarray(quat, dtype=np.float64)
-    shape = quat.shape[:-1]
-    import warnings
+    """Quaternions ``(..., 4)`` to intrinsic Euler angles in degrees ``(..., 3)`` in ``order``.
 
-    with warnings.catch_warnings():
-        # Gimbal lock only means the split between first and last angle is not unique;
-        # the rotation itself round-trips exactly.
-        warnings.simplefilter("ignore", UserWarning)
-        angles = Rotation.from_quat(quat.reshape(-1, 4)).as_euler(order, degrees=True)
-    return angles.reshape(shape + (3,))
+    The middle angle in ``[-90, 90]``, the others in ``(-180, 180]`` (scipy's ranges). At
+    gimbal lock (cosine of the middle angle below 1e-7) the split between first and last
+    angle is not unique: the last is set to 0, and the rotation still round-trips exactly.
+    """
+    m = quaternions_to_matrices(quat)
+    i, j, k = (_AXIS_INDEX[a] for a in order)
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0          # an even (cyclic) order or an odd one
+    cb = np.hypot(m[..., i, i], m[..., i, j])            # |cos| of the middle angle
+    out = np.empty(m.shape[:-2] + (3,))
+    out[..., 1] = np.arctan2(sign * m[..., i, k], cb)     # atan2, not asin: exact near +-90
+    locked = cb < 1e-7
+    out[..., 0] = np.where(locked, np.arctan2(sign * m[..., k, j], m[..., j, j]),
+                           np.arctan2(-sign * m[..., j, k], m[..., k, k]))
+    out[..., 2] = np.where(locked, 0.0, np.arctan2(-sign * m[..., i, j], m[..., i, i]))
+    return np.rad2deg(out)
+
+
+def _hamilton_table() -> np.ndarray:
+    """``(16, 4)``: row ``4 i + j`` holds the contribution of ``a_i b_j`` to ``a b`` (x, y, z, w)."""
+    x, y, z, w = range(4)
+    table = np.zeros((4, 4, 4))
+    for i, j, k, sign in ((w, x, x, 1), (x, w, x, 1), (y, z, x, 1), (z, y, x, -1),
+                          (w, y, y, 1), (x, z, y, -1), (y, w, y, 1), (z, x, y, 1),
+                          (w, z, z, 1), (x, y, z, 1), (y, x, z, -1), (z, w, z, 1),
+                          (w, w, w, 1), (x, x, w, -1), (y, y, w, -1), (z, z, w, -1)):
+        table[i, j, k] = sign
+    return table.reshape(16, 4)
+
+
+_HAMILTON = _hamilton_table()
+
+
+def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products ``a b`` of quaternions ``(..., 4)`` (x, y, z, w), broadcast.
+
+    As one outer product and one matrix product with the sign table of the Hamilton
+    product (two numpy calls: the per-component form costs ~20 on small arrays)."""
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    outer = (a[..., :, None] * b[..., None, :]).reshape(a.shape[:-1] + (16,))
+    return outer @ _HAMILTON
+
+
+def quaternion_conjugate(q: np.ndarray) -> np.ndarray:
+    """The inverse rotations of unit quaternions ``(..., 4)``."""
+    return np.asarray(q, dtype=np.float64) * np.array([-1.0, -1.0, -1.0, 1.0])
+
+
+def quaternion_log(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors ``(..., 3)`` (radians, angle in ``[0, pi]``) of unit quaternions ``(..., 4)``."""
+    q = np.where(q[..., 3:] < 0, -q, q)                 # the shortest arc: w >= 0
+    v = q[..., :3]
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(norm, q[..., 3:])
+    # angle / norm -> 2 / w as the rotation vanishes
+    scale = np.where(norm > 1e-12, angle / np.where(norm > 1e-12, norm, 1.0), 2.0 / np.maximum(q[..., 3:], 1e-300))
+    return v * scale
+
+
+def quaternion_exp(rotvec: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``(..., 4)`` of rotation vectors ``(..., 3)`` (radians)."""
+    v = np.asarray(rotvec, dtype=np.float64)
+    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    # sin(half) / angle -> 1/2 as the angle vanishes
+    k = np.where(angle > 1e-12, np.sin(half) / np.where(angle > 1e-12, angle, 1.0), 0.5)
+    return np.concatenate([v * k, np.cos(half)], axis=-1)
+
+
+def mean_quaternions(q: np.ndarray) -> np.ndarray:
+    """Chordal L2 mean rotation over axis 0 of unit quaternions ``(F, ..., 4)`` -> ``(..., 4)``:
+    the unit eigenvector of the largest eigenvalue of ``sum_i q_i q_i^T`` (Markley et al.
+    2007, "Averaging quaternions"; sign-free, the same mean as scipy's ``Rotation.mean``)."""
+    q = np.asarray(q, dtype=np.float64)
+    outer = np.einsum("f...i,f...j->...ij", q, q)
+    _, vectors = np.linalg.eigh(outer)
+    return vectors[..., :, -1]
 
 
 def _quaternion_matrix_entries(quat_components: tuple[np.ndarray, ...]) -> list[list[np.ndarray]]:

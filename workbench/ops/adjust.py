@@ -53,26 +53,30 @@ def _mean_std(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return m, np.sqrt(np.add.reduce(dev * dev, axis=0) / x.shape[0])
 
 
-def adjust_rotations(donor_quats: np.ndarray, base_quats: np.ndarray, eps: float = SIGMA_EPS_DEG) -> np.ndarray:
+def rotation_vectors_about_mean(quats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint's chordal mean rotation ``(K, 4)`` over the frames of ``quats (F, K, 4)``
+    and the rotations as rotation vectors about it, ``log(mean^-1 q_i)`` ``(F, K, 3)`` degrees."""
+    q = np.asarray(quats, dtype=np.float64)
+    mean = kinematics.mean_quaternions(q)
+    rel = kinematics.quaternion_multiply(kinematics.quaternion_conjugate(mean), q)
+    return mean, np.degrees(kinematics.quaternion_log(rel))
+
+
+def adjust_rotations(donor_quats: np.ndarray, base_quats: np.ndarray, eps: float = SIGMA_EPS_DEG,
+                     base_about_mean: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The adjustment on rotation vectors instead of Euler angles (no gimbal, no wrap).
 
     Each motion's rotations ``(F, K, 4)`` (x, y, z, w) are expressed as rotation vectors
-    (degrees) about its own mean rotation, ``log(mean^-1 q_i)``; the formula of the module
-    doc is applied per component with the base's statistics, and the result is composed
-    back onto the base's mean rotation. Returns quaternions ``(F, K, 4)``.
+    (degrees) about its own mean rotation, ``log(mean^-1 q_i)``
+    (:func:`rotation_vectors_about_mean`); the formula of the module doc is applied per
+    component with the base's statistics, and the result is composed back onto the base's
+    mean rotation. ``base_about_mean``: the base's ``(mean, rotation vectors)`` when already
+    computed (a batch reuses them for every donor). Returns quaternions ``(F, K, 4)``.
     """
-    from scipy.spatial.transform import Rotation
-
-    r_q, b_q = np.asarray(donor_quats, dtype=np.float64), np.asarray(base_quats, dtype=np.float64)
-    out = np.empty_like(r_q)
-    for k in range(r_q.shape[1]):        # one mean rotation per joint
-        rr, rb = Rotation.from_quat(r_q[:, k]), Rotation.from_quat(b_q[:, k])
-        mr, mb = rr.mean(), rb.mean()
-        vr = np.degrees((mr.inv() * rr).as_rotvec())
-        vb = np.degrees((mb.inv() * rb).as_rotvec())
-        s = adjust_statistics(vr, vb, eps, unwrap=False)
-        out[:, k] = (mb * Rotation.from_rotvec(np.radians(s))).as_quat()
-    return out
+    m_b, v_b = base_about_mean if base_about_mean is not None else rotation_vectors_about_mean(base_quats)
+    _, v_r = rotation_vectors_about_mean(donor_quats)
+    s = adjust_statistics(v_r, v_b, eps, unwrap=False)
+    return kinematics.quaternion_multiply(m_b[None], kinematics.quaternion_exp(np.radians(s)))
 
 
 #: The six Tait-Bryan orders (three distinct axes) an ``"euler_auto"`` adjustment chooses from.

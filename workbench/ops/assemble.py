@@ -19,7 +19,13 @@ from ..core.body import BodyMap
 from ..core.motion import Motion
 from ..core.skeleton import Skeleton
 from ..errors import AssemblyError
-from .adjust import adjust_euler_order, adjust_rotations, adjust_statistics, far_from_gimbal_order
+from .adjust import (
+    adjust_euler_order,
+    adjust_rotations,
+    adjust_statistics,
+    far_from_gimbal_order,
+    rotation_vectors_about_mean,
+)
 from .align import METHODS, align_angles, align_quaternions, unwrap_degrees
 from .correspond import Correspondence
 
@@ -84,7 +90,9 @@ ADJUST_SPACES = ("euler", "euler_auto", "rotvec")
 
 
 def adjust_critical(donor_angles: np.ndarray, base_angles: np.ndarray, orders: Sequence[str],
-                    joints: np.ndarray, adjust_space: str = "euler") -> np.ndarray:
+                    joints: np.ndarray, adjust_space: str = "rotvec", *,
+                    base_quats: np.ndarray | None = None,
+                    base_about_mean: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The statistical adjustment of critical joints, in one of :data:`ADJUST_SPACES`.
 
     Args:
@@ -92,13 +100,16 @@ def adjust_critical(donor_angles: np.ndarray, base_angles: np.ndarray, orders: S
             joint in its own channel order ``orders[joints[k]]`` (``R``).
         base_angles: the base's ``(F, K, 3)`` over the same frames (``Q``).
         orders: the rig's rotation orders; ``joints``: the ``K`` joints' indices.
-        adjust_space: ``"euler"`` -- the thesis: per axis of the joint's channel order;
-            ``"euler_auto"`` -- per axis of the Tait-Bryan order whose middle angle stays
-            farthest from +-90 deg over base and donor
+        adjust_space: ``"rotvec"`` (default) -- per rotation-vector component about each
+            motion's mean rotation (:func:`~workbench.ops.adjust.adjust_rotations`): no
+            gimbal lock, no wrap; ``"euler"`` -- the thesis: per axis of the joint's channel
+            order; ``"euler_auto"`` -- per axis of the Tait-Bryan order whose middle angle
+            stays farthest from +-90 deg over base and donor
             (:func:`~workbench.ops.adjust.far_from_gimbal_order`; the channel order on a
-            tie), so first and third angles near gimbal lock are not scaled apart;
-            ``"rotvec"`` -- per rotation-vector component about each motion's mean
-            rotation (:func:`~workbench.ops.adjust.adjust_rotations`).
+            tie), so first and third angles near gimbal lock are not scaled apart.
+        base_quats: the base's rotations ``(F, K, 4)`` of these frames, if at hand;
+            ``base_about_mean``: their :func:`~workbench.ops.adjust.rotation_vectors_about_mean`
+            (a batch computes both once per base).
 
     Returns:
         ``(F, K, 3)`` adjusted angles in the channel orders, unwrapped and continuing from
@@ -108,18 +119,23 @@ def adjust_critical(donor_angles: np.ndarray, base_angles: np.ndarray, orders: S
         raise AssemblyError(f"adjust_space must be one of {ADJUST_SPACES}, got {adjust_space!r}")
     if adjust_space == "euler":
         return adjust_statistics(donor_angles, base_angles, unwrap=False)
+    own = [orders[j] for j in joints]
+    groups = {o: [n for n, x in enumerate(own) if x == o] for o in dict.fromkeys(own)}   # usually one order
+    dq = np.empty(donor_angles.shape[:2] + (4,))
+    bq = np.empty(base_angles.shape[:2] + (4,)) if base_quats is None else base_quats
+    for order, cols in groups.items():
+        dq[:, cols] = kinematics.euler_to_quaternions(donor_angles[:, cols], order)
+        if base_quats is None:
+            bq[:, cols] = kinematics.euler_to_quaternions(base_angles[:, cols], order)
+    if adjust_space == "rotvec":
+        adj = adjust_rotations(dq, bq, base_about_mean=base_about_mean)
+    else:
+        adj = np.stack([adjust_euler_order(dq[:, n], bq[:, n], far_from_gimbal_order(bq[:, n], dq[:, n], prefer=o))
+                        for n, o in enumerate(own)], axis=1)
     out = np.empty_like(donor_angles)
-    for n, j in enumerate(joints):         # one order (and one mean rotation) per joint
-        order = orders[j]
-        dq = kinematics.euler_to_quaternions(donor_angles[:, n], order)
-        bq = kinematics.euler_to_quaternions(base_angles[:, n], order)
-        if adjust_space == "rotvec":
-            adj = adjust_rotations(dq[:, None], bq[:, None])[:, 0]
-        else:
-            adj = adjust_euler_order(dq, bq, far_from_gimbal_order(bq, dq, prefer=order))
-        e = unwrap_degrees(kinematics.quaternions_to_euler(adj, order))
-        out[:, n] = e + 360.0 * np.round((base_angles[0, n] - e[0]) / 360.0)
-    return out
+    for order, cols in groups.items():
+        out[:, cols] = unwrap_degrees(kinematics.quaternions_to_euler(adj[:, cols], order))
+    return out + 360.0 * np.round((base_angles[:1] - out[:1]) / 360.0)
 
 
 def _assemble_across_rigs(base: Motion, donor: Motion, correspondence: Correspondence, joints: np.ndarray,
@@ -157,7 +173,7 @@ class AssemblyParts:
 
     motion: Motion
     angles: np.ndarray
-    _columns: dict = field(default_factory=dict, repr=False, compare=False)
+    _columns: dict = field(default_factory=dict, repr=False, compare=False)     # derived arrays, by key
 
     def columns(self, joints: np.ndarray) -> np.ndarray:
         """Contiguous ``angles[:, joints]`` ``(F, len(joints), 3)``, kept for the next call."""
@@ -166,6 +182,17 @@ class AssemblyParts:
         if out is None:
             out = self._columns[key] = np.ascontiguousarray(self.angles[:, list(key)])
         return out
+
+    def base_rotations(self, b0: int, b1: int, joints: np.ndarray
+                       ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """Rotations ``(F, K, 4)`` of ``joints`` over frames ``b0..b1`` and their
+        :func:`~workbench.ops.adjust.rotation_vectors_about_mean`, kept for the next call."""
+        key = ("rotvec", b0, b1) + tuple(int(j) for j in joints)
+        got = self._columns.get(key)
+        if got is None:
+            q = self.motion.rotations[b0:b1 + 1, np.asarray(joints, dtype=np.int64)]
+            got = self._columns[key] = (q, rotation_vectors_about_mean(q))
+        return got
 
     @classmethod
     def of(cls, motion: Motion) -> AssemblyParts:
@@ -248,7 +275,9 @@ def assemble_motions(
     euler[:, joints] = aligned[:, in_take]
     if adjust and len(critical):
         k = np.searchsorted(take, critical)
+        base_q, about = bp.base_rotations(b0, b1, critical) if adjust_space == "rotvec" else (None, None)
         euler[:, critical] = adjust_critical(aligned[:, k], bp.angles[b0:b1 + 1, critical],
-                                             bp.motion.skeleton.rotation_orders, critical, adjust_space)
+                                             bp.motion.skeleton.rotation_orders, critical, adjust_space,
+                                             base_quats=base_q, base_about_mean=about)
     return Motion.from_euler(bp.motion.skeleton, euler, bp.motion.translations[b0:b1 + 1].copy(),
                              bp.motion.fps, bp.motion.source)
