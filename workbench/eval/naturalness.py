@@ -14,6 +14,14 @@ at the motion's native frame rate:
   frames (the level a border jump is judged against);
 * ``limit_violation``: fraction of (frame, joint, axis) Euler angles of ``joints`` outside
   ``limits`` (e.g. :func:`joint_ranges` of the database's clips on this rig).
+
+:func:`assembly_naturalness` measures an assembly with its two sources and judges its
+border jump against their largest step, the donor counted both at its own rate and as it
+plays in the result: a donor segment the base plays faster moves faster, which is the
+thesis's time alignment, not a jump. On the shared corpus (20 punch + 20 walk assemblies,
+tests/ops/test_assembly_realdata.py) the native-rate level alone would be exceeded by
+exactly such speed-ups (the donor's own fast hand or foot motion at a border, up to 11 deg
+on the punch, < 0.6 deg on the walk), never by a discontinuity.
 """
 from __future__ import annotations
 
