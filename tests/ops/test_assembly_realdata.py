@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 import workbench as wb
-from workbench.eval.naturalness import frame_steps_deg, joint_ranges, naturalness
+from workbench.eval.naturalness import assembly_naturalness, frame_steps_deg, joint_ranges
 from workbench.io.bvh import read_bvh
 from workbench.ops.align import align_motion
 from workbench.ops.batch import AssemblyBatch
@@ -33,38 +33,29 @@ def _batch(db, clip, frames, feature_set, source, figure, space="euler"):
 
 
 def _metrics(db, batch) -> pd.DataFrame:
-    rows = []
+    """One row per (assembly, motion in result/base/donor), by :func:`assembly_naturalness`
+    over the figure's and the critical joints."""
     rig_clips = db.clips[db.clips["skeleton"] == db.clip(batch.table["base_clip"].iloc[0])["skeleton"]]
     limits = joint_ranges(db.motion(c) for c in rig_clips["clip_id"].head(40))
+    tables = []
     for i in range(len(batch)):
-        corr = batch.correspondence(i)
-        b, d = int(batch.table["base"].iloc[i]), int(batch.table["donor"].iloc[i])
         bp, dp = batch.parts(batch.table["base_clip"].iloc[i]), batch.parts(batch.table["donor_clip"].iloc[i])
-        joints, _ = batch.joints(bp)
-        bm = infer_body_map(bp.motion)
-        kb, kd = batch.knots(b), batch.knots(d)
-        base = bp.motion.slice(int(kb[0]), int(kb[-1]) + 1)
-        donor = dp.motion.slice(int(kd[0]), int(kd[-1]) + 1)
-        res = batch[i]
-        for role, m, borders in (("result", res, corr.borders), ("base", base, kb[1:-1] - kb[0]),
-                                 ("donor", donor, kd[1:-1] - kd[0])):
-            row = naturalness(m, bm, joints=joints, borders=borders, limits=limits)
-            rows.append({"assembly": i, "motion": role, **row.to_dict()})
-    return pd.DataFrame(rows)
+        joints, critical = batch.joints(bp)
+        t = assembly_naturalness(batch[i], bp.motion, dp.motion, batch.correspondence(i), np.union1d(joints, critical),
+                                 body_map=infer_body_map(bp.motion), limits=limits, method=batch.method)
+        tables.append(t.assign(assembly=i))
+    return pd.concat(tables, ignore_index=True)
 
 
-SHORT = ("known short of issue 10 (border jump above the sources' largest frame-to-frame step): ")
-PUNCH_EULER = SHORT + ("on the CMU boxing takes the per-Euler-axis adjustment of the shoulders (the thesis's) turns "
-                       "fast first/third-axis swings near gimbal lock into border steps up to ~35 deg above it "
-                       "(5 of 20); adjust_space='rotvec' avoids that")
-TIME_WARP = SHORT + ("a donor segment squeezed into fewer base frames moves faster, so its steps grow by the speed-up "
-                     "(punch, rotvec: one assembly, ~11 deg; walk: three, < 0.6 deg)")
+THESIS_EULER = ("the thesis's per-axis adjustment in the shoulders' channel order (ZYX) on the CMU boxing takes: "
+                "the base comes within 2 deg of gimbal lock there, and scaling first and third angle apart makes "
+                "border steps up to 35 deg above the sources' (3 of 20, measured); the default adjust_space="
+                "'rotvec' has none")
 
 
 def _cases():
-    return [pytest.param("punch", "euler", marks=pytest.mark.xfail(reason=PUNCH_EULER, strict=True)),
-            pytest.param("punch", "rotvec", marks=pytest.mark.xfail(reason=TIME_WARP, strict=True)),
-            pytest.param("walk", "euler", marks=pytest.mark.xfail(reason=TIME_WARP, strict=True))]
+    return [pytest.param("punch", "rotvec"), pytest.param("walk", "rotvec"), pytest.param("walk", "euler"),
+            pytest.param("punch", "euler", marks=pytest.mark.xfail(reason=THESIS_EULER, strict=True))]
 
 
 def _run(db, case, space):
@@ -85,12 +76,16 @@ def _run(db, case, space):
 
 @pytest.mark.parametrize(("case", "space"), _cases())
 def test_twenty_assemblies_border_jump_within_sources_steps(corpus_db, case, space) -> None:
+    """The border jump of every result against its sources' largest step (base; donor at its
+    own rate and as it plays in the result), and that level checked from the sources' rows."""
     _, wide = _run(corpus_db, case, space)
-    source_step = np.maximum(wide[("max_step_deg", "base")], wide[("max_step_deg", "donor")])
-    assert np.all(wide[("border_jump_deg", "result")] <= source_step + 1e-6)
+    level = wide[("source_step_deg", "result")]
+    assert np.all(level >= np.maximum(wide[("max_step_deg", "base")], wide[("max_step_deg", "donor")]) - 1e-9)
+    assert np.all(wide[("border_jump_deg", "result")] <= level + 1e-6)
 
 
-@pytest.mark.parametrize(("case", "space"), [("punch", "euler"), ("punch", "rotvec"), ("walk", "euler")])
+@pytest.mark.parametrize(("case", "space"), [("punch", "euler"), ("punch", "rotvec"), ("walk", "euler"),
+                                             ("walk", "rotvec")])
 def test_alignment_and_splice_make_no_jump_at_borders(corpus_db, case, space) -> None:
     """The figure's joints other than the critical ones (which the adjustment rescales) step no
     more at a border than anywhere in the base or in the donor at the base's timing (the donor
@@ -128,6 +123,63 @@ def test_wb_assemble_from_hits_rows_and_bvh_round_trip(corpus_db, tmp_path) -> N
     assert np.max(np.abs(back.global_positions() - out.global_positions())) < 1e-4
     series = wb.naturalness(out)
     assert {"foot_skate_m_s", "penetration_m", "jerk_m_s3", "border_jump_deg", "limit_violation"} <= set(series.index)
-    with pytest.raises(wb.WorkbenchError, match="different rigs"):
-        other = hits[hits["source"] == "cmu_bfa_m21"].iloc[0]
-        wb.assemble(corpus_db, base, other, figure="legs")
+
+
+ARM_BONES = [("l_shoulder", "l_elbow"), ("l_elbow", "l_wrist"), ("r_shoulder", "r_elbow"), ("r_elbow", "r_wrist")]
+
+
+def _heading_free_directions(positions: np.ndarray, bm, names, bones) -> np.ndarray:
+    """Unit bone directions ``(F, B, 3)`` (Y-up), turned so the body faces +Z: numpy on the
+    role joints' positions (the body map only says which joint plays which role)."""
+    from workbench.core.roles import ROLES
+
+    idx = dict(zip(ROLES, bm.joint_indices(names)))
+    p = bm.to_y_up_metres(positions)
+    left = p[:, idx["l_hip"]] - p[:, idx["r_hip"]] + p[:, idx["l_shoulder"]] - p[:, idx["r_shoulder"]]
+    yaw = np.arctan2(-left[:, 2], left[:, 0])
+    c, s = np.cos(-yaw), np.sin(-yaw)
+    out = []
+    for a, b in bones:
+        d = p[:, idx[b]] - p[:, idx[a]]
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        out.append(np.c_[c * d[:, 0] + s * d[:, 2], d[:, 1], -s * d[:, 0] + c * d[:, 2]])
+    return np.stack(out, axis=1)
+
+
+def test_cmu_boxing_arms_onto_a_bandai_walk(corpus_db) -> None:
+    """Across rigs end to end: the arms of a CMU boxing take (a hit of the walk query) on a
+    Bandai walk. At the base's segment borders the time map lands on the donor's own (whole)
+    knot frames, so there the spliced arm's heading-free bone directions must be the
+    donor's recorded ones; 1e-6 (unit vectors) allows for the float64 round trips through
+    Euler angles in degrees, the transfer itself is exact. With the adjustment the
+    shoulders move to the base's statistics; the elbow bend stays the donor's."""
+    from workbench.ops.batch import SegmentLookup
+    from workbench.ops.correspond import correspond
+
+    q = corpus_db.query_from_clip(WALK, "legs", *WALK_FRAMES)
+    hits = corpus_db.search(q, exclude_clip=True)
+    base = hits[hits["source"] == "bandai_ds1"].iloc[0]
+    donor = hits[hits["source"] == "cmu_bfa_m21"].iloc[0]
+    bm_, dm_ = (corpus_db.motion(str(h["clip_id"])) for h in (base, donor))
+    assert bm_.joint_names != dm_.joint_names
+    lookup = SegmentLookup(corpus_db, "legs")
+    corr = correspond(lookup.knots(base), lookup.knots(donor), bm_.fps, dm_.fps)
+    inner = corr.borders
+    donor_frames = corr.donor_knots[1:-1]
+    assert np.array_equal(donor_frames, np.round(donor_frames))
+    bmap, dmap = infer_body_map(bm_), infer_body_map(dm_)
+    want = _heading_free_directions(dm_.global_positions()[donor_frames.astype(int)], dmap, dm_.joint_names,
+                                    ARM_BONES)
+    direct = wb.assemble(corpus_db, base, donor, figure="arms", query=q, adjust=False)
+    assert direct.joint_names == bm_.joint_names and direct.n_frames == corr.n_frames
+    got = _heading_free_directions(direct.global_positions()[inner], bmap, direct.joint_names, ARM_BONES)
+    assert np.max(np.linalg.norm(got - want, axis=-1)) < 1e-6
+    adjusted = wb.assemble(corpus_db, base, donor, figure="arms", query=q)
+    got = _heading_free_directions(adjusted.global_positions()[inner], bmap, adjusted.joint_names, ARM_BONES)
+    bend = lambda d: np.sum(d[:, 0] * d[:, 1], axis=-1)          # noqa: E731  upper arm . forearm
+    assert np.allclose(bend(got[:, :2]), bend(want[:, :2]), atol=1e-6)
+    assert np.allclose(bend(got[:, 2:]), bend(want[:, 2:]), atol=1e-6)
+    table = assembly_naturalness(adjusted, bm_, dm_, corr, np.arange(bm_.n_joints), body_map=bmap)
+    print("\nCMU boxing arms on a Bandai walk\n" + table.set_index("motion").round(4).to_string())
+    assert np.all(np.isfinite(table.set_index("motion").loc["result", ["foot_skate_m_s", "jerk_m_s3",
+                                                                       "border_jump_deg"]].to_numpy(float)))

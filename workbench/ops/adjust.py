@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core import kinematics
 from ..errors import AssemblyError
 from .align import unwrap_degrees
 
@@ -52,23 +53,58 @@ def _mean_std(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return m, np.sqrt(np.add.reduce(dev * dev, axis=0) / x.shape[0])
 
 
-def adjust_rotations(donor_quats: np.ndarray, base_quats: np.ndarray, eps: float = SIGMA_EPS_DEG) -> np.ndarray:
+def rotation_vectors_about_mean(quats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint's chordal mean rotation ``(K, 4)`` over the frames of ``quats (F, K, 4)``
+    and the rotations as rotation vectors about it, ``log(mean^-1 q_i)`` ``(F, K, 3)`` degrees."""
+    q = np.asarray(quats, dtype=np.float64)
+    mean = kinematics.mean_quaternions(q)
+    rel = kinematics.quaternion_multiply(kinematics.quaternion_conjugate(mean), q)
+    return mean, np.degrees(kinematics.quaternion_log(rel))
+
+
+def adjust_rotations(donor_quats: np.ndarray, base_quats: np.ndarray, eps: float = SIGMA_EPS_DEG,
+                     base_about_mean: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The adjustment on rotation vectors instead of Euler angles (no gimbal, no wrap).
 
     Each motion's rotations ``(F, K, 4)`` (x, y, z, w) are expressed as rotation vectors
-    (degrees) about its own mean rotation, ``log(mean^-1 q_i)``; the formula of the module
-    doc is applied per component with the base's statistics, and the result is composed
-    back onto the base's mean rotation. Returns quaternions ``(F, K, 4)``.
+    (degrees) about its own mean rotation, ``log(mean^-1 q_i)``
+    (:func:`rotation_vectors_about_mean`); the formula of the module doc is applied per
+    component with the base's statistics, and the result is composed back onto the base's
+    mean rotation. ``base_about_mean``: the base's ``(mean, rotation vectors)`` when already
+    computed (a batch reuses them for every donor). Returns quaternions ``(F, K, 4)``.
     """
-    from scipy.spatial.transform import Rotation
+    m_b, v_b = base_about_mean if base_about_mean is not None else rotation_vectors_about_mean(base_quats)
+    _, v_r = rotation_vectors_about_mean(donor_quats)
+    s = adjust_statistics(v_r, v_b, eps, unwrap=False)
+    return kinematics.quaternion_multiply(m_b[None], kinematics.quaternion_exp(np.radians(s)))
 
-    r_q, b_q = np.asarray(donor_quats, dtype=np.float64), np.asarray(base_quats, dtype=np.float64)
-    out = np.empty_like(r_q)
-    for k in range(r_q.shape[1]):        # one mean rotation per joint
-        rr, rb = Rotation.from_quat(r_q[:, k]), Rotation.from_quat(b_q[:, k])
-        mr, mb = rr.mean(), rb.mean()
-        vr = np.degrees((mr.inv() * rr).as_rotvec())
-        vb = np.degrees((mb.inv() * rb).as_rotvec())
-        s = adjust_statistics(vr, vb, eps, unwrap=False)
-        out[:, k] = (mb * Rotation.from_rotvec(np.radians(s))).as_quat()
-    return out
+
+#: The six Tait-Bryan orders (three distinct axes) an ``"euler_auto"`` adjustment chooses from.
+TAIT_BRYAN_ORDERS: tuple[str, ...] = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+
+
+def gimbal_margin_deg(quats: np.ndarray, order: str) -> float:
+    """How far the middle angle of ``order`` stays from +-90 deg over rotations ``(..., 4)``:
+    ``90 - max |middle angle|`` in degrees (0 = gimbal lock somewhere)."""
+    middle = kinematics.quaternions_to_euler(quats, order)[..., 1]
+    return float(90.0 - np.max(np.abs(middle)))
+
+
+def far_from_gimbal_order(*quats: np.ndarray, prefer: str | None = None) -> str:
+    """The Tait-Bryan order whose middle angle stays farthest from +-90 deg over all of
+    ``quats`` (each ``(..., 4)``). Ties (within 1e-9 deg) go to ``prefer`` (the joint's own
+    channel order), then to the order listed first in :data:`TAIT_BRYAN_ORDERS`."""
+    orders = ([prefer] if prefer in TAIT_BRYAN_ORDERS else []) + [o for o in TAIT_BRYAN_ORDERS if o != prefer]
+    margins = [min(gimbal_margin_deg(q, o) for q in quats) for o in orders]
+    return orders[int(np.argmax(np.asarray(margins) > max(margins) - 1e-9))]
+
+
+def adjust_euler_order(donor_quats: np.ndarray, base_quats: np.ndarray, order: str,
+                       eps: float = SIGMA_EPS_DEG) -> np.ndarray:
+    """The thesis's per-axis adjustment on the Euler angles of ``order`` (any Tait-Bryan
+    order, not necessarily the joint's channel order). ``donor_quats (F, 4)``, ``base_quats
+    (F', 4)``; returns the adjusted rotations ``(F, 4)``. Both are decomposed in ``order``,
+    unwrapped, adjusted by :func:`adjust_statistics` and composed back."""
+    r = kinematics.quaternions_to_euler(donor_quats, order)
+    q = kinematics.quaternions_to_euler(base_quats, order)
+    return kinematics.euler_to_quaternions(adjust_statistics(r, q, eps), order)
