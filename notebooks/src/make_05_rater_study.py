@@ -17,15 +17,16 @@ cells = [
                       "is not the recomputed one rounded half up; the intervals are Wilson 95 %."),
     new_code_cell("tables = replay()\nfor t in tables:\n    print(t, end='\\n\\n')\n"
                   "print('flagged:', [q for t in tables for q in t.flagged()])\nprint(sample_size_text(tables))"),
-    new_markdown_cell("## A new study: the punch and walk example queries (clip excerpts until "
-                      "`wb.example_queries()` lands)"),
+    new_markdown_cell("## A new study: the example punch and walk queries\n\nA study's queries are by default the "
+                      "shipped example queries (`wb.example_queries()`, thesis Figs. 21 and 22): the punch searched "
+                      "on the arms, the walk on the legs. A clip excerpt is the alternative, e.g. "
+                      "`{'clip': 'bandai_ds1/dataset-1_punch_normal_002', 'frames': [40, 120], 'figure': 'arms'}`."),
     new_code_cell("db = notebook_database()\nwork = pathlib.Path(tempfile.mkdtemp())\n"
-                  "definition = StudyDefinition(\n    name='demo',\n    queries=[\n"
-                  "        {'clip': 'bandai_ds1/dataset-1_punch_normal_002', 'frames': [40, 120], 'figure': 'arms', "
-                  "'name': 'P1', 'table': 'punch'},\n"
-                  "        {'clip': 'bandai_ds1/dataset-1_walk_normal_001', 'frames': [3, 51], 'figure': 'legs', "
-                  "'name': 'W1', 'table': 'walk'},\n    ],\n    pairs=6, seed=1, raters=['ann', 'bob'])\n"
-                  "definition.save(work / 'study.yaml')\nassemblies = StudyAssemblies(StudyDefinition.load(work / 'study.yaml'), db)\n"
+                  "definition = StudyDefinition(\n    name='demo',\n"
+                  "    queries=[{'example': 'punch'}, {'example': 'walk'}],   # arms and legs\n"
+                  "    pairs=6, seed=1, raters=['ann', 'bob'])\n"
+                  "definition.save(work / 'study.yaml')\n"
+                  "assemblies = StudyAssemblies(StudyDefinition.load(work / 'study.yaml'), db)\n"
                   "print(len(assemblies), 'assemblies')\nassemblies.table[['assembly_id', 'table', 'query']]"),
     new_markdown_cell("## Two simulated raters, through the session API\n\nA person would display "
                       "`RaterWidget(session, sources=True)` and click; here each rater marks by a rule "
@@ -41,15 +42,24 @@ cells = [
                   "print(widget.heading.value)\nmarks = final_marks(ratings)\nprint(len(marks), 'marks')"),
     new_markdown_cell("## The new study's tables (same form as the replay)"),
     new_code_cell("for t in study_tables(marks):\n    print(t, end='\\n\\n')"),
-    new_markdown_cell("## The automatic rater\n\nRule: **X when any naturalness metric of the assembly (foot skate, "
-                      "maximum penetration, jerk, largest frame step, border jump) exceeds the 95th percentile of "
-                      "that metric over the query's source excerpts** (bases and donors over the frames used), O "
-                      "otherwise."),
+    new_markdown_cell("## The automatic rater\n\nRule: **X when any of five naturalness metrics of the assembly "
+                      "(foot skate, maximum penetration, jerk, largest frame step, border jump) exceeds the 99th "
+                      "percentile of that metric over its query's source clips on the assembly's rig**, O otherwise. "
+                      "The sources are every hit of the query, each measured exactly as an assembly with it as base "
+                      "is (the same frames, figure joints and borders); per rig because the metrics depend on the "
+                      "frame rate. 99 so that, by the union bound, at most 5 × 1 % of the sources themselves fail: "
+                      "the first table checks that on the sources."),
+    new_code_cell("from workbench.eval.study import calibrate_thresholds, source_acceptance\n"
+                  "calibration = assemblies.calibration_metrics()\nthresholds = calibrate_thresholds(calibration)\n"
+                  "print(source_acceptance(calibration, thresholds)[['sources', 'accepted', 'share_accepted']])\n"
+                  "thresholds"),
     new_code_cell("auto = rate_automatically(assemblies, ratings)\nmarks = final_marks(ratings)\n"
+                  "print(auto.groupby('query')['mark'].value_counts().unstack(fill_value=0))\n"
                   "for t in study_tables(marks[marks.rater == 'auto']):\n    print(t, end='\\n\\n')\n"
                   "kappa_table(marks)"),
 ]
-nb = new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}})
+nb = new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
+                                                        "language": "python"}})
 path = Path(__file__).resolve().parents[1] / "05_rater_study.ipynb"
 nbformat.write(nb, path)
 print(path)

@@ -173,18 +173,51 @@ def test_study_tables_have_the_replay_form():
         study.study_tables(pd.DataFrame(rows).assign(mark="skip"))
 
 
-def test_automatic_rater_marks_x_when_any_metric_exceeds_the_sources_95th_percentile():
+def _higher_percentile(values: np.ndarray, percentile: float) -> float:
+    """The percentile taken as a sample value: sorted element ceil(p/100 * (n - 1))."""
+    v = np.sort(np.asarray(values, dtype=float))
+    return float(v[math.ceil(percentile / 100 * (v.size - 1))])
+
+
+def test_automatic_rater_marks_x_when_any_metric_exceeds_the_sources_99th_percentile_per_query_and_rig():
     rng = np.random.default_rng(0)
-    src = pd.DataFrame({"query": ["P1"] * 100 + ["W1"] * 100, "jerk_m_s3": rng.uniform(0, 100, 200),
-                        "foot_skate_m_s": np.r_[rng.uniform(0, 1, 100), rng.uniform(0, 2, 100)]})
+    groups = [("P1", "r30", 100, 100.0), ("P1", "r60", 7, 400.0), ("W1", "r30", 431, 50.0)]
+    src = pd.concat([pd.DataFrame({"query": q, "rig": rig, "jerk_m_s3": rng.uniform(0, scale, n),
+                                   "foot_skate_m_s": rng.uniform(0, 1 + (q == "W1"), n)})
+                     for q, rig, n, scale in groups], ignore_index=True)
+    assert study.AUTO_PERCENTILE == 99.0 and study.AUTO_GROUPS == ("query", "rig")
     th = study.calibrate_thresholds(src, metrics=("jerk_m_s3", "foot_skate_m_s"))
+    for q, rig, n, _ in groups:
+        part = src[(src["query"] == q) & (src["rig"] == rig)]
+        assert len(part) == n
+        for c in ("jerk_m_s3", "foot_skate_m_s"):
+            assert th.at[(q, rig), c] == _higher_percentile(part[c], 99)
+            assert (part[c] > th.at[(q, rig), c]).mean() < 0.01          # fewer than 1 % of sources over it
+    assert th.at[("P1", "r60"), "jerk_m_s3"] == src.loc[src["rig"] == "r60", "jerk_m_s3"].max()   # 7 sources
+
+    lim = {k: th.loc[k] for k in th.index}
+    res = pd.DataFrame({"assembly_id": ["a", "b", "c", "d", "e"], "table": "t",
+                        "query": ["P1", "P1", "P1", "W1", "W1"], "rig": ["r30", "r30", "r60", "r30", "r30"],
+                        "jerk_m_s3": [lim[("P1", "r30")]["jerk_m_s3"] - 1, lim[("P1", "r30")]["jerk_m_s3"] + 1,
+                                      lim[("P1", "r30")]["jerk_m_s3"] + 1, 1.0, np.nan],
+                        "foot_skate_m_s": [0.1, 0.1, 0.1, lim[("W1", "r30")]["foot_skate_m_s"] + 0.01, 0.1]})
+    marks = study.automatic_marks(res, th)
+    # c is over P1/r30's jerk threshold but on rig r60, whose threshold (the 60 fps max) is higher
+    assert marks["mark"].tolist() == ["O", "X", "O", "X", "O"]
+    assert marks["exceeded"].tolist() == ["", "jerk_m_s3", "", "foot_skate_m_s", ""]
+    with pytest.raises(study.StudyError, match="rig"):
+        study.automatic_marks(res.drop(columns="rig"), th)
+
+    acc = study.source_acceptance(src, th)
     for q in ("P1", "W1"):
         part = src[src["query"] == q]
-        for c in ("jerk_m_s3", "foot_skate_m_s"):
-            assert th.at[q, c] == pytest.approx(np.percentile(part[c], 95))
-    res = pd.DataFrame({"assembly_id": ["a", "b", "c", "d"], "table": "t", "query": ["P1", "P1", "W1", "W1"],
-                        "jerk_m_s3": [th.at["P1", "jerk_m_s3"] - 1, th.at["P1", "jerk_m_s3"] + 1, 1.0, np.nan],
-                        "foot_skate_m_s": [0.1, 0.1, th.at["W1", "foot_skate_m_s"] + 0.01, 0.1]})
-    marks = study.automatic_marks(res, th)
-    assert marks["mark"].tolist() == ["O", "X", "X", "O"]
-    assert marks["exceeded"].tolist() == ["", "jerk_m_s3", "foot_skate_m_s", ""]
+        limits = th.loc[list(zip(part["query"], part["rig"]))].to_numpy()
+        ok = ~(part[["jerk_m_s3", "foot_skate_m_s"]].to_numpy() > limits).any(axis=1)
+        assert acc.at[q, "sources"] == len(part) and acc.at[q, "accepted"] == ok.sum()
+        assert acc.at[q, "share_accepted"] >= 1 - 2 * 0.01                 # union bound over 2 metrics
+
+    by_query = study.calibrate_thresholds(src, metrics=("jerk_m_s3",), by="query", percentile=95)
+    assert by_query.at["W1", "jerk_m_s3"] == _higher_percentile(src.loc[src["query"] == "W1", "jerk_m_s3"], 95)
+    pooled = [by_query.at[q, "jerk_m_s3"] for q in res["query"]]
+    expected = ["X" if j > t else "O" for j, t in zip(res["jerk_m_s3"], pooled)]      # NaN > t is False
+    assert study.automatic_marks(res, by_query, by="query")["mark"].tolist() == expected

@@ -2,11 +2,14 @@
 
 * :class:`StudyDefinition` -- name, queries, feature set, pairs per query, seed, raters;
   saved as JSON or YAML (:meth:`StudyDefinition.save`, :meth:`StudyDefinition.load`).
-  A query is ``{"example": "punch"}`` (resolved through ``wb.example_queries()`` once that
-  exists) or a clip excerpt ``{"clip": ID, "frames": [A, B], "figure": "arms"}`` (native
-  frames, inclusive; :meth:`~workbench.database.db.MotionDatabase.query_from_clip`), with
+  A study's queries are normally the shipped example queries, punch on the arms and walk on
+  the legs: ``[{"example": "punch"}, {"example": "walk"}]`` (``wb.example_queries()``,
+  thesis Figs. 21 and 22; :func:`resolve_query`). The alternative
+  is a clip excerpt ``{"clip": ID, "frames": [A, B], "figure": "arms"}`` (native frames,
+  inclusive; :meth:`~workbench.database.db.MotionDatabase.query_from_clip`). Either has an
   optional ``name`` (default: the example's name, or ``q1``, ``q2`` ...) and ``table``
-  (queries sharing a table are its columns, as P1..P8 in the thesis; default: the name).
+  (queries sharing a table are its columns, as P1..P8 in the thesis; default: the name); an
+  example may also name its ``figure`` (default :data:`EXAMPLE_FIGURES`).
 * :class:`StudyAssemblies` -- per query, the hits (``db.search(q, exclude_clip=True)``) and
   an :class:`~workbench.ops.batch.AssemblyBatch` of ``pairs`` (base, donor) pairs drawn with
   the study's seed; each assembly gets a stable id ``<query>-<10 hex>`` (a digest of its
@@ -46,6 +49,9 @@ from ..errors import StudyError
 MARKS = ("O", "X")
 ACTIONS = ("O", "X", "skip", "undo")
 RECORD_FIELDS = ("study", "rater", "assembly_id", "table", "query", "mark", "time")
+#: the figure (and feature set) each shipped example query is searched with
+#: (``wb.example_queries()``: the punch moves the arms, the walk the legs)
+EXAMPLE_FIGURES = {"punch": "arms", "walk": "legs"}
 
 
 # -------------------------------------------------------------------------------- definition
@@ -56,8 +62,10 @@ class StudyDefinition:
 
     Attributes:
         name: the study's name (written into every ratings record).
-        queries: query specs (module doc): ``{"example": "punch"}`` or ``{"clip": ID,
-            "frames": [A, B], "figure": "arms" | "legs"}``, each with optional ``name``, ``table``.
+        queries: query specs (module doc): normally the example punch and walk queries
+            ``[{"example": "punch"}, {"example": "walk"}]``; or clip
+            excerpts ``{"clip": ID, "frames": [A, B], "figure": "arms" | "legs"}``; each with
+            optional ``name``, ``table`` (and, for an example, ``figure``).
         feature_set: the feature set queries are made on (None: the figure's own, ``arms``
             or ``legs``).
         pairs: (base, donor) pairs per query: an int (a number, at most all of them) or a
@@ -86,6 +94,12 @@ class StudyDefinition:
         for i, q in enumerate(self.queries):
             if not isinstance(q, dict) or ("example" in q) == ("clip" in q):
                 raise StudyError(f"{where}: queries[{i}] needs either 'example' or 'clip' (got {q!r})")
+            if "example" in q:
+                if q["example"] not in EXAMPLE_FIGURES:
+                    raise StudyError(f"{where}: queries[{i}].example must be one of {sorted(EXAMPLE_FIGURES)}, "
+                                     f"got {q['example']!r}")
+                if q.get("figure", "arms") not in ("arms", "legs"):
+                    raise StudyError(f"{where}: queries[{i}].figure must be 'arms' or 'legs', got {q['figure']!r}")
             if "clip" in q:
                 fr = q.get("frames")
                 if (not isinstance(fr, list | tuple) or len(fr) != 2
@@ -156,22 +170,30 @@ class StudyDefinition:
 
 
 def resolve_query(db: Any, spec: dict[str, Any], feature_set: str | None = None) -> tuple[Any, str]:
-    """``(RetrievalQuery, figure)`` of one query spec (see :class:`StudyDefinition`)."""
-    if "example" in spec:
-        import workbench
+    """``(RetrievalQuery, figure)`` of one query spec (see :class:`StudyDefinition`).
 
-        try:
-            examples = workbench.example_queries
-        except AttributeError:
-            raise StudyError(f"query {spec!r}: wb.example_queries() is not available in this version; "
-                             "give a clip excerpt {'clip': ID, 'frames': [A, B], 'figure': 'arms'}") from None
-        got = examples()
-        if spec["example"] not in got:
-            raise StudyError(f"query {spec!r}: no example query {spec['example']!r} (have {sorted(got)})")
-        q = got[spec["example"]]
-        q = getattr(q, "query", q)
-        figure = spec.get("figure") or getattr(q, "feature_set", None) or "arms"
-        return q, figure
+    ``{"example": NAME}``: the shipped example query ``wb.example_queries()[NAME]`` (a
+    :class:`~workbench.ops.keyframes.KeyframeSequence`), its motion
+    (:meth:`~workbench.ops.keyframes.KeyframeSequence.to_motion`) turned into a query with
+    :func:`workbench.retrieval.query.query_from_motion` at the database's analysis rate (the
+    call ``db.search`` makes for a Motion); figure :data:`EXAMPLE_FIGURES` ``[NAME]`` unless
+    the spec gives ``figure``; the query's feature set ``feature_set`` or the figure's.
+    ``{"clip": ID, "frames": [A, B], "figure": F}``: ``db.query_from_clip(ID, feature_set or F, A, B)``.
+    """
+    if "example" in spec:
+        from ..ops.keyframes import example_queries
+        from ..retrieval.query import query_from_motion
+
+        examples = example_queries()
+        name = spec["example"]
+        if name not in examples:
+            raise StudyError(f"query {spec!r}: no example query {name!r} (have {sorted(examples)})")
+        figure = spec.get("figure") or EXAMPLE_FIGURES.get(name)
+        if figure is None:
+            raise StudyError(f"query {spec!r}: say which figure example {name!r} moves ('figure': 'arms' | 'legs')")
+        motion = examples[name].to_motion()
+        query = query_from_motion(motion, feature_set or figure, analysis_fps=db.analysis_fps)
+        return query, figure
     fs = feature_set or spec["figure"]
     a, b = spec["frames"]
     return db.query_from_clip(str(spec["clip"]), fs, int(a), int(b)), spec["figure"]
@@ -201,7 +223,12 @@ def assembly_id(query: str, base: Any, donor: Any, figure: str) -> str:
 class StudyAssemblies:
     """The assemblies of a study on a database (module doc); ``table`` has one row per
     assembly: assembly_id, table, query, batch (the query's AssemblyBatch row), base_clip,
-    donor_clip (metadata a session never shows a rater)."""
+    donor_clip, rig (the base's skeleton, which the assembly is on) -- metadata a session
+    never shows a rater.
+
+    ``pairs`` counts ordered (base, donor) pairs of hits on the same rig (an assembly needs
+    one skeleton): with ``n_r`` hits on rig ``r`` there are ``sum_r n_r (n_r - 1)`` of them,
+    section 1.3's ``n (n - 1)`` when all hits share a rig; a fraction is of that number."""
 
     def __init__(self, definition: StudyDefinition, db: Any):
         from ..ops.batch import AssemblyBatch
@@ -210,6 +237,8 @@ class StudyAssemblies:
         self.study, self.seed = definition.name, definition.seed
         self.batches: dict[str, Any] = {}
         self.queries: dict[str, Any] = {}
+        self._calibration: pd.DataFrame | None = None
+        rigs = db.clips.set_index("clip_id")["skeleton"]
         rows = []
         for spec, name, tname in zip(definition.queries, definition.query_names(), definition.table_names()):
             q, figure = resolve_query(db, spec, definition.feature_set)
@@ -226,8 +255,10 @@ class StudyAssemblies:
             for i, (b, d) in enumerate(zip(batch.table["base"], batch.table["donor"])):
                 rows.append({"assembly_id": assembly_id(name, h.iloc[int(b)], h.iloc[int(d)], figure),
                              "table": tname, "query": name, "batch": i,
-                             "base_clip": h["clip_id"].iloc[int(b)], "donor_clip": h["clip_id"].iloc[int(d)]})
-        self.table = pd.DataFrame(rows, columns=["assembly_id", "table", "query", "batch", "base_clip", "donor_clip"])
+                             "base_clip": h["clip_id"].iloc[int(b)], "donor_clip": h["clip_id"].iloc[int(d)],
+                             "rig": str(rigs[h["clip_id"].iloc[int(b)]])})
+        self.table = pd.DataFrame(rows, columns=["assembly_id", "table", "query", "batch", "base_clip", "donor_clip",
+                                                 "rig"])
         if self.table["assembly_id"].duplicated().any():
             raise StudyError(f"study {self.study!r}: two assemblies share an id (the same pair twice?)")
         self._row = {a: (q, int(i)) for a, q, i in zip(self.table["assembly_id"], self.table["query"],
@@ -260,13 +291,17 @@ class StudyAssemblies:
 
     def metrics(self) -> tuple[pd.DataFrame, pd.DataFrame]:
         """Naturalness metrics (:func:`workbench.naturalness`) of every assembly and of its two
-        sources over the frames used, on the figure's joints, borders at the segment borders:
-        ``(assembly_metrics, source_metrics)``, each with assembly_id, table, query (sources
-        also ``role``: base / donor)."""
-        from .naturalness import naturalness
+        sources: ``(assembly_metrics, source_metrics)``, each with assembly_id, table, query,
+        rig (the base's skeleton); sources also ``role`` (base / donor).
 
+        An assembly is measured by :func:`excerpt_metrics` over its frames (the base hit's,
+        first to last knot), on the figure's joints of the base's rig, borders at the base's
+        inner knots; its base exactly so over the same frames. The donor is measured over the
+        frames it gave, at its own timing and length (before the time warp), so its row is for
+        looking at, not for calibrating (see :meth:`calibration_metrics`)."""
         res, src = [], []
-        for aid, tname, qname in zip(self.table["assembly_id"], self.table["table"], self.table["query"]):
+        for aid, tname, qname, rig in zip(self.table["assembly_id"], self.table["table"], self.table["query"],
+                                          self.table["rig"]):
             batch, i = self._where(aid)
             corr = batch.correspondence(i)
             bp = batch.parts(batch.table["base_clip"].iloc[i])
@@ -274,14 +309,43 @@ class StudyAssemblies:
             joints, _ = batch.joints(bp)
             djoints, _ = batch.joints(dp)
             kb, kd = corr.base_knots, np.round(corr.donor_knots).astype(int)
-            key = {"assembly_id": aid, "table": tname, "query": qname}
-            res.append({**key, **naturalness(batch[i], joints=joints, borders=corr.borders).to_dict()})
-            base = bp.motion.slice(int(kb[0]), int(kb[-1]) + 1)
-            donor = dp.motion.slice(int(kd[0]), int(kd[-1]) + 1)
-            src.append({**key, "role": "base", **naturalness(base, joints=joints, borders=kb[1:-1] - kb[0]).to_dict()})
-            src.append({**key, "role": "donor",
-                        **naturalness(donor, joints=djoints, borders=kd[1:-1] - kd[0]).to_dict()})
+            key = {"assembly_id": aid, "table": tname, "query": qname, "rig": rig}
+            res.append({**key, **excerpt_metrics(batch[i], kb - kb[0], joints)})
+            src.append({**key, "role": "base", **excerpt_metrics(bp.motion, kb, joints)})
+            src.append({**key, "role": "donor", **excerpt_metrics(dp.motion, kd, djoints)})
         return pd.DataFrame(res), pd.DataFrame(src)
+
+    def calibration_metrics(self) -> pd.DataFrame:
+        """The source distribution the automatic rater is calibrated on: every hit of every
+        query (the clips its assemblies are drawn from), measured exactly as an assembly with
+        that hit as its base is measured (:func:`excerpt_metrics`: the same frames -- the hit's
+        first to last knot, so the same excerpt length --, the same figure joints of the same
+        rig, borders at the same inner knots). One row per hit: table, query, hit (row in the
+        query's hits), clip_id, rig, the metrics. Computed once per StudyAssemblies."""
+        if self._calibration is None:
+            rigs = self.db.clips.set_index("clip_id")["skeleton"]
+            rows = []
+            for qname, tname in zip(self.definition.query_names(), self.definition.table_names()):
+                batch = self.batches[qname]
+                for r, clip in enumerate(batch.hits["clip_id"].astype(str)):
+                    parts = batch.parts(clip)
+                    joints, _ = batch.joints(parts)
+                    rows.append({"table": tname, "query": qname, "hit": r, "clip_id": clip, "rig": str(rigs[clip]),
+                                 **excerpt_metrics(parts.motion, batch.knots(r), joints)})
+            self._calibration = pd.DataFrame(rows)
+        return self._calibration
+
+
+def excerpt_metrics(motion: Any, knots: np.ndarray, joints: Sequence[int]) -> dict[str, Any]:
+    """:func:`workbench.naturalness` of ``motion`` over native frames ``knots[0] .. knots[-1]``
+    (inclusive), on ``joints``, borders at the inner knots: the one measurement shared by
+    assemblies (``knots`` relative to their first frame), their bases and the calibration
+    sources."""
+    from .naturalness import naturalness
+
+    k = np.asarray(knots, dtype=np.int64)
+    excerpt = motion.slice(int(k[0]), int(k[-1]) + 1)
+    return dict(naturalness(excerpt, joints=joints, borders=k[1:-1] - k[0]).to_dict())
 
 
 # ------------------------------------------------------------------------------- ratings log
@@ -505,14 +569,19 @@ class RaterSession:
 
 def rate_automatically(assemblies: StudyAssemblies, ratings: str | PathLike[str], rater: str = "auto",
                        percentile: float | None = None) -> pd.DataFrame:
-    """Rate every assembly with the automatic rater (:func:`workbench.eval.study.automatic_marks`,
-    thresholds from the sources by :func:`~workbench.eval.study.calibrate_thresholds`) and
-    append its marks to ``ratings`` as rater ``rater`` (in the session's order, resuming like a
-    person). Returns the marks with the metrics exceeded."""
+    """Rate every assembly with the automatic rater and append its marks to ``ratings`` as
+    rater ``rater`` (in the session's order, resuming like a person).
+
+    Thresholds: :func:`~workbench.eval.study.calibrate_thresholds` of
+    :meth:`StudyAssemblies.calibration_metrics` per query and rig, at ``percentile``
+    (default :data:`~workbench.eval.study.AUTO_PERCENTILE`); marks:
+    :func:`~workbench.eval.study.automatic_marks` (X when any metric exceeds its threshold).
+    Returns the marks with the metrics exceeded."""
     from .study import AUTO_PERCENTILE, automatic_marks, calibrate_thresholds
 
-    res, src = assemblies.metrics()
-    thresholds = calibrate_thresholds(src, percentile=AUTO_PERCENTILE if percentile is None else percentile)
+    res, _ = assemblies.metrics()
+    thresholds = calibrate_thresholds(assemblies.calibration_metrics(),
+                                      percentile=AUTO_PERCENTILE if percentile is None else percentile)
     marks = automatic_marks(res, thresholds, rater=rater).set_index("assembly_id")
     session = RaterSession(assemblies, ratings, rater)
     while not session.done:
@@ -526,5 +595,6 @@ def sessions(definition: StudyDefinition, assemblies: AssemblySource, ratings: s
     return {r: RaterSession(assemblies, ratings, r) for r in definition.raters}
 
 
-__all__: Sequence[str] = ["StudyDefinition", "StudyAssemblies", "RatingsLog", "RaterSession", "final_marks",
-                          "rater_order", "rate_automatically", "resolve_query", "assembly_id", "sessions"]
+__all__: Sequence[str] = ["EXAMPLE_FIGURES", "StudyDefinition", "StudyAssemblies", "RatingsLog",
+                          "RaterSession", "final_marks", "rater_order", "rate_automatically", "resolve_query",
+                          "assembly_id", "excerpt_metrics", "sessions"]

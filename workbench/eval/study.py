@@ -21,7 +21,19 @@ both availabilities (78 %, 61 %) are.
 A new study's tables (:func:`study_tables`) take the final marks of a ratings log
 (:mod:`workbench.eval.rating`) and have exactly this form, without printed values. The
 automatic rater (:func:`calibrate_thresholds`, :func:`automatic_marks`) marks from the
-naturalness metrics; :func:`cohen_kappa` is its agreement with a human rater.
+naturalness metrics: X when any of :data:`AUTO_METRICS` exceeds the :data:`AUTO_PERCENTILE`
+(99th) percentile of that metric over the query's source clips on the assembly's rig, the
+sources measured exactly as assemblies are
+(:meth:`~workbench.eval.rating.StudyAssemblies.calibration_metrics`); by the union bound it
+marks at most 5 % of the sources themselves X (:func:`source_acceptance` checks it).
+:func:`cohen_kappa` is its agreement with a human rater.
+
+On the corpus (example queries, 200 pairs per query, seed 0) it accepts 58 of 200 punch and
+129 of 200 walk assemblies, and 46 of 46 punch and 439 of 456 walk sources. Jerk is the
+metric most often exceeded (139 punch, 27 walk assemblies; 74 punch assemblies fail on jerk
+alone): most punch assemblies have frames where an arm joint turns further in one frame than
+anywhere in the base (limb flips near segment borders), and walk assemblies are about twice
+as jerky as their bases throughout; foot skate (45) and border jumps (54 punch) follow.
 """
 from __future__ import annotations
 
@@ -40,7 +52,11 @@ from ..errors import StudyError
 Z95 = 1.959963984540054
 #: the naturalness metrics the automatic rater judges, each "larger is worse"
 AUTO_METRICS = ("foot_skate_m_s", "max_penetration_m", "jerk_m_s3", "max_step_deg", "border_jump_deg")
-AUTO_PERCENTILE = 95.0
+#: the automatic rater's thresholds: this percentile of the sources, per metric; 99 so that
+#: by the union bound at most 5 metrics × 1 % = 5 % of the sources themselves fail
+AUTO_PERCENTILE = 99.0
+#: thresholds are calibrated per query and per rig (the base's skeleton)
+AUTO_GROUPS = ("query", "rig")
 
 
 def wilson_interval(accepted: int | np.ndarray, rated: int | np.ndarray, z: float = Z95
@@ -379,38 +395,66 @@ def kappa_table(marks: pd.DataFrame, automatic: str = "auto") -> pd.DataFrame:
 
 
 def calibrate_thresholds(source_metrics: pd.DataFrame, metrics: Sequence[str] = AUTO_METRICS,
-                         percentile: float = AUTO_PERCENTILE, by: str | None = "query") -> pd.DataFrame:
-    """Thresholds of the automatic rater: per ``by`` group (default: per query, since punch
-    and walk sources differ) and metric, the ``percentile`` of that metric over the source
-    clips (the bases and donors the assemblies were made from, over the frames used). NaN
-    metric values are ignored; a metric with no values gets a NaN threshold (never judged)."""
+                         percentile: float = AUTO_PERCENTILE, by: str | Sequence[str] | None = AUTO_GROUPS
+                         ) -> pd.DataFrame:
+    """Thresholds of the automatic rater: per ``by`` group and metric, the ``percentile`` of
+    that metric over the group's ``n`` source excerpts, taken as a source value: numpy's
+    ``"higher"`` quantile, the sorted values' element ``ceil(percentile / 100 · (n - 1))``
+    (with fewer than ``100 / (100 - percentile)`` sources, their maximum). At least
+    ``percentile`` % of the sources are at or below it, so fewer than ``100 - percentile`` %
+    of them exceed it (a linear interpolation would let the largest of a small group exceed).
+
+    ``source_metrics``: one row per source excerpt measured as assemblies are
+    (:meth:`workbench.eval.rating.StudyAssemblies.calibration_metrics`). Default groups
+    query and rig: punch and walk sources differ, and the metrics depend on the rig and its
+    frame rate (jerk from third differences grows with the rate: on the corpus's punch hits
+    the median is 236 m/s³ at 30 fps, 936 at 60, 2555 at 100), while an assembly is on its
+    base's rig. NaN metric values are ignored; a metric with no values gets a NaN threshold
+    (never judged)."""
     cols = [c for c in metrics if c in source_metrics.columns]
+    q = percentile / 100.0
     if by is None:
-        return source_metrics[cols].quantile(percentile / 100.0).to_frame().T
-    return source_metrics.groupby(by, sort=False)[cols].quantile(percentile / 100.0)
+        return source_metrics[cols].quantile(q, interpolation="higher").to_frame().T
+    keys = [by] if isinstance(by, str) else list(by)
+    return source_metrics.groupby(keys, sort=False)[cols].quantile(q, interpolation="higher")
 
 
-def automatic_marks(assembly_metrics: pd.DataFrame, thresholds: pd.DataFrame, by: str | None = "query",
-                    rater: str = "auto") -> pd.DataFrame:
-    """The automatic rater's marks: **X when any metric of the assembly exceeds its
-    threshold** (strictly greater than the sources' 95th percentile, :func:`calibrate_thresholds`),
-    O otherwise; a NaN metric or threshold counts as not exceeded.
-
-    ``assembly_metrics``: one row per assembly with assembly_id, table, query and the metric
-    columns. Returns assembly_id, table, query, rater, mark and ``exceeded`` (the metrics
-    over their threshold, comma-separated).
-    """
-    cols = [c for c in thresholds.columns if c in assembly_metrics.columns]
-    values = assembly_metrics[cols].to_numpy(float)
+def _exceeded(values: pd.DataFrame, thresholds: pd.DataFrame, by: str | Sequence[str] | None, what: str
+              ) -> tuple[np.ndarray, list[str]]:
+    """Boolean ``(rows, metrics)``: which metric of each row is strictly over its group's
+    threshold (NaN on either side: not over), and the metric names."""
+    cols = [c for c in thresholds.columns if c in values.columns]
+    v = values[cols].to_numpy(float)
     if by is None:
-        limit = np.broadcast_to(thresholds[cols].to_numpy(float)[0], values.shape)
+        limit = np.broadcast_to(thresholds[cols].to_numpy(float)[0], v.shape)
     else:
-        missing = set(assembly_metrics[by]) - set(thresholds.index)
-        if missing:
-            raise StudyError(f"automatic_marks: no thresholds for {by} {sorted(missing)}")
-        limit = thresholds.loc[assembly_metrics[by], cols].to_numpy(float)
+        keys = [by] if isinstance(by, str) else list(by)
+        lack = [k for k in keys if k not in values.columns]
+        if lack:
+            raise StudyError(f"{what}: no column(s) {lack} to pick thresholds by")
+        index = (pd.Index(values[keys[0]]) if len(keys) == 1 else pd.MultiIndex.from_frame(values[keys]))
+        missing = index.difference(thresholds.index)
+        if len(missing):
+            raise StudyError(f"{what}: no thresholds for {keys} {list(missing)[:3]}")
+        limit = thresholds.loc[index, cols].to_numpy(float)
     with np.errstate(invalid="ignore"):
-        over = values > limit                   # NaN compares False: not judged
+        return v > limit, cols
+
+
+def automatic_marks(assembly_metrics: pd.DataFrame, thresholds: pd.DataFrame,
+                    by: str | Sequence[str] | None = AUTO_GROUPS, rater: str = "auto") -> pd.DataFrame:
+    """The automatic rater's marks: **X when any metric of the assembly exceeds its
+    threshold** (strictly greater than the :data:`AUTO_PERCENTILE` percentile of its query's
+    sources on its rig, :func:`calibrate_thresholds`), O otherwise; a NaN metric or
+    threshold counts as not exceeded. With the default 99th percentile on each of the five
+    :data:`AUTO_METRICS`, at most 5 × 1 % = 5 % of the sources themselves would be marked X
+    (the union bound; :func:`source_acceptance` measures it).
+
+    ``assembly_metrics``: one row per assembly with assembly_id, table, query, the ``by``
+    columns (default query and rig) and the metric columns. Returns assembly_id, table,
+    query, rater, mark and ``exceeded`` (the metrics over their threshold, comma-separated).
+    """
+    over, cols = _exceeded(assembly_metrics, thresholds, by, "automatic_marks")
     names = np.array(cols, dtype=object)
     return pd.DataFrame({
         "assembly_id": assembly_metrics["assembly_id"].to_numpy(),
@@ -418,3 +462,20 @@ def automatic_marks(assembly_metrics: pd.DataFrame, thresholds: pd.DataFrame, by
         "rater": rater, "mark": np.where(over.any(axis=1), "X", "O"),
         "exceeded": [",".join(names[row]) for row in over],
     })
+
+
+def source_acceptance(source_metrics: pd.DataFrame, thresholds: pd.DataFrame,
+                      by: str | Sequence[str] | None = AUTO_GROUPS) -> pd.DataFrame:
+    """The automatic rule applied to the calibration sources themselves (real motion, taken
+    as natural): per query, ``sources``, ``accepted`` (no metric over its threshold), the
+    share accepted and, per metric, the share of sources over it -- the rule's false
+    rejections, which the percentile bounds."""
+    over, cols = _exceeded(source_metrics, thresholds, by, "source_acceptance")
+    df = pd.DataFrame(over, columns=cols).assign(query=source_metrics["query"].to_numpy(),
+                                                 accepted=~over.any(axis=1))
+    g = df.groupby("query", sort=False)
+    out = pd.DataFrame({"sources": g.size(), "accepted": g["accepted"].sum()})
+    out["share_accepted"] = out["accepted"] / out["sources"]
+    for c in cols:
+        out[f"over_{c}"] = g[c].mean()
+    return out
