@@ -153,8 +153,8 @@ def test_a_drag_is_one_undo_step_and_undo_restores_the_sequence(ed):
     assert ed.undo() and ed.sequence is original
     assert not ed.undo()
     np.testing.assert_allclose([s.value for s in ed.angle_sliders], original.joint_euler(45, "LowerArm_R"))
-    np.testing.assert_allclose(ed.player.positions[0], original.to_motion().global_positions() * ed.player.unit_scales[0] + ed.player.offsets[0],
-                               atol=1e-3)
+    shown = original.to_motion().global_positions() * ed.player.unit_scales[0] + ed.player.offsets[0]
+    np.testing.assert_allclose(ed.player.positions[0], shown, atol=1e-3)
 
 
 def test_key_frame_selector_add_duplicate_move_delete(ed):
@@ -228,7 +228,8 @@ def test_slider_drag_in_a_running_event_loop_debounces_the_readout_not_the_view(
     async def drag() -> tuple[str, str, bool]:
         for step in (20.0, 40.0, 60.0):                   # three slider events, as a kernel gets them
             ed.angle_sliders[2].value = ed.angle_sliders[2].value + step
-        view_now = np.allclose(ed.player.positions[0], ed._positions * ed.player.unit_scales[0] + ed.player.offsets[0], atol=1e-3)
+        shown = ed._positions * ed.player.unit_scales[0] + ed.player.offsets[0]
+        view_now = np.allclose(ed.player.positions[0], shown, atol=1e-3)
         during = ed.features_html.value
         await asyncio.sleep(3 * LIVE_DEBOUNCE_S)
         return during, ed.features_html.value, view_now

@@ -13,6 +13,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ..errors import MotionError
+
 _AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
 
 
@@ -31,9 +33,9 @@ def euler_to_quaternions(angles_deg: np.ndarray, order: str) -> np.ndarray:
     angles = np.asarray(angles_deg, dtype=np.float64)
     if not (1 <= len(order) <= 3 and (order.isupper() or order.islower())
             and len(set(order.upper())) == len(order) and set(order.upper()) <= set("XYZ")):
-        raise ValueError(f"Euler order must be 1 to 3 distinct axes of one case, got {order!r}")
+        raise MotionError(f"Euler order must be 1 to 3 distinct axes of one case, got {order!r}")
     if angles.shape[-1:] != (len(order),):
-        raise ValueError(f"angles must be (..., {len(order)}) for order {order!r}, got {angles.shape}")
+        raise MotionError(f"angles must be (..., {len(order)}) for order {order!r}, got {angles.shape}")
     half = np.deg2rad(angles) * 0.5
     sin, cos = np.sin(half), np.cos(half)
     out = np.zeros(angles.shape[:-1] + (4,))
