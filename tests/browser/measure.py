@@ -8,12 +8,17 @@ it)::
     result["fps"]     # distinct canvas frames per second during Play
 
 How it counts: a script in the page wraps WebGL ``clear()`` -- three.js clears the canvas
-at the start of every render -- and, at each render of the player's canvas, reads the
-player's slider readout (the timeline frame the pose is drawn at); ``frames`` counts the
-renders whose frame differs from the previous render's. No pixels are read back: a readback
-per frame (``drawImage``/``readPixels``) waits for the software GL and itself caps what it
-measures (~8 frames/s here). The first ``warmup_s`` after the press are skipped (the kernel
-starts the render loop then).
+at the start of every render -- and ``uniformMatrix4fv``: the matrices a render of the
+player's canvas uploads (every object's model-view matrix) are hashed into that render's
+*pose*. At each animation frame (``requestAnimationFrame``: the compositor presents at most
+one render of the canvas per frame) the last render since the previous frame is what is
+shown. ``frames`` counts shown frames whose pose was not shown before in the window, so a
+render that does not change the pose, or one going back to an earlier pose, adds nothing;
+the clip must be longer than the window (a loop would repeat poses). No pixels are read
+back: a readback per frame (``drawImage``/``readPixels``) waits for the software GL and
+itself caps what it measures (~8 frames/s here). The first ``warmup_s`` after the press
+are skipped (the kernel starts the actions then). ``readout_changes`` counts shown frames
+whose slider readout changed (Play ticks it a few times a second; it is not the pose).
 """
 from __future__ import annotations
 
@@ -27,29 +32,58 @@ async ([canvasSelector, canvasIndex, sliderIndex, seconds, warmup]) => {
   const cv = document.querySelectorAll(canvasSelector)[canvasIndex];
   const readout = document.querySelectorAll('.widget-slider')[sliderIndex].querySelector('.widget-readout');
   const frame = () => (readout.value !== undefined && readout.value !== '' ? readout.value : readout.textContent);
-  let counting = false, renders = 0, changes = 0, last = null;
+  // The pose a render draws: a hash of every 4x4 matrix uniform (modelViewMatrix of each
+  // object) it uploads, from one clear() (three.js starts a render with it) to the next.
+  let counting = false, renders = 0, poseHash = 0, rendered = null, pendingRender = false;
   const wrapped = [];
   for (const P of [WebGLRenderingContext.prototype, WebGL2RenderingContext.prototype]) {
-    const orig = P.clear;
-    wrapped.push([P, orig]);
+    const clear = P.clear, matrix = P.uniformMatrix4fv;
+    wrapped.push([P, 'clear', clear], [P, 'uniformMatrix4fv', matrix]);
     P.clear = function (...args) {
-      if (counting && this.canvas === cv) {
-        renders += 1;
-        const f = frame();
-        if (f !== last) { changes += 1; last = f; }
+      if (this.canvas === cv) {
+        if (counting) renders += 1;
+        poseHash = 17;
+        pendingRender = true;
       }
-      return orig.apply(this, args);
+      return clear.apply(this, args);
+    };
+    P.uniformMatrix4fv = function (location, transpose, data, ...rest) {
+      if (this.canvas === cv && pendingRender) {
+        for (let k = 0; k < data.length; k++) poseHash = (Math.imul(poseHash, 1000003) + Math.round(data[k] * 1e4)) | 0;
+        rendered = poseHash;
+      }
+      return matrix.call(this, location, transpose, data, ...rest);
     };
   }
+  // What is shown: the last render before each animation frame (the compositor presents at
+  // most one render of the canvas per frame).
+  let shownFrames = 0, newPoses = 0, repeats = 0, lastShown = null, readoutChanges = 0, lastReadout = null;
+  const seen = new Set();
+  let looping = true;
+  const onFrame = () => {
+    if (counting && rendered !== null) {
+      shownFrames += 1;
+      if (rendered !== lastShown) {
+        if (seen.has(rendered)) repeats += 1; else { seen.add(rendered); newPoses += 1; }
+        lastShown = rendered;
+      }
+      const f = frame();
+      if (f !== lastReadout) { readoutChanges += 1; lastReadout = f; }
+    }
+    rendered = null;
+    if (looping) requestAnimationFrame(onFrame);
+  };
+  requestAnimationFrame(onFrame);
   const sleep = ms => new Promise(r => setTimeout(r, ms));
   await sleep(warmup * 1000);
-  last = frame(); counting = true;
+  lastReadout = frame(); counting = true;
   const t0 = performance.now();
   await sleep(seconds * 1000);
-  counting = false;
+  counting = false; looping = false;
   const elapsed = (performance.now() - t0) / 1000;
-  for (const [P, orig] of wrapped) P.clear = orig;
-  return {changes, renders, elapsed_s: elapsed};
+  for (const [P, name, orig] of wrapped) P[name] = orig;
+  return {new_poses: newPoses, repeats, renders, shown_frames: shownFrames, readout_changes: readoutChanges,
+          elapsed_s: elapsed};
 }
 """
 
@@ -82,8 +116,11 @@ def measure_play_fps(
 
     Returns
     -------
-    dict with ``fps`` (renders showing a new frame, per second), ``frames`` (how many),
-    ``seconds`` (measured time), ``renders`` (all renders of the canvas in that time).
+    dict with ``fps`` (shown frames with a new pose, per second), ``frames`` (how many),
+    ``seconds`` (measured time), ``renders`` / ``renders_per_s`` (all renders of the canvas),
+    ``shown_frames`` (animation frames that presented a render), ``repeats`` (shown frames
+    going back to a pose shown before: 0 unless something flickers or loops) and
+    ``readout_changes``.
     """
     if relpath is not None:
         if server is None:
@@ -100,8 +137,12 @@ def measure_play_fps(
         button.click()
     elapsed = float(result["elapsed_s"]) or (time.monotonic() - started)
     return {
-        "fps": result["changes"] / elapsed,
-        "frames": float(result["changes"]),
+        "fps": result["new_poses"] / elapsed,
+        "frames": float(result["new_poses"]),
         "seconds": elapsed,
         "renders": float(result["renders"]),
+        "renders_per_s": result["renders"] / elapsed,
+        "shown_frames": float(result["shown_frames"]),
+        "repeats": float(result["repeats"]),
+        "readout_changes": float(result["readout_changes"]),
     }

@@ -15,6 +15,7 @@ from workbench.core.body import BodyMap
 from workbench.viz.player import (
     COLORS,
     HIGHLIGHT_COLOR,
+    MAX_TICK_HZ,
     Player,
     body_parts,
     bone_transforms,
@@ -98,7 +99,7 @@ def test_widget_structure_and_tooltips(walk):
     for b, j in enumerate(p.bone_children[0]):
         assert p.bone_objects[0][b] in by_name[f"c0j{WALKER_PARENTS[j]}"].children
     assert set(p.joint_objects[0]) <= set(p.scene.children)
-    # an action per clip on one mixer rooted at the scene, time linked to the slider
+    # an action per clip, each on a mixer of its own rooted at the scene, stopped in time while paused
     assert p.mixer.rootObject is p.scene
     assert p.actions[0].clip is p.animation_clips[0] and p.actions[0].timeScale == 0.0
     assert {t.name for t in p.animation_clips[0].tracks} == {t.name for t in p.tracks[0]}
@@ -187,7 +188,7 @@ def test_several_clips_share_one_timeline_and_read_out_each_frame(walk):
     p = play(FakeMotion(walk, source="/data/walk_a.bvh"), positions=fast, parents=WALKER_PARENTS, fps=120.0,
              unit_scale=[1.0, 1.0])
     assert p.labels == ["walk_a", "clip 1"]
-    assert p.timeline_fps == 120.0 and (p.play.step, p.play.interval) == (4, 33)
+    assert p.timeline_fps == 120.0 and (p.play.step, p.play.interval) == (24, 200)
     assert p.slider.max == 239 and p.frame_map.shape == (240, 2)
     p.set_frame(100)
     assert p.shown_frames == [25, 100]
@@ -311,13 +312,24 @@ def test_slider_and_play_ranges(walk):
     p = play(positions=walk, parents=WALKER_PARENTS, fps=30.0)
     assert (p.slider.min, p.slider.max) == (0, 59)
     assert (p.play.min, p.play.max) == (0, 59)
-    assert (p.play.interval, p.play.step) == (33, 1)
+    assert (p.play.interval, p.play.step) == (200, 6)
 
 
 @pytest.mark.parametrize(
     "fps, step, interval", [(30.0, 1, 33), (25.0, 1, 40), (24.0, 1, 42), (60.0, 2, 33), (100.0, 3, 30), (120.0, 4, 33)]
 )
+def test_playback_timing_at_30_ticks_a_second(fps, step, interval):
+    assert playback_timing(fps, max_tick_hz=30.0) == (step, interval)
+
+
+@pytest.mark.parametrize(
+    "fps, step, interval",
+    [(30.0, 6, 200), (25.0, 5, 200), (24.0, 5, 208), (60.0, 12, 200), (100.0, 20, 200), (120.0, 24, 200),
+     (4.0, 1, 250)],
+)
 def test_play_interval_from_fps(walk, fps, step, interval):
+    # Play ticks the slider (the readout) 5 times a second; the pose runs on the browser's clock
+    assert MAX_TICK_HZ == 5.0
     assert playback_timing(fps) == (step, interval)
     p = play(positions=walk, parents=WALKER_PARENTS, fps=fps)
     assert (p.play.step, p.play.interval) == (step, interval)

@@ -28,19 +28,24 @@ Playback in the browser
     sphere's position, a ``QuaternionKeyframeTrack`` of every bone's orientation (plus a
     scale track for a bone whose length varies) and a position track for its label; keys
     sit at the timeline frames where each clip frame first shows, interpolation discrete,
-    so timeline frame ``i`` shows exactly ``frame_map[i]``. Every ``AnimationAction`` has
-    ``timeScale = 0`` and its ``time`` is the slider's value through a ``jsdlink``: the
-    ``ipywidgets.Play`` ticks the slider in the browser, and while it plays the action's
-    render loop draws the pose at the slider's frame -- no kernel round trip per frame.
-    The kernel only starts and stops the render loop when Play starts and stops. While
-    paused, a slider move (from the browser or :meth:`Player.set_frame`) is drawn by the
-    kernel starting and pausing the actions once (one redraw).
+    so timeline frame ``i`` shows exactly ``frame_map[i]``. Each clip's (and the follow
+    camera's) ``AnimationAction`` has a mixer of its own; its ``time`` counts timeline frames.
+    Play: when Play starts, the kernel starts every action at the slider's frame with
+    ``timeScale = timeline_fps``; from then on the browser's render loop advances the pose
+    by the real time between renders, at whatever rate the browser renders (no kernel round
+    trip per frame, and no frame waits for a timer tick). ``ipywidgets.Play`` meanwhile ticks
+    the slider ``MAX_TICK_HZ`` times a second, so the readout moves; under load it may trail
+    the drawn pose. When Play stops, the browser sends back the time it paused at and the
+    slider jumps to that frame (:meth:`Player._on_browser_time`). While paused
+    (``timeScale = 0``), a slider move (from the browser or :meth:`Player.set_frame`) is
+    drawn by the kernel setting the actions' time and starting and pausing them once (one
+    redraw). A slider dragged while playing moves the readout only.
 
 Time: the shared slider counts frames of a *timeline* running at the highest clip rate;
 clip ``c`` shows frame ``floor(i * fps_c / timeline_fps)``, its latest frame at that time
-(:func:`timeline`; a clip that has ended holds its last frame). ``Play`` ticks at most
-``MAX_TICK_HZ`` times a second (:func:`playback_timing`: 30 fps -> 1 frame every 33 ms,
-120 fps -> 4 frames every 33 ms).
+(:func:`timeline`; a clip that has ended holds its last frame). ``Play`` ticks the slider
+at most ``MAX_TICK_HZ`` times a second (:func:`playback_timing`: 30 fps -> 6 frames every
+200 ms, 120 fps -> 24 frames every 200 ms).
 """
 from __future__ import annotations
 
@@ -59,8 +64,11 @@ from ..core.body import _UP_TO_Y, BodyMap
 from ..core.motion import Motion
 from ..errors import DisplayError, MotionError, OutOfRangeError, WorkbenchError, WrongTypeError
 
-MAX_TICK_HZ: float = 30.0
-"""Upper bound on Play ticks per second."""
+MAX_TICK_HZ: float = 5.0
+"""Upper bound on Play's slider ticks per second. The pose is drawn on the browser's clock;
+these ticks only move the slider and readout, and each costs kernel messages that compete
+with rendering under software GL (measured in headless Chromium, 2 loaded cores: median
+24.5 distinct frames/s shown at 30 ticks/s, 26.5 at 10, 28.2 at 5)."""
 
 JOINT_RADIUS: float = 0.022
 """Joint sphere radius as a fraction of the figure height."""
@@ -293,7 +301,8 @@ def playback_timing(fps: float, max_tick_hz: float = MAX_TICK_HZ) -> tuple[int, 
     """``(step, interval_ms)`` for ``ipywidgets.Play`` so that ``fps`` frames play in real time.
 
     ``step = max(1, round(fps / max_tick_hz))`` frames per tick, ``interval_ms =
-    round(1000 * step / fps)``; e.g. 30 -> (1, 33), 25 -> (1, 40), 120 -> (4, 33).
+    round(1000 * step / fps)``; at the default 5 ticks/s e.g. 30 -> (6, 200), 24 -> (5, 208),
+    120 -> (24, 200); at ``max_tick_hz=30``, 30 -> (1, 33), 120 -> (4, 33).
     """
     if not fps > 0:
         raise DisplayError(f"fps must be > 0, got {fps!r}")
@@ -541,13 +550,13 @@ def _geometry(vertices: np.ndarray, normals: np.ndarray, faces: np.ndarray) -> t
     )
 
 
-def _set_time(action: three.AnimationAction, t: float) -> None:
-    """Set ``action.time`` in the browser even when the kernel's copy already equals ``t``
-    (the browser's may have been reset by ``stop()``)."""
-    if action.time == t:
-        action.send_state("time")
-    else:
-        action.time = t
+def _send(action: three.AnimationAction, **values: Any) -> None:
+    """Set traits of ``action`` and send them to the browser in one message, even when the
+    kernel's copy already holds them: the browser's may differ (``stop()`` resets its time,
+    and the state it sends back on ``play()``/``pause()`` can be older than what the kernel
+    sent since). Observers are not notified."""
+    action._trait_values.update(values)
+    action.send_state(list(values))
 
 
 class Player(widgets.VBox):
@@ -558,7 +567,8 @@ class Player(widgets.VBox):
     :meth:`set_frame`, ``slider``, ``play``, ``renderer``.
 
     Attributes:
-        renderer, scene, camera, controls, mixer: the pythreejs objects.
+        renderer, scene, camera, controls: the pythreejs objects; mixers[c]: clip c's
+            AnimationMixer (mixer: clip 0's).
         play: ``ipywidgets.Play`` (``play_link``: jslinked to ``slider``), ticking in the
             browser; slider: ``IntSlider`` over timeline frames ``0 .. len(frame_map) - 1``;
             time_label: ``Label``, e.g. ``"t 1.40 s · frame 42 / 59"``; follow: ToggleButton
@@ -703,11 +713,16 @@ class Player(widgets.VBox):
         self.view_button = widgets.Button(description="view", icon="crosshairs", layout=widgets.Layout(width="80px"),
                                           tooltip="Frame every figure again (after orbiting)")
 
-        self.mixer = three.AnimationMixer(rootObject=self.scene)
+        # One mixer per action: in the browser every playing action updates its own mixer
+        # after each render by the time since its last update, so actions sharing a mixer
+        # would each advance all of them (two clips: twice the speed).
+        self.mixers = [three.AnimationMixer(rootObject=self.scene) for _ in clips]
+        self.mixer = self.mixers[0]
+        self._camera_mixer = three.AnimationMixer(rootObject=self.scene)
         self.tracks: list[list[three.KeyframeTrack]] = [[] for _ in clips]
         self.animation_clips: list[three.AnimationClip] = [None] * len(clips)  # type: ignore[list-item]
         self.actions: list[three.AnimationAction] = [None] * len(clips)  # type: ignore[list-item]
-        self._time_links: list[Any] = [None] * len(clips)
+        self._catching_up = False
         for c in range(len(clips)):
             self._build_animation(c)
         # the follow-root camera is rebuilt when it is next switched on (~2 ms saved here)
@@ -718,6 +733,7 @@ class Player(widgets.VBox):
 
         self.slider.observe(self._on_slider, names="value")
         self.play.observe(self._on_playing, names="playing")
+        self.play.observe(self._on_repeat, names="repeat")
         self.follow.observe(self._on_follow, names="value")
         self.view_button.on_click(lambda _: self.reset_view())
         super().__init__(children=[
@@ -819,22 +835,24 @@ class Player(widgets.VBox):
                 track.send_state(["times", "values"])
             tracks.append(track)
         self.tracks[c] = tracks
-        self.actions[c], self._time_links[c] = self._new_action(
-            self.actions[c], self._time_links[c], f"clip{c}", tracks, float(data[0][2][-1]))
+        self.actions[c] = self._new_action(self.actions[c], self.mixers[c], f"clip{c}", tracks)
+        if c == 0:
+            self.actions[c].observe(self._on_browser_time, names="time")
         self.animation_clips[c] = self.actions[c].clip
 
-    def _new_action(self, old_action: three.AnimationAction | None, old_link: Any, name: str,
-                    tracks: list[three.KeyframeTrack], duration: float) -> tuple[three.AnimationAction, Any]:
-        """An action of a new AnimationClip of ``tracks``, its time linked to the slider; the
-        old action stopped (its bindings would blend with the new one's) and unlinked."""
-        if old_link is not None:
-            old_link.close()
+    def _new_action(self, old_action: three.AnimationAction | None, mixer: three.AnimationMixer, name: str,
+                    tracks: list[three.KeyframeTrack]) -> three.AnimationAction:
+        """A paused action (``timeScale`` 0) of a new AnimationClip of ``tracks``, at the
+        slider's frame; the old action stopped (its bindings would blend with the new one's).
+
+        The clip lasts the whole timeline, ``len(frame_map)`` frames, so that while playing
+        the last timeline frame shows for one frame time before the loop starts over."""
         if old_action is not None:
+            old_action.unobserve_all()
             old_action.stop()
-        clip = three.AnimationClip(name=name, duration=duration, tracks=tracks)
-        action = three.AnimationAction(self.mixer, clip, self.scene, timeScale=0.0,
-                                       time=float(self.slider.value) if hasattr(self, "slider") else 0.0)
-        return action, widgets.jsdlink((self.slider, "value"), (action, "time"))
+        clip = three.AnimationClip(name=name, duration=float(len(self.frame_map)), tracks=tracks)
+        return three.AnimationAction(mixer, clip, self.scene, timeScale=0.0,
+                                     time=float(self.slider.value) if hasattr(self, "slider") else 0.0)
 
     def _follow_shift(self) -> np.ndarray:
         """``(T, 3)`` horizontal move of the figures' mean root from timeline frame 0."""
@@ -871,9 +889,8 @@ class Player(widgets.VBox):
             track._trait_values["times"], track._trait_values["values"] = times, eyes
             track.send_state(["times", "values"])
         self._camera_stale = False
-        self.camera_action, self._camera_link = self._new_action(
-            getattr(self, "camera_action", None), getattr(self, "_camera_link", None), "follow",
-            [self.camera_track], float(times[-1]))
+        self.camera_action = self._new_action(getattr(self, "camera_action", None), self._camera_mixer,
+                                              "follow", [self.camera_track])
 
     # -- the contract ------------------------------------------------------------------------
     def set_frame(self, i: int) -> None:
@@ -919,9 +936,9 @@ class Player(widgets.VBox):
         if self.follow.value:
             self._build_camera_animation()
         if self.play.playing:
-            for action in self._live_actions():
-                action.play()
-        self._draw(frame)
+            self._start_actions(frame)
+        else:
+            self._draw(frame)
 
     def highlight_joint(self, c: int, joint: int | None) -> None:
         """Mark joint ``joint`` (index into clip ``c``'s joints) with a larger yellow sphere
@@ -960,19 +977,58 @@ class Player(widgets.VBox):
             self._draw(i)
 
     def _on_playing(self, change: dict) -> None:
+        if change["new"]:
+            start = int(self.slider.value)
+            if start >= len(self.frame_map) - 1 and not self.play.repeat:
+                start = 0               # Play starts over from the end, as ipywidgets.Play does
+            self._start_actions(start)
+            return
         for action in self._live_actions():
-            if change["new"]:
-                action.play()             # the action's render loop draws the slider's frame
-            else:
-                action.pause()
-        if not change["new"]:
+            action.pause()               # the browser sends back the time it paused at
+        if self.renderer._view_count:
+            # _on_browser_time moves the slider to the drawn frame; until its echo arrives
+            # the kernel's copy of the time is a value no echo equals, so the echo is seen.
+            self._catching_up = True
+            self.actions[0]._trait_values["time"] = -1.0
+        else:
             self._draw(int(self.slider.value))
 
-    def _draw(self, i: int) -> None:
-        """Pose timeline frame ``i`` in the browser: each action's time set to ``i`` and one
-        mixer update (``play()`` runs one update and a redraw, ``pause()`` stops the loop)."""
+    def _start_actions(self, start: int) -> None:
+        """Run every live action from timeline frame ``start`` on the browser's clock: time
+        advances ``timeline_fps`` frames a second; the loop repeats if Play does, else the
+        last frame holds."""
+        self._catching_up = False
+        loop = "LoopRepeat" if self.play.repeat else "LoopOnce"
         for action in self._live_actions():
-            _set_time(action, float(i))
+            _send(action, timeScale=float(self.timeline_fps), time=float(start), loop=loop,
+                  clampWhenFinished=True)
+            action.play()
+
+    def _on_repeat(self, change: dict) -> None:
+        if self.play.playing:
+            for action in self._live_actions():
+                _send(action, loop="LoopRepeat" if change["new"] else "LoopOnce")
+
+    def _on_browser_time(self, change: dict) -> None:
+        """The time clip 0's action paused at, sent by the browser: show that frame (the
+        slider, ticked by Play, may trail the drawn pose under load)."""
+        if not self._catching_up or self.play.playing:
+            return
+        self._catching_up = False
+        last = len(self.frame_map) - 1
+        i = min(max(int(np.floor(float(change["new"]) + 1e-6)), 0), last)
+        if self.slider.value != i:
+            self.slider.value = i        # the observer draws it
+        else:
+            self._draw(i)
+
+    def _draw(self, i: int) -> None:
+        """Pose timeline frame ``i`` in the browser: each action stopped in time
+        (``timeScale`` 0) at ``i`` and one mixer update (``play()`` runs one update and a
+        redraw, ``pause()`` stops the loop)."""
+        self._catching_up = False
+        for action in self._live_actions():
+            _send(action, timeScale=0.0, time=float(i))
             action.play()
             action.pause()
         self._shown = self.frame_map[i].copy()
@@ -1032,9 +1088,10 @@ class Player(widgets.VBox):
         if change["new"]:
             if self._camera_stale:
                 self._build_camera_animation()
-            self._draw(int(self.slider.value))
-            if self.play.playing:
-                self.camera_action.play()
+            if self.play.playing:       # figures and camera restart together from the slider
+                self._start_actions(int(self.slider.value))
+            else:
+                self._draw(int(self.slider.value))
         else:
             self.camera_action.stop()
         self._place_camera(bool(change["new"]))
