@@ -1193,6 +1193,32 @@ def hit_excerpt(db: Any, hit: Any) -> tuple[str, int, int]:
     return clip_id, s, e
 
 
+def query_excerpt(db: Any, query: Any, query_frames: tuple[int, int] | None = None) -> tuple[Any, str]:
+    """``(motion, label)`` of what was searched, cut to the frames it was made from: a Motion
+    (whole, or ``query_frames``), a clip id with ``query_frames`` (native, inclusive), or a
+    query made by ``db.query_from_clip`` (its clip cut to the native frames read from its
+    description ``"<clip> frames s..e"``, or to ``query_frames``)."""
+    from ..core.geometry import excerpt_bounds
+
+    if isinstance(query, Motion) or callable(getattr(query, "global_positions", None)):
+        if query_frames is None:
+            return query, "query"
+        qs, qe = excerpt_bounds(*query_frames, len(query.global_positions()), what="query")
+        return query.slice(qs, qe + 1), f"query {qs}..{qe}"
+    q_clip = query if isinstance(query, str) else getattr(query, "clip_id", None)
+    if not q_clip:
+        raise DisplayError("play_hit(): query must be a Motion, a clip id or a query made from a "
+                           f"database clip (db.query_from_clip); got {type(query).__name__}")
+    frames: tuple[int | None, int | None] = (None, None)
+    if query_frames is not None:
+        frames = query_frames
+    elif found := _DESCRIPTION_FRAMES.search(str(getattr(query, "description", ""))):
+        frames = (int(found.group(1)), int(found.group(2)))
+    q_full = db.motion(q_clip)
+    qs, qe = excerpt_bounds(frames[0], frames[1], q_full.n_frames, what=f"query clip {q_clip!r}")
+    return q_full.slice(qs, qe + 1), f"query {Path(q_clip).name} {qs}..{qe}"
+
+
 def play_hit(db: Any, hit: Any, query: Any = None, *, query_frames: tuple[int, int] | None = None,
              **kwargs: Any) -> Player:
     """A retrieved hit played beside its query, both starting at timeline frame 0.
@@ -1206,32 +1232,11 @@ def play_hit(db: Any, hit: Any, query: Any = None, *, query_frames: tuple[int, i
     id with ``query_frames=(start, end)`` (native, inclusive), or None (the hit alone).
     kwargs: passed to :func:`play` (``labels=`` replaces "query ..." / "hit ...").
     """
-    from ..core.geometry import excerpt_bounds
-
     clip_id, s, e = hit_excerpt(db, hit)
     motions = []
     labels = []
     if query is not None:
-        if isinstance(query, Motion) or callable(getattr(query, "global_positions", None)):
-            q_motion, q_label = query, "query"
-            if query_frames is not None:
-                qs, qe = excerpt_bounds(*query_frames, len(query.global_positions()), what="query")
-                q_motion = query.slice(qs, qe + 1)
-                q_label = f"query {qs}..{qe}"
-        else:
-            q_clip = query if isinstance(query, str) else getattr(query, "clip_id", None)
-            if not q_clip:
-                raise DisplayError("play_hit(): query must be a Motion, a clip id or a query made from a "
-                                   f"database clip (db.query_from_clip); got {type(query).__name__}")
-            frames: tuple[int | None, int | None] = (None, None)
-            if query_frames is not None:
-                frames = query_frames
-            elif found := _DESCRIPTION_FRAMES.search(str(getattr(query, "description", ""))):
-                frames = (int(found.group(1)), int(found.group(2)))
-            q_full = db.motion(q_clip)
-            qs, qe = excerpt_bounds(frames[0], frames[1], q_full.n_frames, what=f"query clip {q_clip!r}")
-            q_motion = q_full.slice(qs, qe + 1)
-            q_label = f"query {Path(q_clip).name} {qs}..{qe}"
+        q_motion, q_label = query_excerpt(db, query, query_frames)
         motions.append(q_motion)
         labels.append(q_label)
     motions.append(db.motion(clip_id).slice(s, e + 1))

@@ -385,24 +385,10 @@ def plot_query_vs_hit(db: Any, hit: Any, query: Any, *, query_frames: tuple[int,
     """Thesis Fig. 23: the query (top) and a retrieved hit (bottom) side by side as frame
     strips, ``n_strip`` frames each at the same fractions of their lengths (both from their
     first frame: the hit's ``start_frame``). Arguments as :func:`workbench.viz.player.play_hit`."""
-    from ..core.geometry import excerpt_bounds
-    from .player import hit_excerpt
+    from .player import hit_excerpt, query_excerpt
 
     clip_id, s, e = hit_excerpt(db, hit)
-    if isinstance(query, str) or getattr(query, "clip_id", None):
-        q_clip = query if isinstance(query, str) else query.clip_id
-        from .player import _DESCRIPTION_FRAMES
-
-        frames: tuple[int | None, int | None] = (None, None)
-        if query_frames is not None:
-            frames = query_frames
-        elif found := _DESCRIPTION_FRAMES.search(str(getattr(query, "description", ""))):
-            frames = (int(found.group(1)), int(found.group(2)))
-        q_full = db.motion(q_clip)
-        qs, qe = excerpt_bounds(frames[0], frames[1], q_full.n_frames, what=f"query clip {q_clip!r}")
-        q_motion, q_label = q_full.slice(qs, qe + 1), f"query {q_clip.split('/')[-1]} {qs}..{qe}"
-    else:
-        q_motion, q_label = query, "query"
+    q_motion, q_label = query_excerpt(db, query, query_frames)
     h_motion = db.motion(clip_id).slice(s, e + 1)
     fractions = np.linspace(0.0, 1.0, n_strip)
     rows = [(fractions * (m.n_frames - 1)).round().astype(int).tolist() for m in (q_motion, h_motion)]
