@@ -216,6 +216,17 @@ def test_editor_on_the_corpus_finds_the_shipped_punch(corpus_db):
     assert state(ed)["hits"] == len(hits)
 
 
+def _run_in_own_loop(coro_fn):
+    """``asyncio.run(coro_fn())`` in a thread of its own: an event loop of its own, as a
+    kernel has, even when this thread already runs one (the browser tests' Playwright does)."""
+    import concurrent.futures
+
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        import asyncio
+
+        return pool.submit(lambda: asyncio.run(coro_fn())).result()
+
+
 def test_slider_drag_in_a_running_event_loop_debounces_the_readout_not_the_view(ed):
     import asyncio
 
@@ -234,7 +245,7 @@ def test_slider_drag_in_a_running_event_loop_debounces_the_readout_not_the_view(
         await asyncio.sleep(3 * LIVE_DEBOUNCE_S)
         return during, ed.features_html.value, view_now
 
-    during, after, view_now = asyncio.run(drag())
+    during, after, view_now = _run_in_own_loop(drag)
     assert view_now                                       # the figure follows every step
     assert during == readout                              # the readout waits for the drag to rest
     assert after != readout and f"{elbow_angle_deg(ed.motion, 45):.0f}°" in after
@@ -243,4 +254,4 @@ def test_slider_drag_in_a_running_event_loop_debounces_the_readout_not_the_view(
         ed.angle_sliders[2].value = ed.angle_sliders[2].value - 30.0
         return float(ed.feature_table(45).loc["F3", "quantity"])
 
-    assert asyncio.run(read()) == pytest.approx(elbow_angle_deg(ed.motion, 45), abs=0.5)
+    assert _run_in_own_loop(read) == pytest.approx(elbow_angle_deg(ed.motion, 45), abs=0.5)
