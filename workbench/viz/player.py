@@ -721,8 +721,14 @@ class Player(widgets.VBox):
         self._camera_mixer = three.AnimationMixer(rootObject=self.scene)
         self.tracks: list[list[three.KeyframeTrack]] = [[] for _ in clips]
         self.animation_clips: list[three.AnimationClip] = [None] * len(clips)  # type: ignore[list-item]
+        self._track_targets: list[list[tuple[three.Object3D, str]]] = [[] for _ in clips]
         self.actions: list[three.AnimationAction] = [None] * len(clips)  # type: ignore[list-item]
         self._catching_up = False
+        # Clips whose tracks the kernel has updated but the browser has not (see _draw)
+        self._unsent_tracks: set[int] = set()
+        # What _pose_objects last sent each clip's objects, {id(object): {property: value}},
+        # while no mixer has moved them since (else None: the browser's pose is unknown)
+        self._sent_pose: list[dict[int, dict[str, tuple[float, ...]]] | None] = [None] * len(clips)
         for c in range(len(clips)):
             self._build_animation(c)
         # the follow-root camera is rebuilt when it is next switched on (~2 ms saved here)
@@ -816,15 +822,26 @@ class Player(widgets.VBox):
                          self._label_positions(c).reshape(-1)))
         return data
 
-    def _build_animation(self, c: int) -> None:
+    def _build_animation(self, c: int, send: bool = True) -> None:
         """Keyframe tracks, AnimationClip and AnimationAction of clip ``c`` (replacing any).
 
         Tracks of the same names are updated in place: their arrays are float32 and
         contiguous already, so they are sent without traitlets' array validation (~0.6 ms per
         array, most of a redraw for a 25-joint figure). A three.js action keeps the arrays
-        its interpolants were made from, so a new clip and action always follow."""
+        its interpolants were made from, so a new clip and action always follow.
+
+        ``send=False`` (an edit while paused): only the kernel's copies of the tracks are
+        updated and the clip is marked unsent; :meth:`_send_tracks` sends them, a new clip
+        and action when Play next starts. Rebuilding them in the browser costs ~200 ms of
+        its time under software GL (~45 track arrays, then a new AnimationClip and
+        AnimationAction whose models wait for every track), most of a slider redraw."""
         data = self._track_data(c)
         old = {t.name: t for t in self.tracks[c]}
+        if not send and self.actions[c] is not None and [name for _, name, _, _ in data] == list(old):
+            for track, (_, _, times, values) in zip(self.tracks[c], data):
+                track._trait_values["times"], track._trait_values["values"] = times, values
+            self._unsent_tracks.add(c)
+            return
         tracks: list[three.KeyframeTrack] = []
         for cls, name, times, values in data:
             track = old.get(name)
@@ -835,10 +852,59 @@ class Player(widgets.VBox):
                 track.send_state(["times", "values"])
             tracks.append(track)
         self.tracks[c] = tracks
+        self._unsent_tracks.discard(c)
+        self._track_targets[c] = self._targets(c, tracks)
         self.actions[c] = self._new_action(self.actions[c], self.mixers[c], f"clip{c}", tracks)
         if c == 0:
             self.actions[c].observe(self._on_browser_time, names="time")
         self.animation_clips[c] = self.actions[c].clip
+
+    def _targets(self, c: int, tracks: list[three.KeyframeTrack]) -> list[tuple[three.Object3D, str]]:
+        """``(object, property)`` each of clip ``c``'s tracks animates (track names are
+        ``"<object name>.<property>"``)."""
+        by_name = {obj.name: obj for obj in [*self.joint_objects[c], *self.bone_objects[c]]}
+        if self.label_sprites[c] is not None:
+            by_name[self.label_sprites[c].name] = self.label_sprites[c]
+        out = []
+        for track in tracks:
+            name, _, prop = track.name.rpartition(".")
+            out.append((by_name[name], prop))
+        return out
+
+    def _send_tracks(self) -> None:
+        """Send the browser every clip's tracks the kernel updated without sending, then a
+        new AnimationClip and AnimationAction of them (before Play starts)."""
+        for c in sorted(self._unsent_tracks):
+            for track in self.tracks[c]:
+                track.send_state(["times", "values"])
+            self.actions[c] = self._new_action(self.actions[c], self.mixers[c], f"clip{c}", self.tracks[c])
+            if c == 0:
+                self.actions[c].observe(self._on_browser_time, names="time")
+            self.animation_clips[c] = self.actions[c].clip
+        self._unsent_tracks.clear()
+
+    def _pose_objects(self, c: int, i: int) -> None:
+        """Put clip ``c``'s objects where its (kernel-side) tracks put them at timeline frame
+        ``i``, one message per object whose pose changed since the last call (an elbow edit
+        moves the forearm and hand only) and no mixer update: the paused pose of a clip
+        whose browser tracks are stale. Its action stays paused, so no mixer overwrites the
+        pose until Play, which sends the tracks first."""
+        k = int(self.frame_map[min(i, len(self.frame_map) - 1), c])
+        objects = self._track_targets[c]
+        pose: dict[int, dict[str, tuple[float, ...]]] = {}
+        for track, (obj, prop) in zip(self.tracks[c], objects):
+            values = np.asarray(track._trait_values["values"])
+            width = len(values) // len(track._trait_values["times"])
+            pose.setdefault(id(obj), {})[prop] = tuple(values[k * width:(k + 1) * width].tolist())
+        sent = self._sent_pose[c] or {}
+        by_id = {id(obj): obj for obj, _ in objects}
+        for key, props in pose.items():
+            changed = {name: v for name, v in props.items() if sent.get(key, {}).get(name) != v}
+            if changed:
+                obj = by_id[key]
+                obj._trait_values.update(changed)
+                obj.send_state(list(changed))
+        self._sent_pose[c] = pose
 
     def _new_action(self, old_action: three.AnimationAction | None, mixer: three.AnimationMixer, name: str,
                     tracks: list[three.KeyframeTrack]) -> three.AnimationAction:
@@ -930,7 +996,7 @@ class Player(widgets.VBox):
                 if w.value > last:
                     w.value = last
                 w.max = last
-        self._build_animation(c)
+        self._build_animation(c, send=bool(self.play.playing))
         # the follow-root camera is rebuilt when it is next switched on (~2 ms saved here)
         self._camera_stale = True
         if self.follow.value:
@@ -998,6 +1064,8 @@ class Player(widgets.VBox):
         advances ``timeline_fps`` frames a second; the loop repeats if Play does, else the
         last frame holds."""
         self._catching_up = False
+        self._send_tracks()
+        self._sent_pose = [None] * len(self.actions)      # the mixers move the objects
         loop = "LoopRepeat" if self.play.repeat else "LoopOnce"
         for action in self._live_actions():
             _send(action, timeScale=float(self.timeline_fps), time=float(start), loop=loop,
@@ -1025,12 +1093,21 @@ class Player(widgets.VBox):
     def _draw(self, i: int) -> None:
         """Pose timeline frame ``i`` in the browser: each action stopped in time
         (``timeScale`` 0) at ``i`` and one mixer update (``play()`` runs one update and a
-        redraw, ``pause()`` stops the loop)."""
+        redraw, ``pause()`` stops the loop); a clip whose browser tracks are stale (edited
+        while paused) has its objects posed directly instead (:meth:`_pose_objects`)."""
         self._catching_up = False
-        for action in self._live_actions():
+        for c, action in enumerate(self.actions):
+            if c in self._unsent_tracks:
+                self._pose_objects(c, i)
+                continue
+            self._sent_pose[c] = None          # the mixer moves the objects
             _send(action, timeScale=0.0, time=float(i))
             action.play()
             action.pause()
+        if self.follow.value:
+            _send(self.camera_action, timeScale=0.0, time=float(i))
+            self.camera_action.play()
+            self.camera_action.pause()
         self._shown = self.frame_map[i].copy()
         self.time_label.value = self._time_text(i)
 
