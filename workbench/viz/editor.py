@@ -26,9 +26,11 @@ a new immutable one and pushes the old one on the undo stack (a run of slider mo
 same control is one undo step).
 
 Cost of a slider move: one ``to_motion()`` of the sequence and one forward kinematics pass
-for the 3D view, sent first; then the canonical positions, the feature quantities and the
-query of the whole motion for the live readout (a few tens of ms for 120 frames). The body
-map, the player's scene and the widgets are built once.
+for the 3D view, sent first (while paused the player moves only the objects whose pose
+changed, a few small messages; :meth:`Player.set_clip_positions`); then, once the slider
+rests (:data:`LIVE_DEBOUNCE_S`), the canonical positions, the feature quantities and the
+query of the whole motion for the live readout (~15 ms for 120 frames). The body map, the
+player's scene and the widgets are built once.
 
 For tests and benchmarks the editor exposes its kernel state as JSON in a hidden
 ``ipywidgets.Text`` (``editor.state``, DOM class ``wb-editor-state``): key, joint, angles,
@@ -68,7 +70,11 @@ _UNIT_TEXT = {"deg": "°"}
 
 #: Seconds a slider must rest before the live readout of a slider edit is recomputed (the
 #: 3D view is redrawn at once); only while the kernel's event loop runs, i.e. in a notebook.
-LIVE_DEBOUNCE_S = 0.06
+#: Long enough that the readout's HTML (three tables re-laid out in the page) reaches the
+#: browser after the moved figure is drawn: in headless Chromium the figure's messages
+#: arrive 50-100 ms after the slider input and the canvas changes 100-150 ms after it on
+#: a loaded machine; at 0.06 s the readout arrived in the same frames and delayed them.
+LIVE_DEBOUNCE_S = 0.15
 
 #: Range of the orientation sliders, degrees.
 ANGLE_RANGE = (-180.0, 180.0)

@@ -41,6 +41,14 @@ Playback in the browser
     drawn by the kernel setting the actions' time and starting and pausing them once (one
     redraw). A slider dragged while playing moves the readout only.
 
+Editing while paused (:meth:`Player.set_clip_positions`, the key-frame editor's sliders)
+    updates only the kernel's copy of the clip's tracks; the browser's objects are posed
+    directly, one small message per object whose pose changed (an elbow edit: the forearm
+    and hand), and no mixer runs for that clip, so nothing overwrites the pose. Play sends
+    the tracks, a new AnimationClip and AnimationAction first. Rebuilding the tracks in the
+    browser on every edit cost most of a redraw (measured in headless Chromium: ~45 track
+    arrays and two new widget models per slider move, median 370 ms slider -> canvas).
+
 Time: the shared slider counts frames of a *timeline* running at the highest clip rate;
 clip ``c`` shows frame ``floor(i * fps_c / timeline_fps)``, its latest frame at that time
 (:func:`timeline`; a clip that has ended holds its last frame). ``Play`` ticks the slider
@@ -584,8 +592,10 @@ class Player(widgets.VBox):
         joint_objects[c][k]: sphere Mesh of joint ``drawn_joints[c][k]``;
         bone_objects[c][b]: tube Mesh of bone ``bone_children[c][b]``, a child of its
             parent joint's sphere; label_sprites[c]: the clip's label (or None).
-        tracks[c]: the KeyframeTracks of clip c; animation_clips[c], actions[c]: its three.js
-            AnimationClip and AnimationAction; camera_action: the follow-root camera track's.
+        tracks[c]: the KeyframeTracks of clip c (the kernel's copies are always current; the
+            browser's catch up when Play starts, module doc); animation_clips[c], actions[c]:
+            its three.js AnimationClip and AnimationAction; camera_action: the follow-root
+            camera track's.
         shown_frames: the frame of each clip at the slider's timeline frame.
         highlighted: ``(clip, joint)`` marked by :meth:`highlight_joint`, or None.
     """
@@ -863,8 +873,9 @@ class Player(widgets.VBox):
         """``(object, property)`` each of clip ``c``'s tracks animates (track names are
         ``"<object name>.<property>"``)."""
         by_name = {obj.name: obj for obj in [*self.joint_objects[c], *self.bone_objects[c]]}
-        if self.label_sprites[c] is not None:
-            by_name[self.label_sprites[c].name] = self.label_sprites[c]
+        sprite = self.label_sprites[c]
+        if sprite is not None:
+            by_name[sprite.name] = sprite
         out = []
         for track in tracks:
             name, _, prop = track.name.rpartition(".")
