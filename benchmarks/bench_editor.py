@@ -13,8 +13,12 @@ scratch notebook that shows ``wb.editor`` on a 30 fps Bandai standing pose with 
 - ``slider_redraw_median_ms``, ``slider_redraw_p95_ms``: from the Enter ``keydown`` in the
   right elbow's orientation slider readout (the slider input event) to the first animation
   frame whose canvas pixels differ, over ``--moves`` moves (default 30) of 10-20 degrees;
-- ``play_fps``: canvas changes per second during Play of the 30 fps motion, over
-  ``--play-seconds`` (default 4).
+- ``play_fps``: distinct poses shown per second during Play of a real 30 fps clip (the
+  Bandai normal walk) in ``wb.play``, over ``--play-seconds`` (default 4), counted by
+  ``tests/browser/measure.py::measure_play_fps`` (a hash of the matrices each render sends
+  to the GPU: re-rendering a pose adds nothing); ``editor_play_fps``: canvas changes per
+  second during the editor's Play right after the edits (its first ~0.3 s send the edited
+  tracks).
 
 Targets (issue 9): median <= 100 ms, p95 <= 200 ms, play >= 25 fps. The machine is shared:
 quote medians.
@@ -66,11 +70,17 @@ def keyframe_figures(runs: int) -> dict[str, float | int]:
     }
 
 
+PLAY_NOTEBOOK_CELL = ("import workbench as wb\nfrom workbench.notebook import notebook_database\n"
+                      "walk = notebook_database().motion('bandai_ds1/dataset-1_walk_normal_001')   # 30 fps\n"
+                      "assert walk.fps == 30.0\nwb.play(walk)")
+
+
 def browser_figures(moves: int, play_seconds: float) -> dict[str, float | int]:
     """Slider -> redraw latency and Play frame rate of the editor in headless Chromium."""
     import nbformat
     from _browser import frames_shown_per_s, lab_and_chromium, slider_redraw_ms, watch_canvas
     from browser.lab import distinct_colors, open_notebook, run_all
+    from browser.measure import measure_play_fps
 
     with lab_and_chromium() as (server, context):
         nb = nbformat.v4.new_notebook()
@@ -103,7 +113,18 @@ def browser_figures(moves: int, play_seconds: float) -> dict[str, float | int]:
             while abs(json.loads(state.input_value())["angles"][2] - value) > 0.6 and time.monotonic() < settle:
                 page.wait_for_timeout(20)
             page.wait_for_timeout(150)
-        play = frames_shown_per_s(page, page.locator(".wb-editor .widget-play button").first, play_seconds)
+        page.wait_for_timeout(1000)
+        # the editor's Play right after the edits (its first ~0.3 s send the edited tracks)
+        editor_play = frames_shown_per_s(page, page.locator(".wb-editor .widget-play button").first, play_seconds)
+        page.close()
+        # play_fps: a real 30 fps clip in wb.play, distinct poses shown (measure_play_fps)
+        nb = nbformat.v4.new_notebook()
+        nb.cells = [nbformat.v4.new_code_cell(PLAY_NOTEBOOK_CELL)]
+        nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+        nbformat.write(nb, server.root / "bench_play.ipynb")
+        page = context.new_page()
+        page.set_default_timeout(60_000)
+        play = measure_play_fps(page, server, "bench_play.ipynb", seconds=play_seconds)
         page.close()
     ms = np.array([x for x in latencies if np.isfinite(x)])
     return {
@@ -112,8 +133,10 @@ def browser_figures(moves: int, play_seconds: float) -> dict[str, float | int]:
         "slider_moves": len(latencies),
         "slider_moves_without_redraw": int(len(latencies) - ms.size),
         "play_fps": float(play["fps"]),
-        "play_frames_shown": int(play["shown"]),
-        "play_seconds": float(play["elapsed"]),
+        "play_frames_shown": int(play["frames"]),
+        "play_seconds": float(play["seconds"]),
+        "play_renders_per_s": float(play["renders_per_s"]),
+        "editor_play_fps": float(editor_play["fps"]),
         "clip_fps": 30.0,
     }
 
