@@ -516,6 +516,16 @@ def test_drawn_parts_drop_non_rigid_bones(walk):
     assert bones.tolist() == list(range(1, 20)) and joints.tolist() == list(range(20))
 
 
+def test_drawn_parts_drop_the_ground_reference_above_the_body_root(walk):
+    # Standing still, the origin -> hips "bone" keeps its length (Bandai's joint_Root under a
+    # figure that does not walk away): only the body map's root says it is no body segment.
+    positions, parents = with_ground_root(np.repeat(walk[:1], 5, axis=0))
+    bones, joints = drawn_parts(positions, parents, tolerance=0.17)
+    assert 1 in bones.tolist() and 0 in joints.tolist()          # by rigidity alone: drawn
+    bones, joints = drawn_parts(positions, parents, tolerance=0.17, body_root=1)
+    assert bones.tolist() == list(range(2, 21)) and joints.tolist() == list(range(1, 21))
+
+
 def test_bone_transforms_of_chosen_bones():
     positions = np.array([[[0, 0, 0], [0, 2, 0], [0, 2, 3]]], dtype=float)
     children, mid, quat, length = bone_transforms(positions, np.array([-1, 0, 1]), np.array([2]))

@@ -226,17 +226,28 @@ def key_times(frame_map_column: np.ndarray, n_frames: int) -> np.ndarray:
     return np.searchsorted(frame_map_column, np.arange(n_frames), side="left").astype(np.float32)
 
 
-def drawn_parts(positions: np.ndarray, parents: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+def drawn_parts(positions: np.ndarray, parents: np.ndarray, tolerance: float,
+                body_root: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Which bones and joints to draw: ``(bone_children (B,), joints (K,))`` int64.
 
     A bone (``child`` -> ``parents[child]``) whose length changes by more than ``tolerance``
     over the clip is no body segment: e.g. Bandai's ``joint_Root`` stays at the world origin
     while ``Hips`` walks 8 m away from it. Such bones are not drawn, nor joints all of whose
     bones are such (a joint without any bone is drawn). positions: ``(F, J, 3)``.
+    body_root: the joint of the body map's ``root`` role, if known: the joints above it
+    (a ground reference such as Bandai's ``joint_Root``) are no body segment either, even
+    when the figure stands still and the bone to them keeps its length.
     """
     children = np.flatnonzero(parents >= 0)
     lengths = np.linalg.norm(positions[:, children] - positions[:, parents[children]], axis=-1)
     rigid = children[np.ptp(lengths, axis=0) <= tolerance] if len(children) else children
+    if body_root is not None:
+        above = []
+        j = int(parents[body_root])
+        while j >= 0:
+            above.append(j)
+            j = int(parents[j])
+        rigid = rigid[~np.isin(parents[rigid], above)]
     has_bone = np.zeros(len(parents), dtype=bool)
     has_bone[children] = has_bone[parents[children]] = True
     has_rigid = np.zeros(len(parents), dtype=bool)
@@ -548,6 +559,19 @@ def _role_joints(clip: _Clip) -> dict[str, int] | None:
     return {r: int(idx[ROLES.index(r)]) for r in ("head", "l_shoulder", "r_shoulder", "l_hip", "r_hip")}
 
 
+def _body_root(clip: _Clip) -> int | None:
+    """Joint index of the body map's ``root`` role (or None)."""
+    if clip.body_map is None:
+        return None
+    from ..core.roles import ROLES
+
+    names = clip.joint_names or [f"j{j}" for j in range(len(clip.parents))]
+    try:
+        return int(clip.body_map.joint_indices(names)[ROLES.index("root")])
+    except (WorkbenchError, KeyError):
+        return None
+
+
 def _geometry(vertices: np.ndarray, normals: np.ndarray, faces: np.ndarray) -> three.BufferGeometry:
     return three.BufferGeometry(
         index=three.BufferAttribute(array=faces.reshape(-1).astype(np.uint32), normalized=False),
@@ -622,7 +646,7 @@ class Player(widgets.VBox):
         if figure_height <= 0:  # e.g. a figure lying flat: use its largest extent instead
             figure_height = max(float(np.ptp(p.reshape(-1, 3), axis=0).max()) for p in display) or 1.0
         self.figure_height = h = figure_height
-        parts = [drawn_parts(p, c.parents, RIGID_TOLERANCE * h) for p, c in zip(display, clips)]
+        parts = [drawn_parts(p, c.parents, RIGID_TOLERANCE * h, _body_root(c)) for p, c in zip(display, clips)]
         self.bone_children = [bones for bones, _ in parts]
         self.drawn_joints = [joints for _, joints in parts]
         self.offsets = side_by_side_offsets(
