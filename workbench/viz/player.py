@@ -545,31 +545,34 @@ def _gather_clips(
     return clips
 
 
-def _role_joints(clip: _Clip) -> dict[str, int] | None:
-    """Joint index of the roles :func:`body_parts` needs, from the clip's body map (or None)."""
+def _role_indices(clip: _Clip) -> np.ndarray | None:
+    """Joint index of every role in :data:`~workbench.core.roles.ROLES` order, from the
+    clip's body map (None without one, or when its joints are not all there)."""
     if clip.body_map is None:
         return None
-    from ..core.roles import ROLES
-
     names = clip.joint_names or [f"j{j}" for j in range(len(clip.parents))]
     try:
-        idx = clip.body_map.joint_indices(names)
+        return clip.body_map.joint_indices(names)
     except (WorkbenchError, KeyError):
+        return None
+
+
+def _role_joints(clip: _Clip) -> dict[str, int] | None:
+    """Joint index of the roles :func:`body_parts` needs (or None)."""
+    from ..core.roles import ROLES
+
+    idx = _role_indices(clip)
+    if idx is None:
         return None
     return {r: int(idx[ROLES.index(r)]) for r in ("head", "l_shoulder", "r_shoulder", "l_hip", "r_hip")}
 
 
 def _body_root(clip: _Clip) -> int | None:
     """Joint index of the body map's ``root`` role (or None)."""
-    if clip.body_map is None:
-        return None
     from ..core.roles import ROLES
 
-    names = clip.joint_names or [f"j{j}" for j in range(len(clip.parents))]
-    try:
-        return int(clip.body_map.joint_indices(names)[ROLES.index("root")])
-    except (WorkbenchError, KeyError):
-        return None
+    idx = _role_indices(clip)
+    return None if idx is None else int(idx[ROLES.index("root")])
 
 
 def _geometry(vertices: np.ndarray, normals: np.ndarray, faces: np.ndarray) -> three.BufferGeometry:
