@@ -297,6 +297,21 @@ def wait_for_canvas_change(
     return screenshot_canvas(page, index)
 
 
+def wait_for_canvas_still(page: Page, index: int = 0, max_changed: int = 0, timeout_s: float = 20.0) -> Image.Image:
+    """Screenshot the canvas until two shots 300 ms apart differ in at most ``max_changed``
+    pixels (the kernel's last draw has arrived), and return the later one."""
+    deadline = time.monotonic() + timeout_s
+    shot = screenshot_canvas(page, index)
+    while True:
+        page.wait_for_timeout(300)
+        later = screenshot_canvas(page, index)
+        if changed_pixels(shot, later) <= max_changed:
+            return later
+        if time.monotonic() > deadline:
+            raise NotebookError(f"canvas {index} still changing after {timeout_s:.0f} s")
+        shot = later
+
+
 def slider(page: Page, index: int = 0) -> Locator:
     """The ``index``-th ipywidgets slider on the page."""
     return page.locator(SLIDER).nth(index)

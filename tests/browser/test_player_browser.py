@@ -21,10 +21,11 @@ from .lab import (
     open_notebook,
     press_slider_key,
     run_all,
-    screenshot_canvas,
     slider_max,
     slider_value,
     wait_for_canvas,
+    wait_for_canvas_change,
+    wait_for_canvas_still,
 )
 
 N_FRAMES = 60
@@ -97,20 +98,28 @@ def test_play_button_and_keys(jupyter_server, lab_page, player_notebook):
     assert press_slider_key(lab_page, "ArrowRight", times=3) == 3
     assert press_slider_key(lab_page, "End") == N_FRAMES - 1
     assert press_slider_key(lab_page, "Home") == 0
-    lab_page.wait_for_timeout(300)
-    before = screenshot_canvas(lab_page)
+    before = wait_for_canvas_still(lab_page)
     play_button = lab_page.locator(".widget-play button").first  # toggles play / pause
     play_button.click()
     lab_page.wait_for_timeout(1000)
     # 30 fps: about 30 frames in 1 s; less than the 59 frames before repeat wraps to 0.
     playing_at = slider_value(lab_page)
     assert 10 <= playing_at < N_FRAMES - 1
+    # The browser's mixers move the figure (on a loaded machine they start late: the kernel
+    # starts them, while the Play widget ticks the slider on its own).
+    wait_for_canvas_change(lab_page, before, min_changed=1500)
     play_button.click()
     lab_page.wait_for_timeout(300)
+    shown = wait_for_canvas_still(lab_page)
     paused_at = slider_value(lab_page)
     lab_page.wait_for_timeout(700)
     assert slider_value(lab_page) == paused_at
-    assert changed_pixels(before, screenshot_canvas(lab_page)) > 1500
+    # Paused, the canvas shows the slider's frame: stepping away and back draws the same.
+    step = -1 if paused_at == N_FRAMES - 1 else 1
+    assert press_slider_key(lab_page, "ArrowRight" if step > 0 else "ArrowLeft") == paused_at + step
+    wait_for_canvas_change(lab_page, shown, min_changed=50)
+    assert press_slider_key(lab_page, "ArrowLeft" if step > 0 else "ArrowRight") == paused_at
+    assert changed_pixels(shown, wait_for_canvas_still(lab_page)) <= 50
 
 
 def test_two_clips_follow_one_slider(jupyter_server, lab_page, tmp_path):

@@ -71,12 +71,15 @@ def test_play_runs_each_action_on_its_own_clock_and_pause_shows_the_drawn_frame(
     p.play.playing = False
     assert p.actions[0]._sent[-1] == {"custom": {"type": "pause"}}
     assert p.slider.value == 16                   # waits for the browser's time
-    p.actions[0].set_state({"time": 47.6, "timeScale": 60.0})  # what the browser reports
+    # a late report of Play's start (the kernel lagging the browser) is not the paused time
+    p.actions[0].set_state({"time": 10.0, "paused": False})
+    assert p.slider.value == 16
+    p.actions[0].set_state({"time": 47.6, "timeScale": 60.0, "paused": True})  # the pause's report
     assert p.slider.value == 47 and p.shown_frames == [23, 47]
     for a in p.actions:                            # drawn stopped in time at the frame shown
         assert sent(a, "timeScale")[-1] == {"timeScale": 0.0, "time": 47.0}
     # a later echo (of the draw) does not move the slider again
-    p.actions[0].set_state({"time": 12.0})
+    p.actions[0].set_state({"time": 12.0, "paused": True})
     assert p.slider.value == 47
 
 
@@ -91,7 +94,7 @@ def test_without_repeat_the_last_frame_holds_and_play_starts_over_from_the_end(w
     assert p.actions[0].loop == "LoopRepeat"
     p.renderer._view_count = 1
     p.play.playing = False
-    p.actions[0].set_state({"time": 60.0})       # a finished LoopOnce action clamps at the duration
+    p.actions[0].set_state({"time": 60.0, "paused": True})  # a finished LoopOnce action clamps at the duration
     assert p.slider.value == 59
 
 

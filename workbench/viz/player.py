@@ -1117,8 +1117,13 @@ class Player(widgets.VBox):
 
     def _on_browser_time(self, change: dict) -> None:
         """The time clip 0's action paused at, sent by the browser: show that frame (the
-        slider, ticked by Play, may trail the drawn pose under load)."""
-        if not self._catching_up or self.play.playing:
+        slider, ticked by Play, may trail the drawn pose under load).
+
+        Only the pause's report counts (``paused`` true in the same message): when the
+        kernel lags behind the browser (a loaded machine, measured in CI) the report of
+        Play's start, with the start time and ``paused`` false, can arrive after the kernel
+        has already sent the pause, and taking it would snap the figure back to the start."""
+        if not self._catching_up or self.play.playing or not self.actions[0].paused:
             return
         self._catching_up = False
         last = len(self.frame_map) - 1
