@@ -1,16 +1,22 @@
 """Measuring widgets in headless Chromium: slider input -> changed canvas, frames shown during Play.
 
-Both measurements run inside the page, so Playwright's round trips do not count: a
-``requestAnimationFrame`` loop copies the WebGL canvas into a 2D canvas each frame and
-compares its pixels (a pixel counts as changed when its R+G+B differ by more than
-:data:`PIXEL_DELTA`; a frame counts as changed with more than :data:`MIN_CHANGED` such
-pixels; the compositor keeps the last presented WebGL frame, so ``drawImage`` reads what
-is on screen).
+Both measurements run inside the page, so Playwright's round trips do not count, and neither
+reads pixels back: a readback per animation frame (``drawImage``/``getImageData`` of the
+WebGL canvas) waits for the software GL each time, so it delays the very renders it
+times and adds its own period to every figure (Play counted that way capped at ~8 frames/s).
+Instead :func:`watch_canvas` wraps WebGL
+``clear()`` (three.js starts every render with it) and ``uniformMatrix4fv`` (every drawn
+object's model-view matrix) for the canvas: the hash of one render's matrices is the pose
+it draws, and at each ``requestAnimationFrame`` the last render since the previous one is
+what the compositor shows (as ``tests/browser/measure.py`` counts Play).
 
 - :func:`slider_redraw_ms`: time from the ``keydown`` of Enter in a slider's editable readout
   (the slider input event; the value goes to the kernel) to the first animation frame
-  whose canvas differs from the one before the input.
-- :func:`frames_shown_per_s`: canvas changes per second over a window after pressing Play.
+  showing a render whose pose differs from the one shown at the keydown. That the canvas's
+  pixels change too is checked by the benchmark with screenshots after each move, outside
+  the timing.
+- :func:`frames_shown_per_s`: animation frames per second showing a pose other than the
+  frame before, over a window after pressing Play.
 
 The JupyterLab server and page helpers are the browser tests' (``tests/browser/lab.py``).
 """
@@ -33,48 +39,54 @@ from browser.lab import JupyterServer, lab_server  # noqa: E402
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-PIXEL_DELTA = 60
-MIN_CHANGED = 20
 
 _WATCH_JS = """
-([canvas, pixelDelta, minChanged]) => {
-  const copy = document.createElement('canvas');
-  copy.width = canvas.width; copy.height = canvas.height;
-  const ctx = copy.getContext('2d', {willReadFrequently: true});
-  const grab = () => { ctx.clearRect(0, 0, copy.width, copy.height); ctx.drawImage(canvas, 0, 0);
-                       return ctx.getImageData(0, 0, copy.width, copy.height).data; };
-  const differs = (a, b) => { let n = 0;
-    for (let i = 0; i < a.length; i += 4) {
-      if (Math.abs(a[i] - b[i]) + Math.abs(a[i + 1] - b[i + 1]) + Math.abs(a[i + 2] - b[i + 2]) > pixelDelta) n++;
+([canvas]) => {
+  // Each render of ``canvas`` starts with clear() (three.js) and uploads every object's
+  // model-view matrix with uniformMatrix4fv: the hash of those matrices is the render's pose.
+  // At each animation frame the last render since the one before is what the compositor shows.
+  const w = {pose: null, shown: null, shownAt: null, latency: null, t0: null, base: null, pending: false};
+  let hash = 17;
+  for (const P of [WebGLRenderingContext.prototype, WebGL2RenderingContext.prototype]) {
+    const clear = P.clear, matrix = P.uniformMatrix4fv;
+    P.clear = function (...args) {
+      if (this.canvas === canvas) { hash = 17; w.pending = true; }
+      return clear.apply(this, args);
+    };
+    P.uniformMatrix4fv = function (location, transpose, data, ...rest) {
+      if (this.canvas === canvas && w.pending) {
+        for (let k = 0; k < data.length; k++) hash = (Math.imul(hash, 1000003) + Math.round(data[k] * 1e4)) | 0;
+        w.pose = hash;
+      }
+      return matrix.call(this, location, transpose, data, ...rest);
+    };
+  }
+  const onFrame = (now) => {
+    if (w.pending && w.pose !== null) {
+      w.shown = w.pose; w.shownAt = now; w.pending = false;
+      if (w.t0 !== null && w.latency === null && w.shown !== w.base) w.latency = now - w.t0;
     }
-    return n > minChanged; };
-  window.__wbWatch = {grab, differs};
+    requestAnimationFrame(onFrame);
+  };
+  requestAnimationFrame(onFrame);
+  document.addEventListener('keydown', (e) => {
+    if (e.key === 'Enter' && w.armed) { w.armed = false; w.base = w.shown; w.t0 = performance.now(); }
+  }, true);
+  window.__wbWatch = w;
 }
 """
 
 _ARM_REDRAW_JS = """
-() => {
-  const w = window.__wbWatch; const base = w.grab();
-  w.latency = null; w.t0 = null;
-  const onKey = (e) => { if (e.key === 'Enter' && w.t0 === null) w.t0 = performance.now(); };
-  document.addEventListener('keydown', onKey, true);
-  const tick = () => {
-    if (w.t0 !== null && w.differs(w.grab(), base)) {
-      w.latency = performance.now() - w.t0; document.removeEventListener('keydown', onKey, true); return;
-    }
-    if (performance.now() - (w.t0 ?? performance.now()) < 10000) requestAnimationFrame(tick);
-  };
-  requestAnimationFrame(tick);
-}
+() => { const w = window.__wbWatch; w.latency = null; w.t0 = null; w.armed = true; }
 """
 
 _COUNT_FRAMES_JS = """
 (seconds) => new Promise((resolve) => {
-  const w = window.__wbWatch; let last = w.grab(); let shown = 0; let ticks = 0;
+  const w = window.__wbWatch; let last = w.shown; let shown = 0; let ticks = 0;
   const start = performance.now();
   const tick = () => {
-    const now = w.grab(); ticks++;
-    if (w.differs(now, last)) { shown++; last = now; }
+    ticks++;
+    if (w.shown !== last) { shown++; last = w.shown; }
     const elapsed = (performance.now() - start) / 1000;
     if (elapsed < seconds) requestAnimationFrame(tick); else resolve({shown, ticks, elapsed});
   };
@@ -84,15 +96,19 @@ _COUNT_FRAMES_JS = """
 
 
 def watch_canvas(canvas: Any) -> None:
-    """Install the pixel watcher on a canvas (a Playwright Locator)."""
-    canvas.evaluate(f"(c) => ({_WATCH_JS})([c, {PIXEL_DELTA}, {MIN_CHANGED}])")
+    """Install the render watcher on a canvas (a Playwright Locator); the canvas must then
+    render once (e.g. a first slider move) before :func:`slider_redraw_ms` has a pose to
+    compare with."""
+    canvas.evaluate(f"(c) => ({_WATCH_JS})([c])")
 
 
 def slider_redraw_ms(page: Any, canvas: Any, slider: Any, value: float, timeout_s: float = 10.0) -> float:
-    """Milliseconds from Enter in ``slider``'s readout (set to ``value``) to a changed ``canvas``.
+    """Milliseconds from Enter in ``slider``'s readout (set to ``value``) to the first
+    animation frame showing a render of ``canvas`` whose pose differs from the one shown at
+    the Enter (module doc).
 
     ``slider`` is the Locator of an ipywidgets slider (``.widget-slider``); the watcher
-    must be installed (:func:`watch_canvas`). NaN when the canvas never changed in time.
+    must be installed (:func:`watch_canvas`). NaN when no new pose was shown in time.
     """
     page.evaluate(_ARM_REDRAW_JS)
     readout = slider.locator(".widget-readout")

@@ -12,7 +12,11 @@ scratch notebook that shows ``wb.editor`` on a 30 fps Bandai standing pose with 
 
 - ``slider_redraw_median_ms``, ``slider_redraw_p95_ms``: from the Enter ``keydown`` in the
   right elbow's orientation slider readout (the slider input event) to the first animation
-  frame whose canvas pixels differ, over ``--moves`` moves (default 30) of 10-20 degrees;
+  frame showing a render of a different pose (the render's model-view matrices, no pixel
+  readback: see ``benchmarks/_browser.py``), over ``--moves`` moves (default 30) of 10-20
+  degrees after one warm-up move; ``slider_moves_pixels_changed`` counts the moves whose
+  canvas screenshot (taken after the move settled, outside the timing) differs from the
+  one before it;
 - ``play_fps``: distinct poses shown per second during Play of a real 30 fps clip (the
   Bandai normal walk) in ``wb.play``, over ``--play-seconds`` (default 4), counted by
   ``tests/browser/measure.py::measure_play_fps`` (a hash of the matrices each render sends
@@ -79,7 +83,7 @@ def browser_figures(moves: int, play_seconds: float) -> dict[str, float | int]:
     """Slider -> redraw latency and Play frame rate of the editor in headless Chromium."""
     import nbformat
     from _browser import frames_shown_per_s, lab_and_chromium, slider_redraw_ms, watch_canvas
-    from browser.lab import distinct_colors, open_notebook, run_all
+    from browser.lab import changed_pixels, distinct_colors, open_notebook, run_all
     from browser.measure import measure_play_fps
 
     with lab_and_chromium() as (server, context):
@@ -105,14 +109,25 @@ def browser_figures(moves: int, play_seconds: float) -> dict[str, float | int]:
         state = page.locator(".wb-editor .wb-editor-state input")
         slider = page.locator(".wb-editor .wb-editor-angle-2")
         base = json.loads(state.input_value())["angles"][2]
-        latencies = []
-        for k in range(moves):
-            value = round(base + (10.0 if k % 2 == 0 else -10.0) * (1 + (k % 3) / 2))
-            latencies.append(slider_redraw_ms(page, canvas, slider, value))
+
+        def shot() -> Image.Image:
+            return Image.open(io.BytesIO(canvas.screenshot())).convert("RGB")
+
+        def move(value: float) -> float:
+            latency = slider_redraw_ms(page, canvas, slider, value)
             settle = time.monotonic() + 10          # the kernel has the value before the next move
             while abs(json.loads(state.input_value())["angles"][2] - value) > 0.6 and time.monotonic() < settle:
                 page.wait_for_timeout(20)
             page.wait_for_timeout(150)
+            return latency
+
+        move(base + 5.0)                           # warm-up: the watcher sees a first render
+        latencies, pixels_changed = [], 0
+        for k in range(moves):
+            value = round(base + (10.0 if k % 2 == 0 else -10.0) * (1 + (k % 3) / 2))
+            before = shot()
+            latencies.append(move(value))
+            pixels_changed += changed_pixels(before, shot()) > 20
         page.wait_for_timeout(1000)
         # the editor's Play right after the edits (its first ~0.3 s send the edited tracks)
         editor_play = frames_shown_per_s(page, page.locator(".wb-editor .widget-play button").first, play_seconds)
@@ -132,6 +147,7 @@ def browser_figures(moves: int, play_seconds: float) -> dict[str, float | int]:
         "slider_redraw_p95_ms": float(np.percentile(ms, 95)) if ms.size else float("nan"),
         "slider_moves": len(latencies),
         "slider_moves_without_redraw": int(len(latencies) - ms.size),
+        "slider_moves_pixels_changed": int(pixels_changed),
         "play_fps": float(play["fps"]),
         "play_frames_shown": int(play["frames"]),
         "play_seconds": float(play["seconds"]),

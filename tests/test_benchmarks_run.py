@@ -48,3 +48,5 @@ def test_bench_editor_browser_figures_run() -> None:
     figures = run_benchmark("bench_editor.py", "--runs", "3", "--moves", "3", "--play-seconds", "1")
     assert {"slider_redraw_median_ms", "slider_redraw_p95_ms", "play_fps", "keyframes_to_motion_ms"} <= set(figures)
     assert figures["slider_moves"] == 3
+    # every timed move was seen as a new render and changed the canvas pixels
+    assert figures["slider_moves_without_redraw"] == 0 and figures["slider_moves_pixels_changed"] == 3
