@@ -18,17 +18,17 @@ WALKER_JOINTS: tuple[str, ...] = (
 WALKER_PARENTS = np.array([-1, 0, 1, 2, 3, 4, 2, 6, 7, 2, 9, 10, 0, 12, 13, 14, 0, 16, 17, 18])
 
 
-def walking_figure(n_frames: int = 60, fps: float = 30.0, stride_hz: float = 1.0) -> np.ndarray:
+def walking_figure(n_frames: int = 60, fps: float = 30.0, stride_hz: float = 1.0, speed: float = 1.2) -> np.ndarray:
     """Joint positions ``(n_frames, 20, 3)`` float64 of a figure walking along +X, Y-up, metres.
 
     One gait cycle per ``1 / stride_hz`` s: thighs swing +-0.45 rad about Z (left and right in
     antiphase), knees bend on the swing phase, arms swing against the legs, the pelvis bobs
-    2 cm and moves forward at 1.2 m/s. Joint order is ``WALKER_JOINTS``.
+    2 cm and moves forward at ``speed`` m/s (0: on the spot). Joint order is ``WALKER_JOINTS``.
     """
     t = np.arange(n_frames) / fps
     phase = 2 * np.pi * stride_hz * t
     pos = np.zeros((n_frames, len(WALKER_JOINTS), 3))
-    root = np.stack([1.2 * t, 0.95 + 0.02 * np.cos(2 * phase), np.zeros_like(t)], axis=-1)
+    root = np.stack([speed * t, 0.95 + 0.02 * np.cos(2 * phase), np.zeros_like(t)], axis=-1)
 
     def down(angle: np.ndarray, length: float) -> np.ndarray:
         # A segment hanging from its joint, swung forward (+X) by ``angle`` radians.
@@ -60,10 +60,11 @@ def walking_figure(n_frames: int = 60, fps: float = 30.0, stride_hz: float = 1.0
     return pos
 
 
-def facing_figure(n_frames: int = 60, fps: float = 30.0, heading_deg: float = 0.0) -> np.ndarray:
-    """:func:`walking_figure` turned to walk along +Z (towards the player's default camera, its
-    left at +X) and then ``heading_deg`` about +Y (180: walking away, its back to the camera)."""
-    walk = walking_figure(n_frames, fps)
+def facing_figure(n_frames: int = 60, fps: float = 30.0, heading_deg: float = 0.0, speed: float = 1.2) -> np.ndarray:
+    """:func:`walking_figure` turned to walk along +Z (its left at +X; towards the player's
+    camera in front when it covers less than ``workbench.viz.player.TRAVEL_MIN_M``, else the
+    camera looks from the side) and then ``heading_deg`` about +Y (180: walking away)."""
+    walk = walking_figure(n_frames, fps, speed=speed)
     toward_z = np.stack([-walk[..., 2], walk[..., 1], walk[..., 0]], axis=-1)   # -90 deg about +Y
     a = np.radians(heading_deg)
     x, z = toward_z[..., 0], toward_z[..., 2]

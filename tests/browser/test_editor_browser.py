@@ -118,17 +118,17 @@ def test_play_advances_frames(editor_page, shots):
     play = page.locator(f"{EDITOR} .widget-play button").first
     play.click()
     seen = {f0}
-    deadline = time.monotonic() + 3.0
-    while time.monotonic() < deadline:
+    deadline = time.monotonic() + 15.0    # 3 s when the machine is quiet; a loaded kernel lags
+    while time.monotonic() < deadline and len(seen - {f0}) < 3:
         seen.add(state(page)["frame"])
         page.wait_for_timeout(100)
     during = shot(canvas)
     play.click()
     during.save(shots / "editor_playing.png")
     # frames advance: the browser draws every frame on its own clock; the kernel's frame (read
-    # here) follows Play's slider ticks, 5 a second (6 frames each at 30 fps), so 3 s of play
-    # give up to 15 readings -- at least 3 other frames even on a loaded machine. How many
-    # frames a second the canvas shows is bench_editor's play_fps.
+    # here) follows Play's slider ticks, 5 a second (6 frames each at 30 fps): 3 other frames
+    # within a second when the kernel keeps up. How many frames a second the canvas shows is
+    # bench_editor's play_fps.
     assert len(seen - {f0}) >= 3, seen
     assert changed_pixels(before, during) > 200
 

@@ -150,7 +150,7 @@ def test_run_all_reports_a_failing_cell(jupyter_server, lab_page):
 
 FACING = (
     "from workbench.viz import play\n"
-    "walker = FakeMotion(facing_figure(60, 30.0), fps=30.0)\n"
+    "walker = FakeMotion(facing_figure(60, 30.0, speed=0.45), fps=30.0)\n"
     "player = play(walker)\n"
     "player"
 )
@@ -168,7 +168,7 @@ def test_screen_shows_left_blue_where_the_camera_sees_it_and_the_root_moving(jup
     write_player_notebook(jupyter_server.root / "player_facing.ipynb", code=FACING)
     first, second = notebook_canvas_screenshots(
         lab_page, jupyter_server, "player_facing.ipynb", frames=(0, 45), save_dir=tmp_path)
-    walk = synthetic.facing_figure(60, 30.0)
+    walk = synthetic.facing_figure(60, 30.0, speed=0.45)     # 0.9 m: the camera stays in front
     player = play(synthetic.FakeMotion(walk, fps=30.0))
     left = [i for i, n in enumerate(synthetic.WALKER_JOINTS) if n.startswith("Left")]
     right = [i for i, n in enumerate(synthetic.WALKER_JOINTS) if n.startswith("Right")]

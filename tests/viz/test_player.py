@@ -8,6 +8,7 @@ import ipywidgets as widgets
 import numpy as np
 import pytest
 import pythreejs as three
+from _projection import project
 from browser.synthetic import WALKER_JOINTS, WALKER_PARENTS, FakeMotion, walking_figure
 from scipy.spatial.transform import Rotation
 
@@ -29,6 +30,7 @@ from workbench.viz.player import (
     sphere_mesh,
     timeline,
     to_y_up,
+    travel_axis,
     tube_mesh,
 )
 
@@ -85,9 +87,9 @@ def walk() -> np.ndarray:
 def test_widget_structure_and_tooltips(walk):
     p = play(FakeMotion(walk))
     assert isinstance(p, Player) and isinstance(p, widgets.VBox)
-    renderer, controls = p.children
+    renderer, controls, readout = p.children
     assert renderer is p.renderer and isinstance(renderer, three.Renderer)
-    assert controls.children == (p.play, p.slider, p.time_label, p.follow, p.view_button)
+    assert controls.children == (p.play, p.slider, p.follow, p.view_button) and readout is p.time_label
     assert isinstance(p.play, widgets.Play) and isinstance(p.slider, widgets.IntSlider)
     for control in (p.play, p.slider, p.follow, p.view_button):
         assert control.tooltip and len(control.tooltip) > 10
@@ -399,6 +401,43 @@ def test_side_by_side_offsets():
     np.testing.assert_array_equal(side_by_side_offsets([a], gap=0.5), [[0, 0, 0]])
 
 
+def test_side_by_side_offsets_along_an_axis():
+    a = np.array([[[0.0, 0, 0], [1.0, 2, 3]]])
+    b = np.array([[[1.0, 1, 5]], [[1.0, 1, 7]]])
+    # along +Z: a spans z 0..3, b 5..7; 0.5 apart and centred: a at -2.75..0.25, b at 0.75..2.75
+    offsets = side_by_side_offsets([a, b], gap=0.5, axis=(0.0, 0.0, 1.0))
+    np.testing.assert_array_equal(offsets, [[0, 0, -2.75], [0, 0, -4.25]])
+
+
+def test_travel_axis():
+    walk = walking_figure(60, 30.0)                         # along +X at 1.2 m/s
+    along_z = walk[..., [2, 1, 0]]                          # the same walk along +Z
+    backwards = walk * [-1.0, 1.0, 1.0]                     # along -X
+    still = np.repeat(walk[:1], 60, axis=0)
+    np.testing.assert_allclose(travel_axis([walk]), [1, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(travel_axis([along_z]), [0, 0, 1], atol=1e-9)
+    np.testing.assert_allclose(travel_axis([backwards]), [-1, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(travel_axis([still, along_z]), [0, 0, 1], atol=1e-9)   # the walk decides
+    np.testing.assert_array_equal(travel_axis([still]), [1, 0, 0])
+    diagonal = walk @ Rotation.from_euler("y", -45, degrees=True).as_matrix().T
+    np.testing.assert_allclose(travel_axis([diagonal]), [np.sqrt(0.5), 0, np.sqrt(0.5)], atol=1e-9)
+
+
+def test_a_walk_away_from_the_camera_is_seen_from_the_side_beside_the_other_figure():
+    # A walk along +Z (toward a camera in front) beside a figure standing still: the camera
+    # turns to see the walk cross the view, and the two figures never overlap on screen.
+    walk = walking_figure(120, 30.0)[..., [2, 1, 0]]
+    still = np.repeat(walking_figure(1, 30.0), 120, axis=0)
+    p = play(FakeMotion(walk), FakeMotion(still))
+    np.testing.assert_allclose(p.travel_axis, [0, 0, 1], atol=1e-9)
+    root = project(p, p.positions[0][[0, -1], 0])
+    assert abs(root[1, 0] - root[0, 0]) > 200 and abs(root[1, 1] - root[0, 1]) < 60   # across, not into, the view
+    boxes = [project(p, p.positions[c].reshape(-1, 3)) for c in range(2)]
+    assert boxes[0][:, 0].max() < boxes[1][:, 0].min()       # the walk's whole path left of the other figure
+    for c in range(2):                                        # both fit the canvas
+        assert (boxes[c] >= 0).all() and (boxes[c][:, 0] <= 640).all() and (boxes[c][:, 1] <= 400).all()
+
+
 def test_look_at_and_fit_distance():
     np.testing.assert_allclose(
         look_at_quaternion(np.array([0, 0, 5.0]), np.zeros(3), np.array([0, 1.0, 0])), [0, 0, 0, 1], atol=1e-12
@@ -533,3 +572,15 @@ def test_bone_transforms_of_chosen_bones():
     np.testing.assert_array_equal(mid[0], [[0, 2, 1.5]])
     np.testing.assert_array_equal(length[0], [3.0])
 
+
+
+def test_view_button_frames_the_figures_where_they_are_now(walk):
+    p = play(FakeMotion(walk))
+    moved = walk + [6.0, 0.0, 0.0]                        # the editor copied a pose 6 m away
+    p.set_clip_positions(0, moved)
+    outside = project(p, p.positions[0].reshape(-1, 3))
+    assert outside[:, 0].max() > 640                     # off the canvas: the old framing
+    p.view_button.click()
+    inside = project(p, p.positions[0].reshape(-1, 3))
+    assert (inside >= 0).all() and (inside[:, 0] <= 640).all() and (inside[:, 1] <= 400).all()
+    np.testing.assert_allclose(p.camera.position, p.eye)

@@ -19,6 +19,7 @@ from workbench.viz import play
 LEFT = [i for i, n in enumerate(WALKER_JOINTS) if n.startswith("Left")]
 RIGHT = [i for i, n in enumerate(WALKER_JOINTS) if n.startswith("Right")]
 ROOT = WALKER_JOINTS.index("Hips")
+SLOW = 0.45      # m/s: 0.9 m in 2 s, less than TRAVEL_MIN_M, so the camera stays in front
 
 
 def blue_and_red(player, c: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -31,9 +32,9 @@ def blue_and_red(player, c: int = 0) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.parametrize("heading, left_on_screen", [(0.0, "right"), (180.0, "left")])
 def test_left_side_is_blue_where_the_camera_sees_the_figures_left(heading, left_on_screen):
-    walk = facing_figure(60, 30.0, heading)
+    walk = facing_figure(60, 30.0, heading, speed=SLOW)
     player = play(FakeMotion(walk, fps=30.0))
-    # the default camera is in front of the scene (+Z side)
+    # a figure covering less than TRAVEL_MIN_M: the camera is in front of the scene (+Z side)
     assert player.camera.position[2] > player.target[2]
     # expected, from the input: facing the camera its left is on the viewer's right (as a
     # person facing you), with its back to the camera on the left
@@ -50,7 +51,7 @@ def test_left_side_is_blue_where_the_camera_sees_the_figures_left(heading, left_
 
 
 def test_the_root_is_drawn_at_the_clips_root_at_the_slider_frame():
-    walk = facing_figure(60, 30.0)
+    walk = facing_figure(60, 30.0, speed=SLOW)
     player = play(FakeMotion(walk, fps=30.0))
     k = list(player.drawn_joints[0]).index(ROOT)
     seen = []
@@ -60,14 +61,14 @@ def test_the_root_is_drawn_at_the_clips_root_at_the_slider_frame():
         centre = p[k]
         np.testing.assert_allclose(centre, walk[frame, ROOT] + player.offsets[0], atol=2e-3)
         seen.append(project(player, centre[None])[0])
-    # walking 1.2 m/s towards the camera: the root comes down the screen, frame after frame
+    # walking 0.45 m/s towards the camera: the root comes down the screen, frame after frame
     ys = [s[1] for s in seen]
     assert ys == sorted(ys) and ys[-1] - ys[0] > 20
 
 
 def test_each_clip_shows_its_own_motion_in_argument_order():
-    slow = facing_figure(60, 30.0)
-    fast = facing_figure(240, 120.0, heading_deg=180.0)       # a different clip: walking away, 120 fps
+    slow = facing_figure(60, 30.0, speed=SLOW)
+    fast = facing_figure(240, 120.0, heading_deg=180.0, speed=SLOW)   # a different clip: walking away, 120 fps
     player = play(FakeMotion(slow, fps=30.0, source="a.bvh"), FakeMotion(fast, fps=120.0, source="b.bvh"))
     for i in (0, 60, 239):
         player.slider.value = i

@@ -130,7 +130,7 @@ class KeyframeEditor(widgets.VBox):
         exclude_clip: str | None = None,
         max_hits: int | None = None,
         registry: FeatureRegistry = DEFAULT_REGISTRY,
-        width: int = 520,
+        width: int = 460,
         height: int = 380,
     ) -> None:
         self.db = db
@@ -184,7 +184,7 @@ class KeyframeEditor(widgets.VBox):
         self._roles = self._role_of_joint()
         unit = self.body_map.unit_to_metres
         root0 = self.sequence.root_position(self.key)
-        narrow = widgets.Layout(width="300px")
+        narrow = widgets.Layout(width="290px")
         self.key_select = widgets.Dropdown(description="key", layout=narrow)
         self.key_target = widgets.BoundedIntText(value=0, min=0, max=10**6, description="frame",
                                                  layout=widgets.Layout(width="150px"))
@@ -251,7 +251,7 @@ class KeyframeEditor(widgets.VBox):
             widgets.HTML("<b>root</b>"), *self.root_sliders,
             widgets.HTML("<b>motion</b>"), self.length_input, self.interpolation,
             widgets.HBox([self.undo_button]), self.status,
-        ], layout=widgets.Layout(width="320px"))
+        ], layout=widgets.Layout(width="300px"))
         live = widgets.VBox([self.features_html, self.segments_html])
         search = widgets.VBox([widgets.HBox([self.search_button, self.hits_summary]), self.hits_select,
                                self.hit_view])
@@ -321,6 +321,7 @@ class KeyframeEditor(widgets.VBox):
                                  "for a sequence on another skeleton")
         self._edit(sequence, ("load",), key=int(sequence.key_frames[0]))
         self.select_key(self.key)
+        self.player.reset_view()                 # another motion: frame it whole
 
     def select_key(self, frame: int) -> None:
         """Select key frame ``frame`` (its pose is what the sliders edit; the view goes there)."""
@@ -384,6 +385,7 @@ class KeyframeEditor(widgets.VBox):
     def set_pose_from(self, motion: Motion, motion_frame: int) -> None:
         """Copy frame ``motion_frame`` of a clip (same rig) into the selected key."""
         self._edit(self.sequence.with_pose_from(self.key, motion, int(motion_frame)), ("pose", self.key))
+        self.player.reset_view()                 # a copied pose may stand elsewhere: frame it whole
 
     def set_length(self, n_frames: int) -> None:
         """Set the motion length in frames."""

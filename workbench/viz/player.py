@@ -329,22 +329,61 @@ def playback_timing(fps: float, max_tick_hz: float = MAX_TICK_HZ) -> tuple[int, 
     return step, max(1, int(round(1000.0 * step / fps)))
 
 
-def side_by_side_offsets(clips: Sequence[np.ndarray], gap: float) -> np.ndarray:
-    """X offsets ``(C, 3)`` float64 that put clips' whole-clip bounding boxes next to each other.
+#: metres a figure must cover (its joints' mean, along its principal direction) before the
+#: player lays the clips out along that line and looks at it from the side (:func:`travel_axis`).
+TRAVEL_MIN_M = 1.0
 
-    clips: ``(F_c, J_c, 3)`` Y-up positions. Boxes are laid out left to right in argument
-    order with ``gap`` between them and the row is centred on X = 0; Y and Z are not moved.
-    A single clip is not moved (offset zero).
+
+def travel_axis(clips: Sequence[np.ndarray]) -> np.ndarray:
+    """Unit horizontal direction ``(3,)`` (Y = 0) along which the figures travel most.
+
+    clips: ``(F_c, J_c, 3)`` Y-up positions. The figure's position in a frame is the mean of
+    its joints; the axis is the principal direction (largest eigenvector of the 2x2 X/Z
+    scatter) of those positions over every frame of every clip, each clip taken relative to
+    its own mean, so a long walk decides it and a punch on the spot hardly counts. Its sign
+    makes the most travelled clip's first-to-last displacement non-negative. +X (the camera
+    in front) when no clip's figure spans :data:`TRAVEL_MIN_M` along it: a step or a lunge
+    does not turn the view, a walk of a second or more does.
+    """
+    centred, moves = [], []
+    for c in clips:
+        root = np.asarray(c, float).mean(axis=1)[:, [0, 2]]
+        centred.append(root - root.mean(axis=0))
+        moves.append(root[-1] - root[0])
+    xz = np.concatenate(centred)
+    if not len(xz) or np.abs(xz).max() <= 0.0:
+        return np.array([1.0, 0.0, 0.0])
+    _, vectors = np.linalg.eigh(xz.T @ xz)
+    axis = vectors[:, -1]
+    spans = [float(np.ptp(r @ axis)) for r in centred]
+    if max(spans) < TRAVEL_MIN_M:
+        return np.array([1.0, 0.0, 0.0])
+    if float(moves[int(np.argmax(spans))] @ axis) < 0:
+        axis = -axis
+    return np.array([axis[0], 0.0, axis[1]])
+
+
+def side_by_side_offsets(clips: Sequence[np.ndarray], gap: float,
+                         axis: np.ndarray | Sequence[float] = (1.0, 0.0, 0.0)) -> np.ndarray:
+    """Offsets ``(C, 3)`` float64 along ``axis`` that put clips' whole-clip extents next to each other.
+
+    clips: ``(F_c, J_c, 3)`` Y-up positions; axis: unit horizontal direction (default +X; the
+    player passes :func:`travel_axis`, so a walk and a figure beside it stand apart along the
+    line the walk covers, which the camera shows from the side). Extents (the positions
+    projected on ``axis``) are laid out in argument order with ``gap`` between them and the
+    row is centred on 0; nothing moves across ``axis``. A single clip is not moved.
     """
     offsets = np.zeros((len(clips), 3))
     if len(clips) < 2:
         return offsets
-    x_min = np.array([float(c[..., 0].min()) for c in clips])
-    x_max = np.array([float(c[..., 0].max()) for c in clips])
-    widths = x_max - x_min
+    u = np.asarray(axis, dtype=float)
+    along = [np.asarray(c, float) @ u for c in clips]
+    lo = np.array([float(a.min()) for a in along])
+    hi = np.array([float(a.max()) for a in along])
+    widths = hi - lo
     starts = np.concatenate([[0.0], np.cumsum(widths[:-1] + gap)])
     total = starts[-1] + widths[-1]
-    offsets[:, 0] = starts - x_min - 0.5 * total
+    offsets[:] = (starts - lo - 0.5 * total)[:, None] * u[None, :]
     return offsets
 
 
@@ -652,9 +691,9 @@ class Player(widgets.VBox):
         parts = [drawn_parts(p, c.parents, RIGID_TOLERANCE * h, _body_root(c)) for p, c in zip(display, clips)]
         self.bone_children = [bones for bones, _ in parts]
         self.drawn_joints = [joints for _, joints in parts]
-        self.offsets = side_by_side_offsets(
-            [p[:, joints] for p, joints in zip(display, self.drawn_joints)], gap=0.5 * h
-        )
+        drawn = [p[:, joints] for p, joints in zip(display, self.drawn_joints)]
+        self.travel_axis = travel_axis(drawn)
+        self.offsets = side_by_side_offsets(drawn, gap=0.5 * h, axis=self.travel_axis)
         self.positions = [(p + o).astype(np.float32) for p, o in zip(display, self.offsets)]
         self.timeline_fps, self.frame_map = timeline([len(p) for p in self.positions], [c.fps for c in clips])
         self.labels = [c.label for c in clips]
@@ -697,15 +736,16 @@ class Player(widgets.VBox):
         )
         self.floor_height = float(lo[1])
 
-        # Camera: in front (+Z), a little to the side and above, just far enough for the
-        # bounding box of every frame (and the labels) to fit the view.
-        self.target = 0.5 * (lo + hi)
-        top = hi[1] + (0.35 * h if has_labels else 0.0)
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], top) for z in (lo[2], hi[2])])
+        # Camera: looking across the travel axis (a walk seen from the side, crossing the
+        # view left to right), a little along it and above, just far enough for the bounding
+        # box of every frame (and the labels) to fit the view. With no travel the axis is +X
+        # and the camera stands in front (+Z).
         fov, aspect = 45.0, width / height
-        self._view_direction = np.array([0.3, 0.3, 1.0]) / np.linalg.norm([0.3, 0.3, 1.0])
-        distance = fit_distance(corners, self.target, self._view_direction, fov, aspect)
-        self.eye = self.target + distance * self._view_direction
+        across = np.cross(self.travel_axis, [0.0, 1.0, 0.0])          # screen right = travel axis
+        view = 0.3 * self.travel_axis + np.array([0.0, 0.3, 0.0]) + across
+        self._view_direction = view / np.linalg.norm(view)
+        self._has_labels = has_labels
+        distance = self._fit_view(fov, aspect)
         self.camera = three.PerspectiveCamera(
             fov=fov, aspect=aspect, near=distance / 100, far=distance * 100,
             position=tuple(self.eye.tolist()),
@@ -740,15 +780,16 @@ class Player(widgets.VBox):
                                          "in the browser); the loop button repeats")
         self.slider = widgets.IntSlider(value=0, min=0, max=last, step=1, description="frame",
                                         continuous_update=True, tooltip="Timeline frame: drag to scrub",
-                                        layout=widgets.Layout(width=f"{max(width - 420, 160)}px"))
+                                        style={"description_width": "40px"},
+                                        layout=widgets.Layout(width=f"{max(width - 230, 150)}px"))
         self.play_link = widgets.jslink((self.play, "value"), (self.slider, "value"))
         self.time_label = widgets.Label(value=self._time_text(0))
-        self.follow = widgets.ToggleButton(value=bool(follow_root), description="follow",
-                                           icon="video-camera", layout=widgets.Layout(width="90px"),
+        self.follow = widgets.ToggleButton(value=bool(follow_root), description="",
+                                           icon="video-camera", layout=widgets.Layout(width="40px"),
                                            tooltip="Camera follows the figures' root (off: one view of "
                                                    "every frame)")
-        self.view_button = widgets.Button(description="view", icon="crosshairs", layout=widgets.Layout(width="80px"),
-                                          tooltip="Frame every figure again (after orbiting)")
+        self.view_button = widgets.Button(description="", icon="crosshairs", layout=widgets.Layout(width="40px"),
+                                          tooltip="Frame every figure as it is now (after orbiting or editing)")
 
         # One mixer per action: in the browser every playing action updates its own mixer
         # after each render by the time since its last update, so actions sharing a mixer
@@ -779,10 +820,15 @@ class Player(widgets.VBox):
         self.play.observe(self._on_repeat, names="repeat")
         self.follow.observe(self._on_follow, names="value")
         self.view_button.on_click(lambda _: self.reset_view())
+        # The readout lists every clip's frame, so it has a line of its own under the
+        # controls, which keep to the canvas's width (a row wider than the canvas pushed the
+        # whole player wider, and the editor's view below its control panel).
+        self.time_label.layout = widgets.Layout(width=f"{width}px")
         super().__init__(children=[
             self.renderer,
-            widgets.HBox([self.play, self.slider, self.time_label, self.follow, self.view_button]),
-        ])
+            widgets.HBox([self.play, self.slider, self.follow, self.view_button]),
+            self.time_label,
+        ], layout=widgets.Layout(width=f"{width}px"))
         if follow_root:
             self._place_camera(following=True)
 
@@ -1216,8 +1262,24 @@ class Player(widgets.VBox):
             self.camera_action.stop()
         self._place_camera(bool(change["new"]))
 
+    def _fit_view(self, fov: float, aspect: float) -> float:
+        """Set ``target`` (the centre of every drawn joint's box over every frame) and ``eye``
+        (along the view direction, just far enough for that box, and the labels above it,
+        to fit the view); returns the distance."""
+        points = np.concatenate([self._drawn_positions(c).reshape(-1, 3) for c in range(len(self.positions))])
+        lo, hi = points.min(axis=0).astype(float), points.max(axis=0).astype(float)
+        self.target = 0.5 * (lo + hi)
+        top = hi[1] + (0.35 * self.figure_height if self._has_labels else 0.0)
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], top) for z in (lo[2], hi[2])])
+        distance = fit_distance(corners, self.target, self._view_direction, fov, aspect)
+        self.eye = self.target + distance * self._view_direction
+        return distance
+
     def reset_view(self) -> None:
-        """Put the camera back where it frames every figure (following or not)."""
+        """Put the camera where it frames every figure as they are now (after orbiting, or
+        after :meth:`set_clip_positions` moved a figure), following the root or not."""
+        if not self.follow.value:
+            self._fit_view(self.camera.fov, self.camera.aspect)
         self._place_camera(bool(self.follow.value))
         self.point_camera()
 
