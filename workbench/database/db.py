@@ -66,16 +66,24 @@ class MotionDatabase(MotionStore):
 
         return query_from_clip(self, clip_id, feature_set, start_frame, end_frame, fuzzy, **kwargs)
 
-    def search(self, query: Any, feature_set: str | None = None, *, max_hits: int | None = None,
+    def search(self, query: Any, feature_set: str | None = None, *, rank: str | None = None,
+               one_per_clip: bool = False, overlaps: str = "keep", max_hits: int | None = None,
                min_duration_s: float | None = None, max_duration_s: float | None = None,
-               exclude_clip: Any = None, min_frames: int | None = None) -> pd.DataFrame:
+               exclude_clip: Any = None, min_frames: int | None = None, **kwargs: Any) -> pd.DataFrame:
         """Hits of ``query`` (clip_id, action_class, style, source, start/end segment, native
-        start/end frame, duration_s); see :func:`workbench.retrieval.search_database`.
-        ``exclude_clip=True`` drops the query's own clip."""
+        start/end frame, duration_s); see :func:`workbench.database.search.search_database`.
+        ``exclude_clip=True`` drops the query's own clip.
+
+        ``rank="dtw"`` adds a ``score`` column (subsequence DTW cost of the query's motion in
+        the hit's window, femur units per query frame) and sorts best first;
+        ``one_per_clip=True`` keeps one hit per clip (the best-scored, or the first);
+        ``overlaps="merge"`` / ``"group"`` merges or numbers overlapping hits of one clip.
+        ``rank_margin=``, ``rank_step=`` tune the ranking (:mod:`workbench.retrieval.rank`)."""
         from .search import search_database
 
-        return search_database(self, query, feature_set, max_hits=max_hits, min_duration_s=min_duration_s,
-                               max_duration_s=max_duration_s, exclude_clip=exclude_clip, min_frames=min_frames)
+        return search_database(self, query, feature_set, rank=rank, one_per_clip=one_per_clip, overlaps=overlaps,
+                               max_hits=max_hits, min_duration_s=min_duration_s, max_duration_s=max_duration_s,
+                               exclude_clip=exclude_clip, min_frames=min_frames, **kwargs)
 
 
 def open_database(db_dir: str | PathLike[str]) -> MotionDatabase:

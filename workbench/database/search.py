@@ -16,12 +16,23 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from ..core.body import ROLE_INDEX
 from ..core.geometry import excerpt_bounds, native_to_analysis
 from ..core.motion import Motion
 from ..errors import QueryError, WrongTypeError
 from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
 from ..retrieval.cache import definition_key, feature_set_digest
-from ..retrieval.hits import HitMapper, hits_frame
+from ..retrieval.hits import (
+    HitMapper,
+    HitRows,
+    check_overlaps,
+    first_per_clip,
+    hit_rows,
+    merge_groups,
+    order_by_score,
+    overlap_groups,
+    rows_frame,
+)
 from ..retrieval.index import InvertedIndex, Query, search_adaptive_positions, search_positions
 from ..retrieval.query import (
     FuzzyArg,
@@ -30,6 +41,15 @@ from ..retrieval.query import (
     query_from_motion,
     query_from_values,
     smooth_segments,
+)
+from ..retrieval.rank import (
+    DEFAULT_MARGIN,
+    DEFAULT_STEP,
+    RANK_TRAJECTORY_DEFINITION,
+    body_trajectory,
+    check_rank,
+    dtw_scores,
+    stacked_body_trajectories,
 )
 from ..retrieval.tables import ClipFeatures, clips_with_body, compute_clip_features, index_for_set, segments_for_set
 
@@ -173,14 +193,59 @@ def query_from_clip(
 
     ``start_frame`` .. ``end_frame`` are the clip's NATIVE frames, inclusive (as in hits
     tables; default: the whole clip). The excerpt's features are the clip's own stored ones
-    (computed on the whole clip, so body units and hysteresis states match the database).
+    (computed on the whole clip, so body units and hysteresis states match the database);
+    its canonical positions are the query's ``positions`` (for ``rank="dtw"``).
     ``fuzzy``: the mode (:mod:`workbench.retrieval.query`): ``"transitions"`` (or True;
     default), ``"sets"`` (the thesis's), ``"adaptive"``, ``"exact"`` (or False)."""
     values = clip_feature_values(db, clip_id, feature_set, registry)
     s, e, a, b = excerpt_frames(db, clip_id, start_frame, end_frame, values.shape[0])
     return query_from_values(values[a:b + 1], feature_set, fuzzy, mask=mask, min_frames=min_frames,
                              analysis_fps=db.analysis_fps, clip_id=clip_id,
-                             description=f"{clip_id} frames {s}..{e}", registry=registry)
+                             description=f"{clip_id} frames {s}..{e}",
+                             positions=db.canonical(clip_id)[a:b + 1], registry=registry)
+
+
+def rank_trajectories(db: MotionDatabase, joints: Sequence[str]) -> np.ndarray:
+    """Ranking trajectories (:func:`workbench.retrieval.rank.stacked_body_trajectories`) of
+    every clip with a body for the given roles, rows as ``db.canonical_all``'s: (N, 3 *
+    len(joints)) float32, femur units. Cached on ``db`` under the roles and the trajectory
+    definition."""
+    key = ("rank_trajectories", tuple(joints), RANK_TRAJECTORY_DEFINITION)
+    if key not in db.tables:
+        body = clips_with_body(db.clips).sort_values("analysis_start")
+        starts = body["analysis_start"].to_numpy(np.int64)
+        canonical = np.asarray(db.canonical_all)
+        if starts.size == 0:
+            traj = np.zeros((canonical.shape[0], 3 * len(joints)), np.float32)
+        else:
+            traj = stacked_body_trajectories(canonical, starts, [ROLE_INDEX[r] for r in joints])
+        db.tables[key] = traj
+    return db.tables[key]
+
+
+def query_rank_trajectory(query: RetrievalQuery, joints: Sequence[str]) -> np.ndarray:
+    """The query's ranking trajectory (:func:`workbench.retrieval.rank.body_trajectory` of
+    ``query.positions``), cached on the query under the roles and the trajectory definition.
+    Raises QueryError when the query carries no motion."""
+    if query.positions is None:
+        raise QueryError(f"rank: ranking needs the query's motion, and query {query!r} carries none (sets given by "
+                         "hand); make the query with db.query_from_clip or wb.query_from_motion")
+    key = (tuple(joints), RANK_TRAJECTORY_DEFINITION)
+    if key not in query.trajectories:
+        query.trajectories[key] = body_trajectory(query.positions, [ROLE_INDEX[r] for r in joints])
+    return query.trajectories[key]
+
+
+def _dtw_scores_of_rows(db: MotionDatabase, query: RetrievalQuery, fs: FeatureSet, mapper: HitMapper,
+                        rows: HitRows, margin: float, step: int) -> np.ndarray:
+    """(H,) ranking score of each hit of ``rows`` (:func:`workbench.retrieval.rank.dtw_scores`)."""
+    q = query_rank_trajectory(query, fs.joints)
+    if mapper.start_analysis is None or mapper.end_analysis is None or mapper.clip_first_row is None \
+            or mapper.clip_analysis_frames is None:
+        raise QueryError("rank: this database's tables lack analysis frames (analysis_start, analysis_frames)")
+    return dtw_scores(q, rank_trajectories(db, fs.joints), mapper.clip_first_row[rows.clip],
+                      mapper.clip_analysis_frames[rows.clip], mapper.start_analysis[rows.first],
+                      mapper.end_analysis[rows.last], margin=margin, step=step)
 
 
 def search_database(
@@ -193,6 +258,11 @@ def search_database(
     max_duration_s: float | None = None,
     exclude_clip: str | Iterable[str] | bool | None = None,
     min_frames: int | None = None,
+    rank: str | None = None,
+    one_per_clip: bool = False,
+    overlaps: str = "keep",
+    rank_margin: float = DEFAULT_MARGIN,
+    rank_step: int = DEFAULT_STEP,
     registry: FeatureRegistry = DEFAULT_REGISTRY,
 ) -> pd.DataFrame:
     """Hits of a query in the database, mapped to native frame ranges.
@@ -204,17 +274,32 @@ def search_database(
         exact segments: the thesis's formula, ``"sets"``), or a Motion / canonical position
         array (turned into a ``"transitions"`` query first).
     feature_set : the set to search (default: the query's; must agree with it).
-    max_hits : keep the first hits after sorting (by clip_id, then start_frame).
+    max_hits : keep the first hits after sorting (by clip_id, then start_frame; with
+        ``rank``, the best-scored) and the options below.
     min_duration_s, max_duration_s : keep hits whose duration lies in these bounds.
     exclude_clip : clip id(s) whose hits are dropped, or True for the query's own clip.
     min_frames : override the query's transition length (0 = exact segments); not for
         ``"sets"``/``"adaptive"`` queries, whose database side is always exact.
+    rank : None (the hits in clip_id, start_frame order) or ``"dtw"``: the same hits plus a
+        float64 column ``score``, sorted by it ascending (best first; ties by clip_id, then
+        start_frame). The score is the subsequence DTW cost of the query's motion inside the
+        hit's window (:mod:`workbench.retrieval.rank`): mean distance per query frame of the
+        feature set's joints, root-relative and heading-free, in femur units; inf when no
+        alignment fits. Needs a query made from a motion (``query.positions``).
+    one_per_clip : keep one hit per clip: the best-scored with ``rank``, else the first.
+    overlaps : overlapping or touching hits of one clip are ``"keep"`` -- kept as they are;
+        ``"merge"`` -- merged into one row (start the least, end the greatest, score the
+        least, column ``n_merged`` = hits merged); ``"group"`` -- kept, with an int column
+        ``group`` numbering the overlap groups in table order.
+    rank_margin, rank_step : the window's widening on each side (fraction of the hit's
+        length) and the temporal step of the ranking DTW (module doc of
+        :mod:`workbench.retrieval.rank`).
 
     Returns
     -------
     DataFrame with columns clip_id, action_class, style, source, start_segment,
     end_segment (stored segment numbers, inclusive), start_frame, end_frame (NATIVE frames,
-    inclusive), duration_s.
+    inclusive), duration_s[, score][, n_merged or group].
     """
     if isinstance(query, (Motion, np.ndarray)):
         query = query_from_motion(query, feature_set or "legs", analysis_fps=db.analysis_fps, registry=registry)
@@ -226,6 +311,12 @@ def search_database(
     if feature_set is not None and query.feature_set and feature_set != query.feature_set:
         raise QueryError(f"feature_set={feature_set!r}, but the query was built for {query.feature_set!r}")
     fs = registry.feature_set(name)
+    check_rank(rank)
+    check_overlaps(overlaps)
+    if rank is not None and not (isinstance(query, RetrievalQuery) and query.positions is not None):
+        raise QueryError(f"rank={rank!r}: ranking needs the query's motion, and this query carries none (a query of "
+                         "sets given by hand, or a plain Query); make it with db.query_from_clip or "
+                         "wb.query_from_motion")
     if isinstance(query, RetrievalQuery):
         if abs(query.analysis_fps - db.analysis_fps) > 1e-9:
             raise QueryError(f"query computed at {query.analysis_fps} fps, database analysed at {db.analysis_fps} fps")
@@ -258,5 +349,36 @@ def search_database(
     drop: set[str] = set()
     if exclude_clip is not None and exclude_clip is not False:
         drop = {exclude_clip} if isinstance(exclude_clip, str) else {str(c) for c in exclude_clip}
-    return hits_frame(mapper, positions, len(query), drop, max_hits, min_duration_s, max_duration_s, ascending=True,
-                      last_positions=last)
+    rows = hit_rows(mapper, positions, len(query), drop, min_duration_s, max_duration_s, ascending=True,
+                    last_positions=last)
+    extra: dict[str, np.ndarray] = {}
+    score = None
+    if rank == "dtw":
+        assert isinstance(query, RetrievalQuery)                    # checked above
+        score = _dtw_scores_of_rows(db, query, fs, mapper, rows, rank_margin, rank_step)
+        order = order_by_score(score, mapper.clip_rank[rows.clip], rows.start_frame)
+        rows, score = rows.take(order), score[order]
+    if one_per_clip:
+        keep = first_per_clip(rows.clip)
+        rows = rows.take(keep)
+        score = None if score is None else score[keep]
+    group = overlap_groups(rows.clip, rows.start_frame, rows.end_frame) if overlaps != "keep" else None
+    n_merged = None
+    if overlaps == "merge" and group is not None:
+        rows, n_merged, score = merge_groups(rows, group, mapper.fps, score)
+        if score is not None:
+            order = order_by_score(score, mapper.clip_rank[rows.clip], rows.start_frame)
+            rows, score, n_merged = rows.take(order), score[order], n_merged[order]
+    if max_hits is not None:
+        cut = slice(0, int(max_hits))
+        rows = rows.take(cut)
+        score = None if score is None else score[cut]
+        n_merged = None if n_merged is None else n_merged[cut]
+        group = None if group is None else group[cut]
+    if score is not None:
+        extra["score"] = score
+    if n_merged is not None:
+        extra["n_merged"] = n_merged
+    elif overlaps == "group" and group is not None:
+        extra["group"] = group
+    return rows_frame(mapper, rows, extra)

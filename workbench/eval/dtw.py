@@ -9,14 +9,10 @@
   (Müller, Röder and Clausen 2005 motivate relational features by DTW's cost on large
   databases and its sensitivity to numerical, not logical, differences).
 
-DTW step set (query index i, database index j): steps (1,1), (2,1) and (1,2), i.e. the
-local tempo may vary between x0.5 and x2 (Sakoe-Chiba slope constraint P = 1). The cell
-skipped by a (2,1) or (1,2) step is charged as well, so every query frame contributes to the
-cost and skipping query frames earns no discount. Local cost is the Euclidean distance of
-two frames' feature vectors; the reported ``cost`` is the accumulated cost divided by the
-query length m (mean distance per query frame, in the trajectory's units -- metres for
-:func:`facing_trajectory`). Open begin and end: a match may start and end at any frame of
-one clip, never across clips.
+The trajectories (:func:`facing_trajectory`) and the DTW recursion with its step set
+(:func:`subsequence_dtw`) are defined in :mod:`workbench.retrieval.dtw`, one stage lower,
+where the ranking of relational hits uses them too; they are re-exported here under the
+same names. This module adds the matches per clip and the baseline on a whole database.
 """
 from __future__ import annotations
 
@@ -24,14 +20,15 @@ from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
-from scipy.spatial.transform import Rotation
 
 from ..core.body import ROLE_INDEX
-from ..core.geometry import analysis_to_native, facing_direction
+from ..core.geometry import analysis_to_native
 from ..database.search import excerpt_frames
 from ..database.store import MotionStore
-from ..errors import MotionError, QueryError, TableError
+from ..errors import TableError
 from ..features import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
+from ..retrieval.dtw import TRAJECTORY_DEFINITION as _TRAJECTORY_DEFINITION
+from ..retrieval.dtw import facing_trajectory, subsequence_dtw
 from ..retrieval.index import clip_labels, filter_sort_hits
 from ..retrieval.tables import clips_with_body
 
@@ -43,154 +40,6 @@ __all__ = [
     "facing_trajectory",
     "subsequence_dtw",
 ]
-
-
-# --------------------------------------------------------------------------------------
-# precision / recall
-# --------------------------------------------------------------------------------------
-
-
-# --------------------------------------------------------------------------------------
-# trajectories
-# --------------------------------------------------------------------------------------
-
-#: Names the trajectory definition in cache keys: change it when facing_trajectory changes.
-_TRAJECTORY_DEFINITION = "root-relative, heading from core.geometry.facing_direction, metres"
-
-
-def facing_trajectory(positions: np.ndarray, joints: Sequence[int] | None = None) -> np.ndarray:
-    """Joint positions relative to the root, rotated into the body's facing frame.
-
-    Parameters
-    ----------
-    positions : (F, len(ROLES), 3) float canonical positions (Y-up, metres;
-        :func:`workbench.core.body.canonical_positions`).
-    joints : role indices to keep (default: all).
-
-    Returns
-    -------
-    (F, len(joints) * 3) float32. Per frame the heading is
-    :func:`workbench.core.geometry.facing_direction` (hips and shoulders); the frame is
-    rotated about +Y so that it points along +Z, which removes the global position and
-    heading.
-    """
-    pos = np.asarray(positions, dtype=np.float64)
-    if pos.ndim != 3 or pos.shape[2] != 3 or pos.shape[1] != len(ROLE_INDEX):
-        raise MotionError(f"positions: expected shape (frames, {len(ROLE_INDEX)}, 3), got {pos.shape}")
-    sel = np.arange(pos.shape[1]) if joints is None else np.asarray(joints, dtype=np.int64)
-    forward = facing_direction(pos)                                  # (F, 2): (fx, fz)
-    yaw = np.arctan2(forward[:, 0], forward[:, 1])                   # angle from +Z towards +X
-    to_facing = Rotation.from_euler("y", -yaw[:, None]).as_matrix()  # (F, 3, 3)
-    root = ROLE_INDEX["root"]
-    rel = pos[:, sel] - pos[:, root:root + 1]
-    out = np.einsum("fij,fkj->fki", to_facing, rel)
-    return out.reshape(pos.shape[0], -1).astype(np.float32)
-
-
-# --------------------------------------------------------------------------------------
-# subsequence DTW
-# --------------------------------------------------------------------------------------
-
-def _dtw_block(query: np.ndarray, block: np.ndarray, clip_starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """DTW over one block of whole clips.
-
-    query (m, d) float64; block (nb, d); clip_starts (c,) ascending local first frames (0 first).
-    Returns cost (nb,) float64 and start (nb,) int64 local to the block.
-    """
-    m = query.shape[0]
-    nb = block.shape[0]
-    # Lay the clips out with two padding columns of infinite local cost before each clip:
-    # every shift by one or two columns from a clip start then reads infinity, so no
-    # alignment can cross a clip border and the row updates below are plain slices.
-    lengths = np.diff(np.concatenate([clip_starts, [nb]]))
-    pad_before = 2 * (np.repeat(np.arange(clip_starts.size, dtype=np.int64), lengths) + 1)
-    dest = np.arange(nb, dtype=np.int64) + pad_before          # column of each real frame
-    width = nb + 2 * clip_starts.size
-    x = np.asarray(block, dtype=np.float64)
-    q2 = np.einsum("ij,ij->i", query, query)
-    x2 = np.einsum("ij,ij->i", x, x)
-    local = np.full((m, width), np.inf)
-    gram = query @ x.T                                          # (m, nb)
-    local[:, dest] = np.sqrt(np.maximum(q2[:, None] + x2[None, :] - 2.0 * gram, 0.0))
-    del gram
-    inner = slice(2, width)                                     # columns j >= 2
-    d_prev2 = np.full(width, np.inf)                            # D[i-2]
-    d_prev1 = local[0].copy()                                   # D[0]: open begin
-    d_new = np.full(width, np.inf)
-    s_prev2 = np.zeros(width, dtype=np.int64)
-    s_prev1 = np.arange(width, dtype=np.int64)                  # start column of D[0, j] is j
-    s_new = np.zeros(width, dtype=np.int64)
-    skip_q = np.empty(width - 2)
-    skip_x = np.empty(width - 2)
-    best = np.empty(width - 2)
-    pick = np.empty(width - 2, dtype=bool)
-    for i in range(1, m):                    # loop over query frames; vector ops over the database
-        diag = d_prev1[1:-1]                                    # from (i-1, j-1)
-        np.add(d_prev2[1:-1], local[i - 1, 2:], out=skip_q)     # from (i-2, j-1) via (i-1, j)
-        np.add(d_prev1[:-2], local[i, 1:-1], out=skip_x)        # from (i-1, j-2) via (i, j-1)
-        np.minimum(skip_q, skip_x, out=best)
-        np.minimum(best, diag, out=best)
-        s_new[inner] = s_prev1[:-2]
-        np.equal(best, skip_q, out=pick)
-        np.copyto(s_new[inner], s_prev2[1:-1], where=pick)
-        np.equal(best, diag, out=pick)                          # ties go to the diagonal
-        np.copyto(s_new[inner], s_prev1[1:-1], where=pick)
-        np.add(local[i, 2:], best, out=d_new[inner])
-        d_prev2, d_prev1, d_new = d_prev1, d_new, d_prev2
-        s_prev2, s_prev1, s_new = s_prev1, s_new, s_prev2
-    cost = d_prev1[dest] / m
-    # start columns back to block frames (a finite cost always starts on a real frame)
-    start_col = s_prev1[dest]
-    start = start_col - pad_before
-    return cost, start
-
-
-def subsequence_dtw(
-    query: np.ndarray,
-    database: np.ndarray,
-    clip_starts: np.ndarray | None = None,
-    block_frames: int = 32768,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Subsequence DTW of ``query`` against every end frame of ``database``.
-
-    Parameters
-    ----------
-    query : (m, d) float trajectory.
-    database : (n, d) float trajectories of one or more clips, concatenated.
-    clip_starts : (C,) ascending first frame of each clip in ``database`` (default: one clip).
-        No alignment crosses a clip start.
-    block_frames : whole clips are grouped into blocks of about this many frames, which
-        bounds the (m, block) cost matrix held in memory.
-
-    Returns
-    -------
-    cost : (n,) float64, ``cost[j]`` = least accumulated cost / m of aligning the whole query
-        with ``database[start[j] .. j]`` (inf when no alignment fits, e.g. a clip shorter
-        than about m / 2 frames).
-    start : (n,) int64 first database frame of that alignment.
-    """
-    q = np.asarray(query, dtype=np.float64)
-    x = np.asarray(database)  # converted to float64 block by block
-    if q.ndim != 2 or x.ndim != 2 or q.shape[1] != x.shape[1]:
-        raise QueryError(f"query {q.shape} and database {x.shape} must be (frames, d) with the same d")
-    if q.shape[0] == 0:
-        raise QueryError("query: needs at least one frame")
-    n = x.shape[0]
-    starts = np.zeros(1, np.int64) if clip_starts is None else np.asarray(clip_starts, dtype=np.int64).reshape(-1)
-    if n and (starts.size == 0 or starts[0] != 0 or np.any(np.diff(starts) < 0) or starts[-1] > n):
-        raise TableError("clip_starts: must start at 0 and ascend within the database's frames")
-    cost = np.full(n, np.inf)
-    start = np.zeros(n, dtype=np.int64)
-    bounds = np.unique(np.concatenate([starts, [n]]))  # empty clips add nothing
-    # blocks of whole clips: cut at the clip start nearest below each multiple of block_frames
-    cuts = np.unique(bounds[np.searchsorted(bounds, np.arange(0, n, max(int(block_frames), 1)), side="right") - 1])
-    cuts = np.concatenate([cuts, [n]])
-    for a, b in zip(cuts[:-1], cuts[1:]):   # loop over blocks: few
-        local_starts = bounds[(bounds >= a) & (bounds < b)] - a
-        c, s = _dtw_block(q, x[a:b], local_starts)
-        cost[a:b] = c
-        start[a:b] = s + a
-    return cost, start
 
 
 def dtw_matches(
@@ -328,8 +177,6 @@ def database_trajectories(db: MotionStore, joints: Sequence[str]) -> tuple[list[
     roles for every clip with a body, memoised on ``db``: (list of (F_c, 3 * len(joints))
     float32, clip ids). Computed on the whole canonical array at once -- the trajectory is
     frame by frame, so this equals clip-by-clip evaluation."""
-    from .dtw import facing_trajectory
-
     key = ("dtw_trajectories", tuple(joints), _TRAJECTORY_DEFINITION)
     if key in db.tables:
         return db.tables[key]
@@ -363,8 +210,6 @@ def dtw_search_database(
     :func:`workbench.evaluate.dtw_search` (cheapest first, ``max_per_clip`` matches per
     clip, then ``top_k``/``threshold``). ``exclude_clip`` leaves the query's own clip out.
     Returns the hits table of :func:`~workbench.evaluate.dtw_search` (with ``cost``)."""
-    from .dtw import dtw_search, facing_trajectory
-
     fs = registry.feature_set(feature_set)
     pos = db.canonical(clip_id)
     _, _, a, b = excerpt_frames(db, clip_id, start_frame, end_frame, pos.shape[0])

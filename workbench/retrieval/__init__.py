@@ -4,7 +4,11 @@
 - :mod:`.index` -- inverted lists and the hit formula ``Hit = ∩_l (L(V_l) − l + 1)``;
 - :mod:`.query` -- queries from motions, feature matrices and given sets; the fuzzy modes
   (``"transitions"`` default, ``"sets"`` the thesis's, ``"adaptive"``, ``"exact"``);
-- :mod:`.hits` -- hit positions turned into hits tables;
+- :mod:`.hits` -- hit positions turned into hits tables; one hit per clip, overlapping hits
+  merged or grouped;
+- :mod:`.dtw` -- heading-free trajectories and subsequence DTW (the one definition; the
+  evaluation's baseline re-exports it);
+- :mod:`.rank` -- the ranking of hits by DTW in each hit's window (``db.search(rank="dtw")``);
 - :mod:`.cache` -- definition digests every cached table is keyed by;
 - :mod:`.tables` -- features, segments and indexes of many clips at once (the build's).
 

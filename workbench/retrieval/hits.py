@@ -2,18 +2,23 @@
 
 :class:`HitMapper` lays out, once per (index, segments table), everything a hits table
 needs, so that a query's table costs a few gathers and one DataFrame assembled from ready
-blocks (tens of microseconds).
+blocks (tens of microseconds). A table is made in two steps, :func:`hit_rows` (the hits as
+arrays, filtered, in table order) and :func:`rows_frame` (the DataFrame), so that the
+ranking (:mod:`workbench.retrieval.rank`) and the hit-list options in between --
+:func:`order_by_score`, :func:`first_per_clip`, :func:`overlap_groups`, :func:`merge_groups`
+-- work on arrays, not on DataFrames.
 """
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
-from ..errors import TableError
+from ..errors import QueryError, TableError
 
 try:  # pandas >= 3: a DataFrame from ready-made column blocks, without per-column inference
     from pandas.api.internals import create_dataframe_from_blocks as _frame_from_blocks
@@ -24,6 +29,9 @@ from .index import HITS_COLUMNS, InvertedIndex
 
 if TYPE_CHECKING:  # pragma: no cover
     pass
+
+#: How overlapping (or touching) hits of one clip are shown (``overlaps=`` of ``db.search``).
+OVERLAP_MODES: tuple[str, ...] = ("keep", "merge", "group")
 
 
 class HitMapper:
@@ -37,8 +45,15 @@ class HitMapper:
     microseconds; the plain ``pd.DataFrame`` constructor alone takes ~150 us).
 
     index : the :class:`~workbench.index.InvertedIndex`; table : the segments table it was
-    built from (clip_id, seg_no, start/end_frame_native[, first_seg, last_seg]); clips : the
-    clips table (clip_id, action_class, style, source, fps).
+    built from (clip_id, seg_no, start/end_frame (analysis), start/end_frame_native[,
+    first_seg, last_seg]); clips : the clips table (clip_id, action_class, style, source,
+    fps[, analysis_start, analysis_frames]).
+
+    Besides the native frames it keeps, per position, the analysis frames
+    (``start_analysis``, ``end_analysis``, within the clip) and, per index clip, the clip's
+    first row in the stacked canonical array and its number of analysis frames
+    (``clip_first_row``, ``clip_analysis_frames``; None when the clips table lacks them):
+    what the ranking needs to cut a hit's window.
     """
 
     def __init__(self, index: InvertedIndex, table: pd.DataFrame, clips: pd.DataFrame):
@@ -51,6 +66,8 @@ class HitMapper:
         self.index = index
         self.start_native = table["start_frame_native"].to_numpy(np.int64)[row]
         self.end_native = table["end_frame_native"].to_numpy(np.int64)[row]
+        self.start_analysis = table["start_frame"].to_numpy(np.int64)[row] if "start_frame" in table.columns else None
+        self.end_analysis = table["end_frame"].to_numpy(np.int64)[row] if "end_frame" in table.columns else None
         seg_no = table["seg_no"].to_numpy(np.int64)
         self.first_seg = (table["first_seg"].to_numpy(np.int64) if "first_seg" in table.columns else seg_no)[row]
         self.last_seg = (table["last_seg"].to_numpy(np.int64) if "last_seg" in table.columns else seg_no)[row]
@@ -65,6 +82,9 @@ class HitMapper:
         for c in ("action_class", "style", "source"):
             self.labels[c] = _fast_take_array(info[c].array)
         self.fps = info["fps"].to_numpy(np.float64)
+        has_rows = {"analysis_start", "analysis_frames"} <= set(info.columns)
+        self.clip_first_row = info["analysis_start"].to_numpy(np.int64) if has_rows else None
+        self.clip_analysis_frames = info["analysis_frames"].to_numpy(np.int64) if has_rows else None
         # rank of each clip id in sorted order: hits sort by clip_id, then start frame
         self.clip_rank = np.argsort(np.argsort(self.clip_ids_str, kind="stable"), kind="stable")
         # when the index lists clips in id order and segments in frame order, ascending
@@ -104,13 +124,49 @@ def _fast_take_array(values: Any) -> Any:
     return values
 
 
-def hits_frame(a: HitMapper, positions: np.ndarray, length: int, drop: set[str], max_hits: int | None,
-                min_duration_s: float | None, max_duration_s: float | None, ascending: bool = False,
-                last_positions: np.ndarray | None = None) -> pd.DataFrame:
-    """The hits table of :meth:`HitMapper.frame`; ``ascending=True`` promises that
-    ``positions`` ascend strictly (as :func:`~workbench.index.search_positions` returns them).
-    ``last_positions`` (H,): each hit's last position, for hits of varying length (adaptive
-    fuzzy hits); default ``positions + length - 1``."""
+@dataclass(frozen=True)
+class HitRows:
+    """Hits as arrays, one entry per hit (H,), before they become a table.
+
+    first, last : int64 first and last index position of each hit.
+    clip : int64 index clip (``HitMapper.index.clip_ids``) of each hit.
+    ints : (4, H) int64 rows start_segment, start_frame, end_segment, end_frame (NATIVE
+        frames, inclusive; the segments are stored segment numbers).
+    duration : (H,) float64 seconds.
+    """
+
+    first: np.ndarray
+    last: np.ndarray
+    clip: np.ndarray
+    ints: np.ndarray
+    duration: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.clip.size)
+
+    def take(self, sel: np.ndarray | slice) -> HitRows:
+        """The hits ``sel`` (an index array or a slice), in that order."""
+        return HitRows(self.first[sel], self.last[sel], self.clip[sel], self.ints[:, sel], self.duration[sel])
+
+    @property
+    def start_frame(self) -> np.ndarray:
+        return self.ints[1]
+
+    @property
+    def end_frame(self) -> np.ndarray:
+        return self.ints[3]
+
+
+def hit_rows(a: HitMapper, positions: np.ndarray, length: int, drop: Iterable[str] = (),
+             min_duration_s: float | None = None, max_duration_s: float | None = None, ascending: bool = False,
+             last_positions: np.ndarray | None = None) -> HitRows:
+    """The hits at index ``positions`` (H,) of a query of ``length`` sets, as arrays in hits-
+    table order (clip_id, then start_frame); clips in ``drop`` and hits outside the duration
+    bounds left out. ``ascending=True`` promises that ``positions`` ascend strictly (as
+    :func:`~workbench.index.search_positions` returns them). ``last_positions`` (H,): each
+    hit's last position, for hits of varying length (adaptive fuzzy hits); default
+    ``positions + length - 1``."""
+    drop = set(drop)
     pos = np.asarray(positions, dtype=np.int64)
     last = pos + (length - 1) if last_positions is None else np.asarray(last_positions, dtype=np.int64)
     clip = a.seg_clip[pos]
@@ -129,7 +185,7 @@ def hits_frame(a: HitMapper, positions: np.ndarray, length: int, drop: set[str],
             keep &= duration >= min_duration_s
         if max_duration_s is not None:
             keep &= duration <= max_duration_s
-        sel = np.flatnonzero(keep)
+        sel: np.ndarray | None = np.flatnonzero(keep)
     else:
         sel = None
     in_order = a.position_order_is_table_order and (
@@ -137,19 +193,138 @@ def hits_frame(a: HitMapper, positions: np.ndarray, length: int, drop: set[str],
     if not in_order:
         sel = np.arange(pos.size) if sel is None else sel
         sel = sel[np.lexsort((ints[1][sel], a.clip_rank[clip[sel]]))]
-    if max_hits is not None:
-        sel = (np.arange(pos.size) if sel is None else sel)[:int(max_hits)]
-    if sel is not None:
-        clip, ints, duration = clip[sel], ints[:, sel], duration[sel]
+    if sel is None:
+        return HitRows(pos, last, clip, ints, duration)
+    return HitRows(pos[sel], last[sel], clip[sel], ints[:, sel], duration[sel])
+
+
+def rows_frame(a: HitMapper, rows: HitRows, extra: Mapping[str, np.ndarray] | None = None) -> pd.DataFrame:
+    """The hits table of ``rows`` (columns :data:`workbench.index.HITS_COLUMNS`, in the order
+    of ``rows``), then the ``extra`` columns (name -> (H,) numpy array), in their order."""
+    clip, ints, duration = rows.clip, rows.ints, rows.duration
     labels = [a.labels[c].take(clip) if not isinstance(a.labels[c], np.ndarray) else a.labels[c][clip]
               for c in ("clip_id", "action_class", "style", "source")]
     n = clip.size
+    extra = dict(extra or {})
     if _frame_from_blocks is None:  # older pandas
         data = dict(zip(HITS_COLUMNS[:4], labels))
         data.update({"start_segment": ints[0], "end_segment": ints[2], "start_frame": ints[1], "end_frame": ints[3],
                      "duration_s": duration})
+        data.update(extra)
         return pd.DataFrame(data)
     blocks = [(col if not isinstance(col, np.ndarray) else col.reshape(1, -1), a._places[k])
               for k, col in enumerate(labels)]
     blocks += [(ints, a._int_places), (duration.reshape(1, -1), a._places[8])]
-    return _frame_from_blocks(blocks, index=_row_index(n), columns=a.columns)
+    if not extra:
+        return _frame_from_blocks(blocks, index=_row_index(n), columns=a.columns)
+    base = len(HITS_COLUMNS)
+    blocks += [(np.asarray(v).reshape(1, -1), np.array([base + k])) for k, v in enumerate(extra.values())]
+    return _frame_from_blocks(blocks, index=_row_index(n), columns=_columns(tuple(extra)))
+
+
+@functools.lru_cache(maxsize=64)
+def _columns(extra: tuple[str, ...]) -> pd.Index:
+    """The columns of a hits table with ``extra`` columns after :data:`HITS_COLUMNS`
+    (immutable and shared: building one costs ~1 ms with arrow-backed strings)."""
+    return pd.Index([*HITS_COLUMNS, *extra])
+
+
+def hits_frame(a: HitMapper, positions: np.ndarray, length: int, drop: set[str], max_hits: int | None,
+                min_duration_s: float | None, max_duration_s: float | None, ascending: bool = False,
+                last_positions: np.ndarray | None = None) -> pd.DataFrame:
+    """The hits table of :meth:`HitMapper.frame`: :func:`hit_rows`, the first ``max_hits``,
+    :func:`rows_frame`."""
+    rows = hit_rows(a, positions, length, drop, min_duration_s, max_duration_s, ascending, last_positions)
+    if max_hits is not None:
+        rows = rows.take(slice(0, int(max_hits)))
+    return rows_frame(a, rows)
+
+
+# ----------------------------------------------------------------------------------------
+# hit-list options: ranking order, one hit per clip, overlapping hits
+# ----------------------------------------------------------------------------------------
+def order_by_score(score: np.ndarray, clip_rank: np.ndarray, start_frame: np.ndarray) -> np.ndarray:
+    """(H,) int64 order of hits by ascending ``score`` (NaN and inf last), ties by clip id
+    (``clip_rank``, the rank of each hit's clip id in sorted order), then ``start_frame``."""
+    s = np.asarray(score, dtype=np.float64)
+    s = np.where(np.isnan(s), np.inf, s)
+    return np.lexsort((np.asarray(start_frame), np.asarray(clip_rank), s)).astype(np.int64)
+
+
+def first_per_clip(clip: np.ndarray) -> np.ndarray:
+    """(K,) int64 ascending indices of the first hit of each clip in ``clip`` (H,): one hit
+    per clip, the first in the given order (the best-scored after :func:`order_by_score`)."""
+    clip = np.asarray(clip)
+    if clip.size == 0:
+        return np.zeros(0, np.int64)
+    _, first = np.unique(clip, return_index=True)
+    return np.sort(first).astype(np.int64)
+
+
+def overlap_groups(clip: np.ndarray, start_frame: np.ndarray, end_frame: np.ndarray) -> np.ndarray:
+    """(H,) int64 overlap group of each hit, numbered 0, 1, ... in the order the groups first
+    appear in the given rows.
+
+    Two hits of one clip are in one group when their frame ranges (inclusive) overlap or
+    touch (``start <= other end + 1``), and groups are closed under that (a chain of
+    overlapping hits is one group). Hits of different clips never share a group.
+    """
+    clip = np.asarray(clip, dtype=np.int64)
+    start = np.asarray(start_frame, dtype=np.int64)
+    end = np.asarray(end_frame, dtype=np.int64)
+    h = clip.size
+    if h == 0:
+        return np.zeros(0, np.int64)
+    order = np.lexsort((start, clip))
+    c, s, e = clip[order], start[order], end[order]
+    # one running maximum of the end frames over all clips: offsetting each clip by more than
+    # any frame span keeps a clip's maximum from reaching into the next clip
+    span = int(max(e.max(), s.max()) - min(s.min(), 0) + 2)
+    key_end = (c - c.min()) * span + e
+    reach = np.maximum.accumulate(key_end)
+    new = np.ones(h, dtype=bool)
+    new[1:] = ((c[1:] - c.min()) * span + s[1:] > reach[:-1] + 1) | (c[1:] != c[:-1])
+    group_sorted = np.cumsum(new) - 1
+    group = np.empty(h, np.int64)
+    group[order] = group_sorted
+    # renumber in order of first appearance in the given rows
+    _, first = np.unique(group, return_index=True)
+    renumber = np.empty(first.size, np.int64)
+    renumber[np.argsort(first, kind="stable")] = np.arange(first.size)
+    return renumber[group]
+
+
+def merge_groups(rows: HitRows, group: np.ndarray, fps: np.ndarray,
+                 score: np.ndarray | None = None) -> tuple[HitRows, np.ndarray, np.ndarray | None]:
+    """One row per overlap group (:func:`overlap_groups`), in group-number order.
+
+    A merged row spans its group: start_frame/start_segment the least, end_frame/
+    end_segment the greatest, duration ``(end - start + 1) / fps`` of its clip (``fps``
+    (C,) per index clip), score the least; ``first``/``last`` positions those of the
+    group's first hit in the given order. Returns the merged rows, ``n_merged`` (G,) int64
+    hits per group and the merged score (None without ``score``).
+    """
+    group = np.asarray(group, dtype=np.int64)
+    g = int(group.max()) + 1 if group.size else 0
+    first_hit = np.full(g, group.size, np.int64)
+    np.minimum.at(first_hit, group, np.arange(group.size, dtype=np.int64))
+    ints = np.empty((4, g), np.int64)
+    for row, reduce in ((0, np.minimum), (1, np.minimum), (2, np.maximum), (3, np.maximum)):   # four rows
+        ints[row] = rows.ints[row][first_hit]
+        reduce.at(ints[row], group, rows.ints[row])
+    clip = rows.clip[first_hit]
+    merged = HitRows(rows.first[first_hit], rows.last[first_hit], clip, ints,
+                     (ints[3] - ints[1] + 1) / np.asarray(fps, np.float64)[clip])
+    n_merged = np.bincount(group, minlength=g).astype(np.int64)
+    merged_score = None
+    if score is not None:
+        merged_score = np.full(g, np.inf)
+        np.minimum.at(merged_score, group, np.where(np.isnan(score), np.inf, score))
+    return merged, n_merged, merged_score
+
+
+def check_overlaps(overlaps: str) -> str:
+    """``overlaps`` if it is one of :data:`OVERLAP_MODES`, else QueryError naming them."""
+    if overlaps not in OVERLAP_MODES:
+        raise QueryError(f"overlaps={overlaps!r}: expected one of {list(OVERLAP_MODES)}")
+    return overlaps

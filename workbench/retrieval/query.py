@@ -330,13 +330,17 @@ class RetrievalQuery(Query):
         inclusive), frames, code, one column per segmented feature; None for given sets.
     clip_id : the database clip the query was cut from (None for a motion).
     description : one line, e.g. ``"bandai_ds1/... frames 30..120"``.
+    positions : (F, len(ROLES), 3) float32 canonical positions (Y-up, metres) at
+        ``analysis_fps`` of the excerpt or motion the query was made from (set by
+        :func:`query_from_motion` and ``db.query_from_clip``; None for sets given by hand).
+        The ranking (``db.search(..., rank="dtw")``) compares hits with this motion.
     """
 
     def __init__(self, sets: Sequence[Iterable[int]], cardinalities: Sequence[int] | np.ndarray,
                  feature_names: Sequence[str], feature_set: str, *, min_frames: int = 0,
                  analysis_fps: float = ANALYSIS_FPS,
                  segments: pd.DataFrame | None = None, clip_id: str | None = None, description: str = "",
-                 fuzzy: FuzzyArg | None = None, mask: Sequence[str] = ()):
+                 fuzzy: FuzzyArg | None = None, mask: Sequence[str] = (), positions: np.ndarray | None = None):
         super().__init__(sets, cardinalities, feature_names, feature_set, overlap="error")
         self.min_frames = int(min_frames)
         # without a mode, the old meaning of min_frames: > 0 dropped transitions, 0 exact
@@ -346,6 +350,14 @@ class RetrievalQuery(Query):
         self.segments = segments
         self.clip_id = clip_id
         self.description = description
+        if positions is not None:
+            positions = np.array(positions, dtype=np.float32)    # a copy of its own
+            if positions.ndim != 3 or positions.shape[1:] != (len(ROLES), 3) or positions.shape[0] == 0:
+                raise QueryError(f"positions: expected shape (frames >= 1, {len(ROLES)}, 3), got {positions.shape}")
+            positions.setflags(write=False)       # the ranking caches trajectories made from it
+        self.positions = positions
+        #: ranking trajectories of ``positions``, keyed by (joints, trajectory definition)
+        self.trajectories: dict[tuple, np.ndarray] = {}
 
     @property
     def features(self) -> tuple[str, ...]:
@@ -443,6 +455,7 @@ def query_from_values(
     analysis_fps: float = ANALYSIS_FPS,
     clip_id: str | None = None,
     description: str = "",
+    positions: np.ndarray | None = None,
     registry: FeatureRegistry = DEFAULT_REGISTRY,
 ) -> RetrievalQuery:
     """Query, matched under a fuzzy mode, from a per-frame feature matrix of the query motion.
@@ -463,6 +476,8 @@ def query_from_values(
         ``"exact"`` (or False) the exact segments.
     mask : feature names or indices that may take any value.
     min_frames : transition length (default :data:`FUZZY_MIN_FRAMES`; ignored by ``"exact"``).
+    positions : (F, len(ROLES), 3) canonical positions of the motion the values were computed
+        from (kept as :attr:`RetrievalQuery.positions`, for the ranking).
 
     Raises ValueError when nothing stable is left (every segment a transition).
     """
@@ -473,6 +488,8 @@ def query_from_values(
         raise QueryError(
             f"values: expected shape (frames >= 1, {len(fs.features)}) for set {fs.name!r}, got {vals.shape}"
         )
+    if positions is not None and np.shape(positions)[0] != vals.shape[0]:
+        raise QueryError(f"positions: {np.shape(positions)[0]} frames for {vals.shape[0]} frames of feature values")
     kept = _kept_features(fs, mask)
     masked = tuple(f for f in fs.features if f not in kept)
     cols = [fs.features.index(f) for f in kept]
@@ -493,7 +510,8 @@ def query_from_values(
     stable = decode_codes(gcode, card)
     for j, f in enumerate(kept):
         seg[f] = stable[:, j]
-    common = dict(analysis_fps=analysis_fps, segments=seg, clip_id=clip_id, description=description, mask=masked)
+    common = dict(analysis_fps=analysis_fps, segments=seg, clip_id=clip_id, description=description, mask=masked,
+                  positions=positions)
     if mode in ("transitions", "exact"):
         return RetrievalQuery([[int(c)] for c in gcode], card, kept, fs.name, min_frames=mf, fuzzy=mode, **common)
     # sets / adaptive: the kept-feature sets, masked features expanded, over the whole set
@@ -682,6 +700,6 @@ def query_from_motion(
     values = registry.compute_features(pos, analysis_fps, fs)
     what = f"motion {motion.source}" if isinstance(motion, Motion) and motion.source else "motion"
     return query_from_values(values, fs, fuzzy, mask=mask, min_frames=min_frames, analysis_fps=analysis_fps,
-                             description=what, registry=registry)
+                             description=what, positions=pos, registry=registry)
 
 
