@@ -71,12 +71,15 @@ def stretches(hits: list[tuple[int, int, int]], wins: list[tuple[int, int]]) -> 
 
 
 def rank_scores(query: list[list[float]], clips: list[list[list[float]]], hits: list[tuple[int, int, int]],
-                margin: float = 0.5, step: int = 2) -> list[float]:
-    """Score of each hit ``(clip index, start, end)`` of ``clips`` (one trajectory each)."""
+                margin: float, step: int, only: list[int] | None = None) -> list[float]:
+    """Score of each hit ``(clip index, start, end)`` of ``clips`` (one trajectory each), or
+    of the hits numbered ``only`` (every hit still counts for the stretches)."""
     q = query[::step]
     wins = windows(hits, [len(c) for c in clips], margin)
+    groups = stretches(hits, wins)
     out = []
-    for (clip, _, _), (w0, w1), (g0, g1) in zip(hits, wins, stretches(hits, wins)):
+    for k in (range(len(hits)) if only is None else only):
+        (clip, _, _), (w0, w1), (g0, g1) = hits[k], wins[k], groups[k]
         frames = list(range(g0, g1 + 1, step))
         costs = subsequence_costs(q, [clips[clip][f] for f in frames])
         inside = [cost for f, cost in zip(frames, costs) if w0 <= f <= w1]

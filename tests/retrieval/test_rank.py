@@ -70,7 +70,8 @@ def test_dtw_scores_in_chunks(monkeypatch) -> None:
     whole = dtw_scores(*args)
     monkeypatch.setattr(rank, "_MAX_CELLS", 1)           # one stretch per chunk
     np.testing.assert_allclose(dtw_scores(*args), whole, rtol=1e-6)
-    expected = rank_scores(query.astype(np.float64).tolist(), [c.astype(np.float64).tolist() for c in clips], hits)
+    expected = rank_scores(query.astype(np.float64).tolist(), [c.astype(np.float64).tolist() for c in clips], hits,
+                           0.5, 3)
     np.testing.assert_allclose(whole, expected, rtol=2e-5, atol=2e-6)
 
 
@@ -166,10 +167,11 @@ def test_ranked_search_has_the_same_hits_ordered_by_score(gait_db) -> None:
                                   .reset_index(drop=True), plain)
     order = ranked.sort_values(["score", "clip_id", "start_frame"], kind="stable").index
     assert order.tolist() == list(range(len(ranked)))
-    # the query's own place is a hit of its own clip and scores (almost) nothing
-    own = ranked[(ranked["clip_id"] == "walk_a") & (ranked["start_frame"] <= 10) & (ranked["end_frame"] >= 80)]
-    assert len(own) and own["score"].min() < 0.02
-    assert ranked["score"].iloc[0] < 0.02
+    # at the full rate the query's own place (a hit of its own clip) scores (almost) nothing;
+    # every 3rd frame, the stretch's frames may fall between the query's: a frame's offset
+    full = gait_db.search(q, rank="dtw", rank_step=1)
+    own = full[(full["clip_id"] == "walk_a") & (full["start_frame"] <= 10) & (full["end_frame"] >= 80)]
+    assert len(own) and own["score"].min() < 0.02 and full["score"].iloc[0] < 0.02
     # max_hits keeps the best
     pd.testing.assert_frame_equal(gait_db.search(q, rank="dtw", max_hits=3), ranked.head(3))
 
@@ -187,7 +189,7 @@ def test_ranked_scores_equal_the_oracle_on_the_database(gait_db) -> None:
         clips.append((facing_trajectory(pos, joints) / float(femur_length(pos))).astype(np.float64).tolist())
     hits = [(ids.index(r.clip_id), int(seg.loc[(r.clip_id, r.start_segment), "start_frame"]),
              int(seg.loc[(r.clip_id, r.end_segment), "end_frame"])) for r in ranked.itertuples()]
-    np.testing.assert_allclose(ranked["score"], rank_scores(query.tolist(), clips, hits, 0.5, 2), rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(ranked["score"], rank_scores(query.tolist(), clips, hits, 0.5, 3), rtol=1e-4, atol=1e-5)
 
 
 def test_one_per_clip(gait_db) -> None:

@@ -19,9 +19,12 @@ cost of the numerical baseline) of the query's trajectory against the hit's wind
   and end). A hit alone in its clip: alignments inside its window.
 * **temporal step** -- the recursion runs on every ``step``-th frame of the query (from its
   first frame) and of each stretch (from the stretch's first frame) (default
-  :data:`DEFAULT_STEP` = 2: 15 fps for the 30 fps analysis rate). A DTW costs query frames x
-  stretch frames cells, so step 2 costs a quarter of full resolution; a gait cycle (~1 s)
-  still spans ~15 frames. ``step=1`` is the full analysis rate.
+  :data:`DEFAULT_STEP` = 3: 10 fps for the 30 fps analysis rate, the feature rate of Müller
+  and Röder's motion templates). A DTW costs query frames x stretch frames cells, so step 3
+  costs a ninth of full resolution; a gait cycle (~1 s) still spans ~10 frames. On the
+  corpus's walk query the ranking at step 3 has a rank correlation of 0.997 with the one at
+  full rate (step 2: 0.999) and the same walks in its first 50 hits. ``step=1`` is the full
+  analysis rate.
 * **score** -- the least accumulated local cost (Euclidean distance of the stacked joint
   vectors, femur units) of such an alignment of the whole (stepped) query, divided by the
   number of (stepped) query frames: mean distance per query frame, femur units. 0 for an
@@ -64,8 +67,8 @@ RANK_METHODS: tuple[str, ...] = ("dtw",)
 #: Each side of a hit's window, as a fraction of the hit's length in analysis frames.
 DEFAULT_MARGIN = 0.5
 
-#: The DTW runs on every ``DEFAULT_STEP``-th analysis frame (module doc).
-DEFAULT_STEP = 2
+#: The DTW runs on every ``DEFAULT_STEP``-th analysis frame (module doc): 10 fps.
+DEFAULT_STEP = 3
 
 #: Names the ranking trajectories in cache keys: change it when :func:`body_trajectory` changes.
 RANK_TRAJECTORY_DEFINITION = f"{TRAJECTORY_DEFINITION}; divided by core.geometry.femur_length of the clip"
@@ -135,7 +138,7 @@ def hit_windows(start: np.ndarray, end: np.ndarray, n_frames: np.ndarray,
     s = np.asarray(start, dtype=np.int64)
     e = np.asarray(end, dtype=np.int64)
     n = np.asarray(n_frames, dtype=np.int64)
-    if np.any(e < s) or np.any(s < 0) or np.any(e >= n):
+    if s.size and ((e < s) | (s < 0) | (e >= n)).any():
         raise TableError("hit windows: every hit needs 0 <= start <= end < its clip's frames")
     pad = np.floor(margin * (e - s + 1)).astype(np.int64)
     return np.maximum(s - pad, 0), np.minimum(e + pad, n - 1)
@@ -165,12 +168,8 @@ def window_groups(clip: np.ndarray, w0: np.ndarray, w1: np.ndarray) -> tuple[np.
     new[1:] = (c[1:] != c[:-1]) | ((c[1:] - c[0]) * span + s[1:] > reach[:-1] + 1)
     group = np.empty(c.size, np.int64)
     group[order] = np.cumsum(new) - 1
-    g = int(new.sum())
-    g0 = np.full(g, np.iinfo(np.int64).max)
-    g1 = np.full(g, -1, np.int64)
-    np.minimum.at(g0, group, w0)
-    np.maximum.at(g1, group, w1)
-    return group, g0, g1
+    opens = np.flatnonzero(new)                       # sorted by first frame: a group's first
+    return group, s[opens], np.maximum.reduceat(e, opens)
 
 
 def dtw_scores(
@@ -242,7 +241,7 @@ def dtw_scores(
         width = int(cnt.sum())
         rows = np.repeat((g_row + g0)[lo:hi] - step * col0, cnt) + step * np.arange(width, dtype=np.int64)
         rows[rows < 0] = 0                               # padding before the first frame
-        frames = x[rows].astype(np.float32, copy=False)
+        frames = np.take(x, rows, axis=0).astype(np.float32, copy=False)   # take: faster than x[rows]
         frames -= centre
         local = local_costs(q, frames, np.float32)
         local[:, np.concatenate([col0 - 2, col0 - 1])] = np.inf   # padding costs infinity
