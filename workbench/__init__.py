@@ -65,6 +65,8 @@ _LAZY = {
     "counts_by_class": "retrieval.index",
     "segments_from_clips": "retrieval.segments",
     "dtw_search": "eval.dtw",
+    "export_hits": "database.export",
+    "export_hits_bvh": "database.export",
     "precision_by_class": "eval.metrics",
     "fetch": "database.fetch",
     "query_from_motion": "retrieval.query",

@@ -4,6 +4,7 @@
 - :mod:`.build` -- :func:`build_database`: atomic, incremental generations;
 - :mod:`.fetch` -- fetching the manifest's files from a mirror or their sources;
 - :mod:`.search` -- retrieval against an opened database, tables cached by definition;
+- :mod:`.export` -- hits tables as CSV, hits as BVH excerpts;
 - :mod:`.db` -- :class:`MotionDatabase` and :func:`open_database`.
 """
 from __future__ import annotations

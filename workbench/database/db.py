@@ -86,6 +86,15 @@ class MotionDatabase(MotionStore):
                                exclude_clip=exclude_clip, min_frames=min_frames, **kwargs)
 
 
+    def export_hits_bvh(self, hits: pd.DataFrame, folder: str | PathLike[str]) -> list:
+        """Write each hit of ``hits`` (NATIVE frames ``start_frame .. end_frame`` of its clip)
+        as one BVH file into ``folder``; see :func:`workbench.database.export.export_hits_bvh`.
+        Returns the paths, in table order."""
+        from .export import export_hits_bvh
+
+        return export_hits_bvh(hits, folder, self)
+
+
 def open_database(db_dir: str | PathLike[str]) -> MotionDatabase:
     """Open a database folder built by :func:`build_database`."""
     return MotionDatabase(db_dir)
