@@ -1,4 +1,5 @@
-"""The ``workbench`` command: fetch data, build the database, look at it, export clips, rater-study tables.
+"""The ``workbench`` command: fetch data, build the database, look at it, search it, export clips,
+rater-study tables.
 
 Every command has ``--help``; an error prints one line ``workbench: error: ...`` and exits 1
 (2 for a usage error).
@@ -109,6 +110,79 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _frame_range(text: str) -> tuple[int | None, int | None]:
+    """``A:B`` (native frames, inclusive; either side may be empty: the first / last frame)."""
+    first, sep, last = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        return (int(first) if first.strip() else None, int(last) if last.strip() else None)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid frames {text!r}: expected A:B, native frames, inclusive "
+                                         "(e.g. 3:51; 40: means frame 40 to the end)") from None
+
+
+#: Columns of the printed hit table (the CSV and JSON outputs keep every column).
+_SHOWN_COLUMNS = ["clip_id", "action_class", "style", "start_frame", "end_frame", "duration_s", "score", "n_merged",
+                  "group"]
+
+
+def _search_query(args: argparse.Namespace, db):
+    """The query of ``workbench search``: an excerpt of a database clip, or of a motion file."""
+    from .errors import MissingPathError
+    from .retrieval.query import query_from_motion
+
+    start, end = args.frames if args.frames else (None, None)
+    source = args.query
+    if Path(source).suffix.lower() in (".bvh", ".amc"):
+        from .io import load_motion
+
+        path = Path(source)
+        if not path.is_file():
+            raise MissingPathError(f"query file {source} does not exist")
+        motion = load_motion(path)
+        return query_from_motion(motion, args.features, start_frame=start, end_frame=end,
+                                 analysis_fps=db.analysis_fps), f"{source} ({motion.n_frames} frames)"
+    q = db.query_from_clip(source, args.features, start, end)
+    return q, q.description
+
+
+def _cmd_search(args: argparse.Namespace) -> int:
+    import math
+
+    import pandas as pd
+
+    from .database import open_database
+    from .database.export import export_hits
+
+    db = open_database(args.db)
+    query, what = _search_query(args, db)
+    exclude = None if args.keep_own else True
+    hits = db.search(query, rank="dtw" if args.rank else None, one_per_clip=args.one_per_clip,
+                     overlaps=args.overlaps, max_hits=args.top, exclude_clip=exclude)
+    total = "" if args.top is None else f" (first {args.top})"
+    print(f"{len(hits)} hits{total} in {hits['clip_id'].nunique()} clips: {what}, set {args.features!r}"
+          + (", ranked by DTW score (femur units per query frame; lower is closer)" if args.rank else ""))
+    if len(hits):
+        shown = hits[[c for c in _SHOWN_COLUMNS if c in hits.columns]]
+        with pd.option_context("display.width", 160, "display.max_rows", None, "display.max_colwidth", 60):
+            print(shown.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    if args.csv:
+        print(f"csv: {export_hits(hits, args.csv)}")
+    if args.bvh:
+        paths = db.export_hits_bvh(hits, args.bvh)
+        print(f"bvh: {len(paths)} excerpts in {args.bvh}")
+    if args.json:
+        records = hits.astype(object).where(hits.notna(), None).to_dict(orient="records")
+        for r in records:   # JSON has no inf
+            for k, v in r.items():
+                if isinstance(v, float) and not math.isfinite(v):
+                    r[k] = None
+        print(json.dumps({"query": what, "feature_set": args.features, "ranked": bool(args.rank),
+                          "n_hits": len(hits), "hits": records}, default=str))
+    return 0
+
+
 def _cmd_study_replay(args: argparse.Namespace) -> int:
     from .eval.study import replay, replay_summary, sample_size_text
 
@@ -189,6 +263,26 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--db", required=True, metavar="DIR")
     s.add_argument("clip", metavar="CLIP_ID")
     s.set_defaults(func=_cmd_show)
+
+    q = sub.add_parser("search", help="search the database with an excerpt of a clip or a BVH file",
+                       description="Relational search (the hits table of db.search) with a query cut from a "
+                                   "database clip (CLIP_ID --frames A:B) or read from a motion file (FILE.bvh / "
+                                   "FILE.amc). The query's own clip is left out unless --keep-own.")
+    q.add_argument("--db", required=True, metavar="DIR", help="database folder")
+    q.add_argument("query", metavar="CLIP_ID|FILE.bvh", help="a clip id of the database, or a motion file")
+    q.add_argument("--frames", type=_frame_range, metavar="A:B",
+                   help="native frames A..B of the clip or file, inclusive (default: all)")
+    q.add_argument("--features", default="legs", metavar="SET", help="feature set (default: legs)")
+    q.add_argument("--rank", action="store_true", help="rank the hits by DTW score, best first (column score)")
+    q.add_argument("--top", type=int, metavar="N", help="only the first N hits (with --rank: the best N)")
+    q.add_argument("--one-per-clip", action="store_true", help="one hit per clip (the best-scored with --rank)")
+    q.add_argument("--overlaps", choices=["keep", "merge", "group"], default="keep",
+                   help="overlapping hits of one clip: kept (default), merged into one row, or numbered by group")
+    q.add_argument("--keep-own", action="store_true", help="keep hits in the query's own clip")
+    q.add_argument("--csv", metavar="FILE.csv", help="also write the hits table (every column) as CSV")
+    q.add_argument("--bvh", metavar="DIR", help="also write each hit as a BVH excerpt into DIR")
+    q.add_argument("--json", action="store_true", help="end with one JSON line (query, n_hits, hits)")
+    q.set_defaults(func=_cmd_search)
 
     e = sub.add_parser("export", help="write one clip as BVH")
     e.add_argument("--db", required=True, metavar="DIR")
