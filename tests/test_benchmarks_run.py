@@ -29,6 +29,12 @@ def test_bench_retrieval_runs(corpus_build) -> None:
     assert {"query_median_ms", "speedup_vs_dtw", "feature_fps_table1"} <= set(figures)
 
 
+def test_bench_rank_runs(corpus_build) -> None:
+    figures = run_benchmark("bench_rank.py", "--db", str(corpus_build[0]), "--runs", "1", "--random", "1")
+    assert {"speedup_ranked_vs_dtw", "speedup_ranked_vs_dtw_walk", "walk_ranked_ms", "walk_dtw_ms",
+            "walk_ranked_p10", "walk_unranked_p10"} <= set(figures)
+
+
 def test_bench_assembly_runs(corpus_build) -> None:
     figures = run_benchmark("bench_assembly.py", "--db", str(corpus_build[0]), "--runs", "1")
     assert {"assemblies_per_s", "pairs", "median_ms_per_assembly"} <= set(figures)

@@ -112,14 +112,11 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 def _frame_range(text: str) -> tuple[int | None, int | None]:
     """``A:B`` (native frames, inclusive; either side may be empty: the first / last frame)."""
-    first, sep, last = text.partition(":")
-    try:
-        if not sep:
-            raise ValueError
-        return (int(first) if first.strip() else None, int(last) if last.strip() else None)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid frames {text!r}: expected A:B, native frames, inclusive "
-                                         "(e.g. 3:51; 40: means frame 40 to the end)") from None
+    first, sep, last = (part.strip() for part in text.partition(":"))
+    if sep and all(not part or part.lstrip("-").isdigit() for part in (first, last)):
+        return (int(first) if first else None, int(last) if last else None)
+    raise argparse.ArgumentTypeError(f"invalid frames {text!r}: expected A:B, native frames, inclusive "
+                                     "(e.g. 3:51; 40: means frame 40 to the end)")
 
 
 #: Columns of the printed hit table (the CSV and JSON outputs keep every column).

@@ -267,3 +267,36 @@ def test_query_positions() -> None:
 def test_query_from_clip_positions(gait_db) -> None:
     q = gait_db.query_from_clip("walk_b", "legs", 20, 100)      # 60 fps native: analysis 10 .. 50
     np.testing.assert_array_equal(q.positions, gait_db.canonical("walk_b")[10:51])
+
+
+def test_dtw_scores_on_a_centred_cache() -> None:
+    """Trajectories shifted by an origin, with their squared norms: the same scores."""
+    query, clips, hits = _random_case(5)
+    stacked = np.concatenate(clips) + 40.0               # far from the origin: float32 needs the centring
+    starts = np.cumsum([0] + [len(c) for c in clips])[:-1]
+    args = (starts[[h[0] for h in hits]], np.array([len(clips[h[0]]) for h in hits]),
+            np.array([h[1] for h in hits]), np.array([h[2] for h in hits]))
+    origin = stacked.mean(axis=0)
+    centred = stacked - origin
+    norms = np.einsum("ij,ij->i", centred, centred)
+    cached = dtw_scores(query + 40.0, centred, *args, origin=origin, squared_norms=norms)
+    expected = rank_scores(query.astype(np.float64).tolist(), [c.astype(np.float64).tolist() for c in clips], hits,
+                           0.5, 3)
+    np.testing.assert_allclose(cached, expected, rtol=2e-5, atol=2e-6)
+    np.testing.assert_allclose(dtw_scores(query + 40.0, stacked, *args), expected, rtol=2e-5, atol=2e-6)
+
+
+def test_a_clip_without_body_size_scores_inf_and_leaves_the_others_alone() -> None:
+    query, clips, hits = _random_case(9)
+    stacked = np.concatenate(clips)
+    starts = np.cumsum([0] + [len(c) for c in clips])[:-1]
+    spoilt = stacked.copy()
+    spoilt[starts[0]:starts[1]] = np.nan                 # clip 0: NaN rows (no femur length)
+    hits = hits + [(0, 0, 2), (1, 0, 3)]
+    args = (starts[[h[0] for h in hits]], np.array([len(clips[h[0]]) for h in hits]),
+            np.array([h[1] for h in hits]), np.array([h[2] for h in hits]))
+    good = dtw_scores(query, stacked, *args)
+    bad = dtw_scores(query, spoilt, *args)
+    in_clip0 = np.array([h[0] == 0 for h in hits])
+    assert np.all(bad[in_clip0] == np.inf)
+    np.testing.assert_array_equal(bad[~in_clip0], good[~in_clip0])

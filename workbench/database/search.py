@@ -205,11 +205,12 @@ def query_from_clip(
                              positions=db.canonical(clip_id)[a:b + 1], registry=registry)
 
 
-def rank_trajectories(db: MotionDatabase, joints: Sequence[str]) -> np.ndarray:
+def rank_trajectories(db: MotionDatabase, joints: Sequence[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Ranking trajectories (:func:`workbench.retrieval.rank.stacked_body_trajectories`) of
-    every clip with a body for the given roles, rows as ``db.canonical_all``'s: (N, 3 *
-    len(joints)) float32, femur units. Cached on ``db`` under the roles and the trajectory
-    definition."""
+    every clip with a body for the given roles, rows as ``db.canonical_all``'s, centred:
+    ``(traj - origin, origin, squared norms)`` -- (N, 3 * len(joints)) float32 femur units,
+    origin (3 * len(joints),) their mean row, (N,) float32. Cached on ``db`` under the roles
+    and the trajectory definition."""
     key = ("rank_trajectories", tuple(joints), RANK_TRAJECTORY_DEFINITION)
     if key not in db.tables:
         body = clips_with_body(db.clips).sort_values("analysis_start")
@@ -219,7 +220,10 @@ def rank_trajectories(db: MotionDatabase, joints: Sequence[str]) -> np.ndarray:
             traj = np.zeros((canonical.shape[0], 3 * len(joints)), np.float32)
         else:
             traj = stacked_body_trajectories(canonical, starts, [ROLE_INDEX[r] for r in joints])
-        db.tables[key] = traj
+        finite = np.isfinite(traj).all(axis=1)
+        origin = traj[finite].mean(axis=0) if finite.any() else np.zeros(traj.shape[1], np.float32)
+        traj = traj - origin
+        db.tables[key] = (traj, origin, np.einsum("ij,ij->i", traj, traj))
     return db.tables[key]
 
 
@@ -243,9 +247,10 @@ def _dtw_scores_of_rows(db: MotionDatabase, query: RetrievalQuery, fs: FeatureSe
     if mapper.start_analysis is None or mapper.end_analysis is None or mapper.clip_first_row is None \
             or mapper.clip_analysis_frames is None:
         raise QueryError("rank: this database's tables lack analysis frames (analysis_start, analysis_frames)")
-    return dtw_scores(q, rank_trajectories(db, fs.joints), mapper.clip_first_row[rows.clip],
-                      mapper.clip_analysis_frames[rows.clip], mapper.start_analysis[rows.first],
-                      mapper.end_analysis[rows.last], margin=margin, step=step)
+    traj, origin, norms = rank_trajectories(db, fs.joints)
+    return dtw_scores(q, traj, mapper.clip_first_row[rows.clip], mapper.clip_analysis_frames[rows.clip],
+                      mapper.start_analysis[rows.first], mapper.end_analysis[rows.last], margin=margin, step=step,
+                      origin=origin, squared_norms=norms)
 
 
 def search_database(

@@ -66,10 +66,12 @@ def facing_trajectory(positions: np.ndarray, joints: Sequence[int] | None = None
 # --------------------------------------------------------------------------------------
 # subsequence DTW
 # --------------------------------------------------------------------------------------
-def local_costs(query: np.ndarray, frames: np.ndarray, dtype: type = np.float64) -> np.ndarray:
+def local_costs(query: np.ndarray, frames: np.ndarray, dtype: type = np.float64,
+                frames_squared: np.ndarray | None = None) -> np.ndarray:
     """Euclidean distance of every query frame to every database frame.
 
-    query : (m, d) float; frames : (n, d) float. Returns (m, n) ``dtype``,
+    query : (m, d) float; frames : (n, d) float; frames_squared : (n,) ``|x|^2`` of the
+    frames when known (a cache; saves a pass). Returns (m, n) ``dtype``,
     ``sqrt(max(|q|^2 + |x|^2 - 2 q.x, 0))`` (one matrix product, no (m, n, d) array). In
     float32 (the ranking) the sums are formed in place in the product's array, which saves
     an allocation and a pass; float64 (the baseline) keeps its operation order, so its
@@ -78,7 +80,7 @@ def local_costs(query: np.ndarray, frames: np.ndarray, dtype: type = np.float64)
     q: np.ndarray = np.asarray(query, dtype=dtype)
     x: np.ndarray = np.asarray(frames, dtype=dtype)
     q2 = np.einsum("ij,ij->i", q, q)
-    x2 = np.einsum("ij,ij->i", x, x)
+    x2 = np.einsum("ij,ij->i", x, x) if frames_squared is None else np.asarray(frames_squared, dtype=dtype)
     if dtype == np.float32:
         out = (q * -2.0) @ x.T                                  # (m, n): -2 q.x
         out += x2[None, :]

@@ -113,7 +113,8 @@ def stacked_body_trajectories(canonical: np.ndarray, clip_starts: np.ndarray, jo
     ``clip_starts[c] .. clip_starts[c + 1] - 1``); clip_starts : (C,) int64 ascending, 0 first.
 
     Returns (N, 3 * len(joints)) float32, each clip divided by its own femur length (a clip
-    whose femur length is not positive gets NaN rows, which score inf).
+    whose femur length is not positive gets NaN rows, which score inf). For
+    :func:`dtw_scores`' ``origin``, centre it: ``traj - origin`` with ``origin`` its mean row.
     """
     starts = np.asarray(clip_starts, dtype=np.int64)
     n = canonical.shape[0]
@@ -182,6 +183,8 @@ def dtw_scores(
     *,
     margin: float = DEFAULT_MARGIN,
     step: int = DEFAULT_STEP,
+    origin: np.ndarray | None = None,
+    squared_norms: np.ndarray | None = None,
 ) -> np.ndarray:
     """Score of each hit: subsequence DTW of ``query`` in the hit's window (module doc).
 
@@ -197,6 +200,10 @@ def dtw_scores(
     margin : window widening (:func:`hit_windows`).
     step : the recursion runs on every ``step``-th frame of the query (from its first) and
         of each overlap group's stretch (from the stretch's first frame), >= 1.
+    origin, squared_norms : for a cache of ``trajectories`` already centred: the (d,) vector
+        subtracted from every row (the query is shifted by it too; distances do not change)
+        and the (N,) squared norms of the centred rows. Default: the gathered frames are
+        centred on the query's mean frame, call by call.
 
     Returns
     -------
@@ -218,9 +225,9 @@ def dtw_scores(
     scores = np.full(h, np.inf)
     if h == 0:
         return scores
-    # distances by |q|^2 + |x|^2 - 2 q.x in float32 lose ~eps |x|^2 / d: centred on the
-    # query's mean frame, |x|^2 is of the order of the distances themselves
-    centre = q.mean(axis=0)
+    # distances by |q|^2 + |x|^2 - 2 q.x in float32 lose ~eps |x|^2 / d: centred (on the
+    # query's mean frame, or the cache's origin), |x|^2 is of the order of the distances
+    centre = q.mean(axis=0) if origin is None else np.asarray(origin, dtype=np.float32)
     q = q[::step] - centre
     m = q.shape[0]
     group, g0, g1 = window_groups(first_row, w0, w1)
@@ -242,9 +249,14 @@ def dtw_scores(
         rows = np.repeat((g_row + g0)[lo:hi] - step * col0, cnt) + step * np.arange(width, dtype=np.int64)
         rows[rows < 0] = 0                               # padding before the first frame
         frames = np.take(x, rows, axis=0).astype(np.float32, copy=False)   # take: faster than x[rows]
-        frames -= centre
-        local = local_costs(q, frames, np.float32)
-        local[:, np.concatenate([col0 - 2, col0 - 1])] = np.inf   # padding costs infinity
+        if origin is None:
+            frames -= centre
+            norms = np.einsum("ij,ij->i", frames, frames)
+        else:
+            norms = np.einsum("ij,ij->i", frames, frames) if squared_norms is None else squared_norms[rows]
+        local = local_costs(q, frames, np.float32, norms)
+        # padding costs infinity (set after the fact: a padding column reads some row, which may be NaN)
+        local[:, np.concatenate([col0 - 2, col0 - 1])] = np.inf
         acc, _ = dtw_recursion(local, track_start=False)
         acc = np.append(acc, np.inf)                     # the end sentinel for reduceat
         mine = np.flatnonzero((group >= lo) & (group < hi))
