@@ -17,10 +17,16 @@ Conventions (canonical positions, Y-up, metres, roles in ``ROLES`` order):
   ``lo = max(t - 2, first)``, ``hi = min(t + 2, last)`` inside the clip, 0 for a one-frame clip;
 - state: ON past ``on``, OFF past ``off``, unchanged in between; a clip's first undecided
   frame takes the side of the band's midpoint (angles: in degrees); NaN is undecided;
-- ternary (forward motion): 1 forward, 0 backward, 2 still, as a three-state loop.
+- ternary (forward motion): 1 forward, 0 backward, 2 still, as a three-state loop;
+- span (``flight_phase``, ``*_arm_stretched_forward``): the state is taken on the largest
+  per-frame value within ``span // 2`` frames either side, inside the clip (a loop over each
+  frame's window, NaN skipped);
+- floor level of ``flight_phase``: the median (:func:`statistics.median`) over the clip's
+  frames of the lowest of the ankles and toes.
 """
 from __future__ import annotations
 
+import functools
 import math
 import statistics
 from collections.abc import Callable
@@ -103,6 +109,27 @@ def hands_distance_rate(clip: Clip) -> list[float]:
     return clip.velocity([math.dist(f["l_wrist"], f["r_wrist"]) for f in clip.frames])
 
 
+def window_max(values: list[float], span: int) -> list[float]:
+    """The largest non-NaN value within ``span // 2`` frames either side of each frame."""
+    h = span // 2
+    out = []
+    for t in range(len(values)):
+        window = [x for x in values[max(t - h, 0):t + h + 1] if not math.isnan(x)]
+        out.append(max(window) if window else math.nan)
+    return out
+
+
+def flight_clearance(clip: Clip, span: int = 21) -> list[float]:
+    low = [min(f[r][1] for r in ("l_ankle", "l_toes", "r_ankle", "r_toes")) for f in clip.frames]
+    floor = statistics.median(low)
+    return window_max([float(y - floor) for y in low], span)
+
+
+def forward_reach(clip: Clip, side: str, span: int = 11) -> list[float]:
+    reach = [float(np.dot(f[f"{side}_wrist"] - f[f"{side}_shoulder"], facing(f))) for f in clip.frames]
+    return window_max(reach, span)
+
+
 def _frames(fn: Callable[[dict], float]) -> Callable[[Clip], list[float]]:
     return lambda clip: [fn(f) for f in clip.frames]
 
@@ -156,6 +183,7 @@ for _s, _side in (("r", "right"), ("l", "left")):
                                                           unit_vector(f["l_hip"] - f["r_hip"])))),
         "hw", 1.0, 0.75, "high")
     FEATURES[f"{_side}_foot_fast"] = (lambda c, s=_s: speed(c, f"{s}_ankle"), "hl", 2.5, 2.0, "high")
+    FEATURES[f"{_side}_arm_stretched_forward"] = (functools.partial(forward_reach, side=_s), "hl", 1.3, 1.1, "high")
 
 FEATURES["hands_apart"] = (
     _frames(lambda f: float(np.dot(f["l_wrist"] - f["r_wrist"], unit_vector(f["l_shoulder"] - f["r_shoulder"])))),
@@ -170,6 +198,7 @@ FEATURES["feet_crossed"] = (
     "hw", 0.1, 0.0, "high")
 FEATURES["root_fast"] = (lambda c: speed(c, "root"), "hl", 2.3, 2.0, "high")
 FEATURES["root_slow"] = (lambda c: speed(c, "root"), "hl", 0.5, 1.0, "low")
+FEATURES["flight_phase"] = (flight_clearance, "hl", 0.15, 0.08, "high")
 FEATURES["spine_horizontal"] = (_frames(lambda f: angle(f["neck"] - f["root"], UP)), "deg", 70.0, 60.0, "high")
 
 
@@ -216,6 +245,8 @@ def reference(name: str, pos: np.ndarray, fps: float, clip_starts=None, **thresh
     """(F,) int8 value of feature ``name`` for canonical ``pos`` (clips stacked at ``clip_starts``)."""
     quantity, unit, on, off, kind = FEATURES[name]
     on, off = thresholds.get("on", on), thresholds.get("off", off)
+    if "span" in thresholds:                  # the spanned features take their span as an argument
+        quantity = functools.partial(quantity, span=thresholds["span"])
     starts = [0] if clip_starts is None else [int(s) for s in clip_starts]
     bounds = list(zip(starts, starts[1:] + [len(pos)]))
     out: list[int] = []

@@ -40,7 +40,8 @@ def _mirrored(pos: np.ndarray) -> np.ndarray:
 
 def test_twins_are_the_mirrored_rows() -> None:
     assert ("F1", "F2") in TWINS and ("F3", "F4") in TWINS and ("right_knee_bent", "left_knee_bent") in TWINS
-    assert len(catalogue.CATALOGUE) == len(catalogue.TABLE) + len(TWINS) == 40
+    # 40 thesis and Müller features, 3 beyond them (issue 12: flight phase, arms stretched forward)
+    assert len(catalogue.CATALOGUE) == len(catalogue.TABLE) + len(TWINS) == 43
     f2 = catalogue.feature_definition("F2")
     assert f2.roles == ("r_ankle", "r_hip", "root", "l_ankle")
     assert f2.description.startswith("left foot in front of the plane through right ankle, right hip")
@@ -144,7 +145,7 @@ def test_quantities_equal_independent_geometry(seed) -> None:
     oracles = _oracles(pos)
     q = wf.feature_quantities(pos, FPS, "catalogue")
     assert list(q.values.columns) == list(catalogue.CATALOGUE_FEATURES)
-    assert q.values.shape == (len(pos), 40) and (q.values.dtypes == np.float64).all()
+    assert q.values.shape == (len(pos), 43) and (q.values.dtypes == np.float64).all()
     for name, (expected, frames) in oracles.items():
         got = q.values[name].to_numpy()[frames]
         np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9, err_msg=name)

@@ -2,7 +2,8 @@
 
 ``data/catalogue_corpus_digests.json`` holds digests (not the values) of the per-frame
 int8 columns computed by the catalogue as it stood at commit e377bed, before it became a
-declarative table: one sha256 per clip (all features) and one per feature (all clips),
+declarative table (its 40 features; the rows added after them, issue 12's, are checked against
+the oracle and on the corpus elsewhere): one sha256 per clip (all features) and one per feature (all clips),
 plus each feature's registered joints, values, description and defaults. Any change of a
 threshold, a relation, a role or a body unit that flips one frame of one clip fails here,
 and the two digest lists say which feature and which clips.
@@ -21,6 +22,8 @@ from workbench.features import CATALOGUE_FEATURES, DEFAULT_REGISTRY, FeatureRegi
 
 pytestmark = pytest.mark.realdata
 
+#: Features added to the catalogue after the stored digests (issue 12), in column order.
+ADDED = ("flight_phase", "right_arm_stretched_forward", "left_arm_stretched_forward")
 STORED = json.loads((Path(__file__).parent / "data" / "catalogue_corpus_digests.json").read_text())
 
 
@@ -29,12 +32,15 @@ def _digest(arr: np.ndarray) -> str:
 
 
 def _corpus_values(db, registry: FeatureRegistry = DEFAULT_REGISTRY) -> tuple[list[str], np.ndarray, np.ndarray]:
-    """(clip ids sorted, (C + 1,) row bounds, (N, 40) int8) of every clip with a body, one
-    batched call over the stacked clips (each clip evaluated as if alone)."""
+    """(clip ids sorted, (C + 1,) row bounds, (N, 40) int8 of the stored features) of every
+    clip with a body, one batched call over the stacked clips (each clip evaluated as if alone)."""
     ids = sorted(STORED["clips"])
     canon = [db.canonical(cid) for cid in ids]
     bounds = np.concatenate([[0], np.cumsum([c.shape[0] for c in canon])])
-    values = registry.compute_features(np.concatenate(canon), db.analysis_fps, "catalogue", clip_starts=bounds[:-1])
+    stored = registry.copy()
+    stored.register_feature_set("stored_catalogue", STORED["features"])
+    values = stored.compute_features(np.concatenate(canon), db.analysis_fps, "stored_catalogue",
+                                     clip_starts=bounds[:-1])
     return ids, bounds, values
 
 
@@ -52,7 +58,7 @@ def test_corpus_has_the_stored_clips(corpus_db) -> None:
 
 
 def test_every_builtin_feature_on_every_clip_equals_the_stored_values(corpus_db) -> None:
-    assert list(CATALOGUE_FEATURES) == STORED["features"]
+    assert list(CATALOGUE_FEATURES[:len(STORED["features"])]) == STORED["features"]
     ids, bounds, values = _corpus_values(corpus_db)
     assert values.shape == (STORED["frames"], len(STORED["features"]))
     clips, feats = _mismatches(ids, bounds, values)
@@ -89,7 +95,8 @@ def test_registered_definitions_equal_the_stored_ones() -> None:
         assert defaults == stored["defaults"], name
     for set_name, features in STORED["sets"].items():
         fs = DEFAULT_REGISTRY.feature_set(set_name)
-        assert list(fs.features) == features
+        # "catalogue" is every built-in feature: the stored ones, then issue 12's rows
+        assert list(fs.features) == features + (list(ADDED) if set_name == "catalogue" else [])
         assert list(fs.joints) == STORED["set_joints"][set_name]
 
 

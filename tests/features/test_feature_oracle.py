@@ -16,14 +16,14 @@ from _mocap import MOCAP, manifest
 import workbench as wb
 import workbench.features as wf
 from workbench.core.body import ROLE_INDEX, ROLES, body_map_for, canonical_positions
-from workbench.features.synthetic import T_POSE, synthetic_walk
+from workbench.features.synthetic import T_POSE, synthetic_punches, synthetic_walk
 
 FPS = 30.0
 NAMES = wf.feature_set("catalogue").features
 
 
 def test_the_oracle_covers_every_catalogue_feature():
-    assert set(oracle.FEATURES) == set(NAMES) and len(NAMES) == 40
+    assert set(oracle.FEATURES) == set(NAMES) and len(NAMES) == 43
 
 
 def random_motion(n_frames: int, seed: int, heading_deg: float = 0.0) -> np.ndarray:
@@ -87,7 +87,10 @@ def test_random_poses_match_the_oracle(seed):
 def test_every_feature_takes_every_value_somewhere_in_the_random_poses():
     pos = np.concatenate([random_motion(150, seed, 60.0 * seed)[25:125] for seed in range(6)]
                          + [synthetic_walk(100, FPS, speed=s, noise_m=0.01, seed=s, dtype=np.float64)
-                            for s in range(2)] + [bending_motion(100)])
+                            for s in range(2)] + [bending_motion(100)]
+                         # issue 12's rows: a hopping run (flight phases) and straight punches
+                         + [synthetic_walk(100, FPS, speed=3.0, stride_hz=1.4, hop_m=0.06, dtype=np.float64),
+                            synthetic_punches(100, FPS, heading_deg=30.0, dtype=np.float64)])
     starts = np.arange(0, len(pos), 100)
     want = assert_matches_oracle(pos, FPS, clip_starts=starts, what="stacked clips")
     constant = [n for j, n in enumerate(NAMES) if len(np.unique(want[:, j])) == 1]

@@ -453,7 +453,7 @@ def test_compute_features_rejects_bad_positions():
         wf.compute_features(np.zeros((5, 18, 3)), FPS, "table1")
     with pytest.raises(ValueError, match="fps"):
         wf.compute_features(t_pose(2), 0.0, "table1")
-    assert wf.compute_features(np.zeros((0, len(ROLES), 3)), FPS, "catalogue").shape == (0, 40)
+    assert wf.compute_features(np.zeros((0, len(ROLES), 3)), FPS, "catalogue").shape == (0, 43)
 
 
 def test_float32_and_float64_agree():

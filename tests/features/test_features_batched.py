@@ -60,7 +60,7 @@ def test_check_clip_starts_accepts_and_rejects():
 def test_compute_features_rejects_bad_clip_starts():
     with pytest.raises(ValueError, match="strictly"):
         wf.compute_features(t_pose(4), FPS, "table1", clip_starts=[0, 3, 1])
-    assert wf.compute_features(np.zeros((0, len(ROLES), 3)), FPS, "catalogue", clip_starts=[]).shape == (0, 40)
+    assert wf.compute_features(np.zeros((0, len(ROLES), 3)), FPS, "catalogue", clip_starts=[]).shape == (0, 43)
 
 
 def test_clip_medians_ignore_nan_and_average_even_counts():

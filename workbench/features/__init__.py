@@ -28,7 +28,15 @@ from . import catalogue
 from .catalogue import *  # noqa: F403 -- one public function per feature
 from .catalogue import __all__ as _catalogue_all
 from .clips import check_clip_starts, clip_medians
-from .context import PoseContext, centred_velocity, femur_length, hip_width, humerus_length, shoulder_width
+from .context import (
+    PoseContext,
+    centred_extreme,
+    centred_velocity,
+    femur_length,
+    hip_width,
+    humerus_length,
+    shoulder_width,
+)
 from .hysteresis import hysteresis, ternary_hysteresis
 from .quantities import FeatureQuantities, feature_quantities
 from .registry import (
@@ -53,6 +61,7 @@ __all__ = [
     "FeatureSpec",
     "PoseContext",
     "catalogue",
+    "centred_extreme",
     "centred_velocity",
     "check_clip_starts",
     "clip_medians",

@@ -28,6 +28,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from ..core.body import ANALYSIS_FPS, ROLE_INDEX, ROLES
 from ..core.clips import check_clip_starts, clip_lengths, edge_frames
@@ -46,6 +47,7 @@ from ..errors import BodyMapError, FeatureError
 __all__ = [
     "PoseContext",
     "as_context",
+    "centred_extreme",
     "centred_velocity",
     "check_positions",
     "femur_length",
@@ -140,6 +142,50 @@ def centred_velocity(x: np.ndarray, fps: float, window: int = 5,
     if single.any():
         v[..., edge[single]] = 0.0
     return v
+
+
+def centred_extreme(x: np.ndarray, window: int, clip_starts: np.ndarray | None = None, *,
+                    largest: bool = True) -> np.ndarray:
+    """Maximum (or minimum) of a per-frame quantity over a centred window of frames, per clip.
+
+    ``out[t] = max(x[lo .. hi])`` with ``lo = max(t - h, first)``, ``hi = min(t + h, last)``,
+    ``h = window // 2`` and ``first``/``last`` the frames of ``t``'s clip: near a clip's ends
+    the window is clipped to the clip, and no window reaches into another clip. NaN frames
+    are ignored; a window of NaN only gives NaN.
+
+    Parameters
+    ----------
+    x : (F,) float array, one value per frame (several clips stacked, see ``clip_starts``).
+    window : odd number of frames >= 1 (1: ``x`` itself).
+    clip_starts : (C,) int first row of each clip (first 0, strictly increasing); None: one clip.
+    largest : True for the maximum, False for the minimum.
+
+    Returns
+    -------
+    (F,) array of the dtype of ``x``; each clip equal to the extreme of its slice alone.
+    """
+    if window < 1 or window % 2 == 0:
+        raise FeatureError(f"window: expected an odd number of frames >= 1, got {window!r}")
+    x = np.asarray(x)
+    n = x.shape[0]
+    starts = check_clip_starts(clip_starts, n)
+    h = window // 2
+    if n == 0 or h == 0:
+        return x.copy()
+    # One filter pass over all clips: h filler frames before each clip and after the last
+    # keep every window inside its own clip (the filler never wins the comparison).
+    fill = -np.inf if largest else np.inf
+    clip = np.repeat(np.arange(starts.size, dtype=np.int64), clip_lengths(starts, n))
+    rows = np.arange(n, dtype=np.int64) + h * (clip + 1)
+    valid = ~np.isnan(x)
+    padded = np.full(n + h * (starts.size + 1), fill, dtype=x.dtype)
+    padded[rows] = np.where(valid, x, fill)
+    extreme = maximum_filter1d if largest else minimum_filter1d
+    out = extreme(padded, size=window, mode="constant", cval=fill)[rows]
+    seen = np.zeros(padded.shape[0], dtype=np.uint8)
+    seen[rows] = valid
+    out[maximum_filter1d(seen, size=window, mode="constant", cval=0)[rows] == 0] = np.nan
+    return out
 
 
 class PoseContext:

@@ -25,7 +25,8 @@ from .registry import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet, FeatureSpec
 __all__ = ["THRESHOLD_COLUMNS", "FeatureQuantities", "feature_quantities"]
 
 #: Columns of :attr:`FeatureQuantities.thresholds`.
-THRESHOLD_COLUMNS: tuple[str, ...] = ("relation", "quantity", "unit", "on", "off", "switches_on", "window", "values")
+THRESHOLD_COLUMNS: tuple[str, ...] = ("relation", "quantity", "unit", "on", "off", "switches_on", "window", "values",
+                                      "span")
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,8 @@ class FeatureQuantities:
         relation kind, the quantity in words, unit ("hl", "hw/s", "deg", ...), on, off
         (floats in that unit), switches_on ("above": ON at ``q >= on``, OFF below ``off``;
         "below": ON at ``q <= on``, OFF above ``off``; "ternary": 1 at ``q >= on``, 0 at
-        ``q <= -on``, 2 in between), the velocity window (frames, or None) and the values.
+        ``q <= -on``, 2 in between), the velocity window (frames, or None), the values and
+        the span (frames over which the feature takes the quantity's extreme, or None).
         A feature without a quantity has missing values there (``pd.isna``).
     """
 
@@ -62,12 +64,12 @@ def _definition(spec: FeatureSpec) -> tuple[FeatureDef | None, dict]:
 def _threshold_row(definition: FeatureDef | None, bound: dict) -> dict:
     if definition is None:
         return {"relation": None, "quantity": None, "unit": None, "on": np.nan, "off": np.nan,
-                "switches_on": None, "window": None, "values": None}
+                "switches_on": None, "window": None, "values": None, "span": None}
     on, off = float(bound.get("on", definition.on)), float(bound.get("off", definition.off))
     switches = "ternary" if definition.ternary else ("above" if definition.on_above else "below")
     return {"relation": definition.relation, "quantity": definition.quantity_name, "unit": definition.unit,
             "on": on, "off": off, "switches_on": switches, "window": bound.get("window", definition.window),
-            "values": definition.values}
+            "values": definition.values, "span": bound.get("span", definition.span)}
 
 
 def feature_quantities(
@@ -104,9 +106,10 @@ def feature_quantities(
         definition, bound = _definition(registry.feature(name))
         rows[name] = _threshold_row(definition, bound)
         columns[name] = (np.full(ctx.n_frames, np.nan) if definition is None
-                         else definition.quantity(ctx, bound.get("window")))
+                         else definition.quantity(ctx, bound.get("window"), bound.get("span")))
     values = pd.DataFrame(columns, index=pd.RangeIndex(ctx.n_frames, name="frame"), columns=list(fs.features))
     thresholds = pd.DataFrame.from_dict(rows, orient="index", columns=list(THRESHOLD_COLUMNS))
     thresholds["window"] = thresholds["window"].astype("Int64")
+    thresholds["span"] = thresholds["span"].astype("Int64")
     thresholds.index.name = "feature"
     return FeatureQuantities(values, thresholds)

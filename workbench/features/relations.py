@@ -18,6 +18,9 @@ kind                      roles                 quantity
 ``axis_offset``           p, o, a, b            (p - o) . unit(b - a)  (m)
 ``height``                p, q                  world height of p above q (m)
 ``floor_height``          p                     height of p above the frame's lowest body point (m)
+``floor_clearance``       a, b, c, d            height of the lowest of a, b, c, d above that lowest
+                                                height's median over the clip (its floor level) (m)
+``forward_offset``        p, o                  (p - o) . facing direction, horizontal (m, + in front)
 ``angle``                 a, b, c, d            angle between b - a and d - c (cosine; degrees)
 ``inclination``           a, b                  angle between b - a and world up (cosine; degrees)
 ``forward_velocity``      p                     velocity of p relative to the root along the facing
@@ -26,6 +29,12 @@ kind                      roles                 quantity
 ``distance_rate``         a, b                  rate of change of |b - a| over a centred window (m/s)
 ``approach_rate``         a, b                  minus ``distance_rate`` (m/s, positive = approaching)
 ========================  ====================  =========================================================
+
+``floor_clearance`` needs no floor height in the data: it takes each clip's own floor level
+as the median, over the clip's frames, of the lowest of its roles (the feet), so any motion
+that keeps a foot on the floor most of the time reads about 0 on the floor and its height
+while airborne (a run's flight phase, a jump). A clip that spends most of its frames in the
+air has no floor level of its own and reads too low.
 
 Mirroring the roles (l_* <-> r_*) of a relation gives the relation of the mirrored body:
 every kind is built from differences, dot products, norms and the facing direction, all of
@@ -39,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.body import ROLES
+from ..core.geometry import body_unit_medians
 from .context import PoseContext, centred_velocity
 
 __all__ = ["FACING_ROLES", "RELATIONS", "Relation"]
@@ -109,6 +119,24 @@ def _floor_height(ctx: PoseContext, roles: tuple[str, ...], window: int) -> np.n
     return ctx.p(roles[0])[1] - ctx.lowest_y
 
 
+def _floor_clearance(ctx: PoseContext, roles: tuple[str, ...], window: int) -> np.ndarray:
+    ys = [ctx.p(r)[1] for r in roles]
+    low = ys[0]
+    for y in ys[1:]:
+        low = np.minimum(low, y)
+    # the clip's floor level: the median of the lowest role's height over the clip (NaN
+    # ignored), computed per clip so that stacked clips equal clips alone
+    floor = ctx.per_frame(body_unit_medians(low, ctx.clip_starts)).astype(low.dtype)
+    return low - floor
+
+
+def _forward_offset(ctx: PoseContext, roles: tuple[str, ...], window: int) -> np.ndarray:
+    point, origin = roles
+    d = ctx.rel(point, origin)
+    fx, fz = ctx.forward
+    return d[0] * fx + d[2] * fz
+
+
 def _cos_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Cosine of the angle between (3, F) vectors -> (F,); NaN where one is zero."""
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -152,6 +180,10 @@ RELATIONS: dict[str, Relation] = {r.kind: r for r in (
     Relation("axis_offset", 4, "length", (), False, "offset of {0} from {1} along {2} -> {3}", _axis_offset),
     Relation("height", 2, "length", (), False, "height of {0} above {1}", _height),
     Relation("floor_height", 1, "length", ROLES, False, "height of {0} above the lowest body point", _floor_height),
+    Relation("floor_clearance", 4, "length", (), False,
+             "height of the lowest of {0}, {1}, {2}, {3} above its median over the clip", _floor_clearance),
+    Relation("forward_offset", 2, "length", FACING_ROLES, False,
+             "offset of {0} from {1} along the facing direction (+ in front)", _forward_offset),
     Relation("angle", 4, "angle", (), False, "angle between {0} -> {1} and {2} -> {3}", _angle),
     Relation("inclination", 2, "angle", (), False, "angle between {0} -> {1} and world up", _inclination),
     Relation("forward_velocity", 1, "rate", _ROOT_AND_FACING, True,

@@ -3,8 +3,11 @@
 :func:`synthetic_walk` builds a plausible, fully vectorised walk cycle in canonical
 positions (frames, len(ROLES), 3), Y-up, metres, facing +Z at heading 0: legs swing in the
 sagittal plane with knee flexion, arms counter-swing with a bent elbow, the pelvis bobs.
-It is a kinematic sketch, not biomechanics; its purpose is realistic *relations* (feet
-alternate in front, hands swing opposite the feet) at realistic speeds.
+With ``hop_m`` the whole body leaves the floor in every step (a run's flight phase).
+:func:`synthetic_punches` is a boxer's guard in place with straight punches, right and left
+in turn. Both are kinematic sketches, not biomechanics; their purpose is realistic
+*relations* (feet alternate in front, hands swing opposite the feet, a punching wrist
+reaches far in front of its shoulder) at realistic speeds.
 """
 from __future__ import annotations
 
@@ -13,7 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from ..core.body import ANALYSIS_FPS, ROLE_INDEX, ROLES
 
-__all__ = ["synthetic_walk"]
+__all__ = ["synthetic_punches", "synthetic_walk"]
 
 # Segment lengths, metres (an adult of about 1.75 m).
 _FEMUR, _TIBIA, _HUMERUS, _FOREARM = 0.45, 0.42, 0.30, 0.26
@@ -43,6 +46,7 @@ def synthetic_walk(
     noise_m: float = 0.0,
     seed: int | None = 0,
     dtype: np.dtype | type = np.float32,
+    hop_m: float = 0.0,
 ) -> np.ndarray:
     """A walk of ``n_frames`` frames in canonical positions.
 
@@ -57,6 +61,9 @@ def synthetic_walk(
     noise_m : standard deviation of independent Gaussian noise added to every coordinate, m.
     seed : seed of the noise generator.
     dtype : float32 (default) or float64.
+    hop_m : height of a hop in every step, m: the whole body is lifted by ``hop_m *
+        max(0, sin(4 pi stride_hz t))``, i.e. it is in the air for the first half of every
+        step (0: a walk, no hop).
 
     Returns
     -------
@@ -109,6 +116,63 @@ def synthetic_walk(
     step = speed * dt * np.stack([np.sin(heading), np.zeros(n_frames), np.cos(heading)], axis=1)
     path = np.cumsum(step, axis=0) - step[0]
     world += path[:, None, :]
+    if hop_m:
+        world[:, :, 1] += (hop_m * np.clip(np.sin(2.0 * phase), 0.0, None))[:, None]
     if noise_m > 0:
         world += np.random.default_rng(seed).normal(0.0, noise_m, size=world.shape)
     return world.astype(dtype)
+
+
+def synthetic_punches(
+    n_frames: int,
+    fps: float = ANALYSIS_FPS,
+    *,
+    punch_hz: float = 1.0,
+    reach_m: float = 0.5,
+    heading_deg: float = 0.0,
+    dtype: np.dtype | type = np.float32,
+) -> np.ndarray:
+    """Straight punches from a guard, standing in place, in canonical positions.
+
+    The T-pose body of :data:`T_POSE` with both fists in a guard 0.15 m in front of and
+    0.15 m below their shoulders; ``punch_hz`` times a second one fist (right first, then
+    left, in turn) travels straight forward to ``reach_m`` in front of its shoulder and back
+    (``sin^2`` over the first half of its period), and rests in the guard for the second
+    half. The elbow keeps the T-pose's humerus (0.30 m) and forearm (0.25 m), bending
+    downward in the plane of the arm.
+
+    Parameters
+    ----------
+    n_frames : number of frames.
+    fps : frame rate, frames per second.
+    punch_hz : punches per second (both arms together).
+    reach_m : how far the wrist reaches in front of its shoulder at full extension, m
+        (at most 0.55, the arm's length).
+    heading_deg : facing, degrees about +Y (0 = facing +Z).
+    dtype : float32 (default) or float64.
+
+    Returns
+    -------
+    (n_frames, len(ROLES), 3) array, Y-up, metres.
+    """
+    humerus, forearm = 0.30, 0.25
+    t = np.arange(n_frames, dtype=np.float64) / fps
+    pos = np.repeat(np.array([T_POSE[r] for r in ROLES], dtype=np.float64)[None], n_frames, axis=0)
+    cycle = punch_hz * t                                   # punches since the start
+    k = np.floor(cycle)
+    u = cycle - k                                          # phase within the current punch
+    extend = np.where(u < 0.5, np.sin(2.0 * np.pi * u) ** 2, 0.0)
+    for side, turn in (("r", 0.0), ("l", 1.0)):
+        ext = np.where((k % 2) == turn, extend, 0.0)
+        # the wrist, relative to the shoulder, on the line from the guard to full reach
+        rel = np.stack([np.zeros(n_frames), -0.15 * (1.0 - ext), 0.15 + ext * (reach_m - 0.15)], axis=1)
+        d = np.linalg.norm(rel, axis=1)
+        along = (humerus ** 2 - forearm ** 2 + d ** 2) / (2.0 * d)           # two-bone arm, law of cosines
+        drop = np.sqrt(np.maximum(humerus ** 2 - along ** 2, 0.0))
+        unit = rel / d[:, None]
+        down = np.stack([np.zeros(n_frames), -unit[:, 2], unit[:, 1]], axis=1)  # unit, perpendicular, below
+        shoulder = pos[:, ROLE_INDEX[f"{side}_shoulder"]]
+        pos[:, ROLE_INDEX[f"{side}_wrist"]] = shoulder + rel
+        pos[:, ROLE_INDEX[f"{side}_elbow"]] = shoulder + along[:, None] * unit + drop[:, None] * down
+    rot = Rotation.from_euler("y", np.radians(heading_deg)).as_matrix()
+    return np.einsum("ij,frj->fri", rot, pos).astype(dtype)
