@@ -29,6 +29,12 @@ def test_bench_retrieval_runs(corpus_build) -> None:
     assert {"query_median_ms", "speedup_vs_dtw", "feature_fps_table1"} <= set(figures)
 
 
+def test_bench_quality_runs(corpus_build) -> None:
+    figures = run_benchmark("bench_quality.py", "--db", str(corpus_build[0]), "--runs", "1", "--only", "walk")
+    assert set(figures) >= {"relational_thesis", "relational_extended", "dtw", "ranked", "speedup_ranked_vs_dtw"}
+    assert {"precision_at_10", "clip_precision", "query_ms"} <= set(figures["ranked"])
+
+
 def test_bench_assembly_runs(corpus_build) -> None:
     figures = run_benchmark("bench_assembly.py", "--db", str(corpus_build[0]), "--runs", "1")
     assert {"assemblies_per_s", "pairs", "median_ms_per_assembly"} <= set(figures)

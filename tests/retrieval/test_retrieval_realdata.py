@@ -126,6 +126,41 @@ def test_relational_beats_the_dtw_baseline(db, clip_id, frames, feature_set, tar
     assert rel_p.loc["hits", "precision"] > dtw_p.loc["hits", "precision"]
 
 
+DASH = "bandai_ds1/dataset-1_dash_active_001"
+DASH_FRAMES = (1, 44)           # one stride, (0,1) (1,0) (0,1) of F1/F2 like the walk excerpt
+
+
+def test_legs_extended_tells_walks_from_runs(db) -> None:
+    """Issue 12: F1/F2 cannot tell a walk from a run (the walk query's 182 hit clips hold 28
+    runs); legs_extended (flight phase, root at rest) keeps the walks and drops the runs and
+    the karate stepping on the spot -- and its run query finds runs, not walks."""
+    thesis = db.search(db.query_from_clip(WALK, "legs", *WALK_FRAMES), exclude_clip=True)
+    q = db.query_from_clip(WALK, "legs_extended", *WALK_FRAMES)
+    assert [s.tolist() for s in q.sets] == [[4], [8], [4]]          # F1/F2 as before, no flight, not at rest
+    hits = db.search(q, exclude_clip=True)
+    table = _report("legs_extended walk query", hits, "walk").set_index("level")
+    walk_clips = {c for c, k in zip(hits["clip_id"], hits["action_class"]) if k == "walk"}
+    thesis_walk_clips = set(thesis.loc[thesis["action_class"] == "walk", "clip_id"])
+    assert table.loc["clips", "precision"] >= 0.8                   # acceptance of issue 12
+    assert (len(hits), hits["clip_id"].nunique(), len(walk_clips)) == (384, 95, 91)   # measured
+    assert (hits["action_class"] == "run").sum() == 0 and len(walk_clips & thesis_walk_clips) >= 85
+    assert {"bandai_ds1", "cmu_bfa_m21", "cmu_style_walks"} <= set(hits.loc[hits["action_class"] == "walk", "source"])
+    run_thesis = db.search(db.query_from_clip(DASH, "legs", *DASH_FRAMES), exclude_clip=True)
+    runs = db.search(db.query_from_clip(DASH, "legs_extended", *DASH_FRAMES), exclude_clip=True)
+    run_table = _report("legs_extended run query", runs, "run").set_index("level")
+    assert precision_by_class(run_thesis, "run").set_index("level").loc["clips", "precision"] < 0.2
+    assert run_table.loc["clips", "precision"] >= 0.8 and (runs["action_class"] == "walk").sum() == 0
+    assert runs.loc[runs["action_class"] == "run", "clip_id"].nunique() >= 25
+
+
+def test_arms_extended_punch_query_keeps_the_boxing_takes(db) -> None:
+    hits = db.search(db.query_from_clip(PUNCH, "arms_extended", *PUNCH_FRAMES), exclude_clip=True)
+    _report("arms_extended punch query", hits, "shadowbox")
+    assert BOXING <= set(hits["clip_id"])
+    # a stretched arm: no karate block or elbow strike among the hits
+    assert not hits["action_class"].isin(["defense", "strike"]).any()
+
+
 def test_query_from_motion_infers_the_body_map(db, mocap_dir) -> None:
     motion = wb.load_motion(mocap_dir / f"{WALK}.bvh")
     assert infer_body_map(motion).name == "bandai_ds1"

@@ -1,0 +1,287 @@
+"""Retrieval quality by class: relational (thesis sets, extended sets), DTW, filter + rank.
+
+A fixed list of example queries cut from the shared corpus (:data:`QUERIES`), each scored
+against the action classes of the clips it should find, for four methods:
+
+``relational_thesis``
+    ``db.search`` of the query on the thesis's sets (``legs`` = F1, F2; ``arms`` = F3, F4),
+    fuzzy (``"transitions"``), hits in table order (clip id, start frame): unranked.
+``relational_extended``
+    the same on ``legs_extended`` / ``arms_extended`` (:mod:`workbench.features.catalogue`).
+``dtw``
+    :func:`workbench.eval.dtw.dtw_search_database` on the same excerpt and joints (the
+    partial figure of the set): subsequence DTW against every clip, the best match per
+    clip, cheapest first.
+``ranked``
+    ``db.search(query, rank="dtw")`` on the extended set: the hits of
+    ``relational_extended``, ordered by their DTW score.
+
+The query's own clip is excluded everywhere. Measures per query and method:
+
+* ``p@5``, ``p@10``, ``p@20``: relevant hits among the first k rows of the method's list,
+  divided by k (a list shorter than k counts its missing rows as misses);
+* ``clip_prec``: relevant clips among the clips the method retrieved (a relational method:
+  every clip with a hit; DTW, which matches every clip: the first R clips of its list, R the
+  number of relevant clips -- its R-precision); no hits counts as 0;
+* ``recall``: relevant clips retrieved (DTW: within its first R) / R;
+* ``ms``: wall time of one query, the median of ``--runs`` runs (the database's indexes and
+  trajectories are built before timing, as a session that has searched once has them), the
+  methods' runs interleaved; ``cpu_ms`` the process CPU time of the same runs, which a
+  machine shared with other work disturbs less. BLAS is pinned to one thread (unless the
+  ``OPENBLAS_NUM_THREADS`` / ``OMP_NUM_THREADS`` / ``MKL_NUM_THREADS`` variables say
+  otherwise), so every method runs on one core.
+
+The summary gives, per method, the mean of ``p@10`` and ``clip_prec`` over the queries and
+the median of ``ms``; ``speedup_ranked_vs_dtw`` is DTW's median wall time over ranked's
+(``speedup_ranked_vs_dtw_cpu`` the same in CPU time).
+
+The queries and why their relevant classes are what they are (a clip is relevant when its
+``action_class`` is in the set; side, style and source do not matter):
+
+==============  =========================================  =======================  ==================================
+query           excerpt (native frames, inclusive)         relevant classes         why
+==============  =========================================  =======================  ==================================
+walk            Bandai walk_normal_001 3-51, legs          walk                     the thesis's excerpt, one gait cycle
+run             Bandai dash_active_001 1-44, legs          run                      one stride of a dash; the corpus
+                                                                                    labels Bandai run, dash and CMU
+                                                                                    09_06 alike as run
+jog             Bandai run_active_001 1-42, legs           run                      one stride of the slower Bandai
+                                                                                    "run" content (no class jog exists)
+front kick      hachaj sr1_mae_geri_right_00, legs         kick                     the karate clips are cut to one
+                                                                                    technique, so the whole clip; front
+                                                                                    and side kicks, knee strikes and
+                                                                                    the Bandai/CMU kicks are all kicks
+jump            CMU bfa content_jump 60-140, legs          jump                     the first jump (crouch, flight,
+                                                                                    landing); only two other jump
+                                                                                    clips exist (jump-across, jumping
+                                                                                    jacks)
+punch           Bandai punch_normal_002 40-120, arms       punch, shadowbox,        the thesis's two right jabs; the
+                                                           combination              CMU boxing takes are punches and
+                                                                                    the CMU kata 135_06 is labelled
+                                                                                    "oi-zuki punches, gedan-barai
+                                                                                    blocks, stepping"
+elbow strike    hachaj sr1_empi_right_00, arms             strike                   whole clip (one technique)
+rising block    hachaj sr1_age_uke_right_00, arms          defense                  whole clip; rising and downward
+                                                                                    blocks are the class defense
+downward block  hachaj sr1_gedan_barai_right_00, arms      defense, combination     whole clip; the kata holds
+                                                                                    gedan-barai (downward) blocks
+==============  =========================================  =======================  ==================================
+
+Left and right versions of a karate technique are one class, but every feature and the
+DTW trajectory are side-specific, so a right-hand query seldom finds the left-hand clips:
+recall of the karate queries stays near or below one half for every method.
+
+Usage: ``python benchmarks/bench_quality.py [--db DB] [--runs 3] [--only walk punch ...]
+[--json]``. Without ``--db`` the corpus database is built in a temporary folder from
+``../shared/mocap``. Targets (issue 12): ranked ``p@10`` >= DTW's and >= 0.8 on average,
+ranked >= 100x faster than DTW, walk clip precision with ``legs_extended`` >= 0.8.
+"""
+from __future__ import annotations
+
+import functools
+import gc
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_threads, "1")         # one core per method; before numpy is imported
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common as common  # noqa: E402
+
+common.ensure_repo_on_path()
+import workbench as wb  # noqa: E402
+from workbench.eval.dtw import dtw_search_database  # noqa: E402
+
+METHODS = ("relational_thesis", "relational_extended", "dtw", "ranked")
+TOP_K = (5, 10, 20)
+TARGETS = {"ranked_precision_at_10": 0.8, "speedup_ranked_vs_dtw": 100.0, "walk_clip_precision_extended": 0.8}
+
+
+@dataclass(frozen=True)
+class ExampleQuery:
+    """One example: an excerpt of a corpus clip, its body part and the classes it should find."""
+
+    name: str
+    clip_id: str
+    start_frame: int | None     # native frames, inclusive; None: the clip's first / last frame
+    end_frame: int | None
+    part: str                   # "legs" or "arms": the thesis set; "<part>_extended" the new one
+    relevant: frozenset[str]
+
+
+def _q(name: str, clip_id: str, frames: tuple[int | None, int | None], part: str, *relevant: str) -> ExampleQuery:
+    return ExampleQuery(name, clip_id, frames[0], frames[1], part, frozenset(relevant))
+
+
+#: The fixed example queries (see the module doc for the reasons behind each).
+QUERIES: tuple[ExampleQuery, ...] = (
+    _q("walk", "bandai_ds1/dataset-1_walk_normal_001", (3, 51), "legs", "walk"),
+    _q("run", "bandai_ds1/dataset-1_dash_active_001", (1, 44), "legs", "run"),
+    _q("jog", "bandai_ds1/dataset-1_run_active_001", (1, 42), "legs", "run"),
+    _q("front kick", "hachaj_karate/sr1_mae_geri_right_00", (None, None), "legs", "kick"),
+    _q("jump", "cmu_bfa_m21/content_jump", (60, 140), "legs", "jump"),
+    _q("punch", "bandai_ds1/dataset-1_punch_normal_002", (40, 120), "arms", "punch", "shadowbox", "combination"),
+    _q("elbow strike", "hachaj_karate/sr1_empi_right_00", (None, None), "arms", "strike"),
+    _q("rising block", "hachaj_karate/sr1_age_uke_right_00", (None, None), "arms", "defense"),
+    _q("downward block", "hachaj_karate/sr1_gedan_barai_right_00", (None, None), "arms", "defense", "combination"),
+)
+
+
+def relevant_clips(db: wb.MotionDatabase, q: ExampleQuery) -> set[str]:
+    """Clips with a body whose class is relevant to ``q``, its own clip excluded."""
+    body = db.clips[db.clips["has_body"].astype(bool)]
+    ids = body.loc[body["action_class"].isin(q.relevant), "clip_id"].astype(str)
+    return set(ids) - {q.clip_id}
+
+
+def scores(hits: pd.DataFrame, q: ExampleQuery, relevant: set[str], clip_cutoff: int | None = None) -> dict:
+    """p@k, clip precision and recall of one method's hit list (module doc)."""
+    is_rel = hits["action_class"].isin(q.relevant).to_numpy() if len(hits) else np.zeros(0, bool)
+    out: dict[str, float] = {f"p@{k}": float(is_rel[:k].sum()) / k for k in TOP_K}
+    clip_list = pd.unique(hits["clip_id"].astype(str)) if len(hits) else np.zeros(0, dtype=object)
+    if clip_cutoff is not None:
+        clip_list = clip_list[:clip_cutoff]
+    found = set(clip_list) & relevant
+    out["clip_prec"] = len(found) / len(clip_list) if len(clip_list) else 0.0
+    out["recall"] = len(found) / len(relevant) if relevant else math.nan
+    out["hits"] = len(hits)
+    out["clips"] = len(clip_list)
+    return out
+
+
+def method_calls(db: wb.MotionDatabase, q: ExampleQuery) -> dict[str, Callable[[], pd.DataFrame]]:
+    """The four methods of one query as calls that return its hit list (best first where ranked)."""
+    frames = (q.start_frame, q.end_frame)
+    thesis = db.query_from_clip(q.clip_id, q.part, *frames)
+    extended = db.query_from_clip(q.clip_id, f"{q.part}_extended", *frames)
+    return {
+        "relational_thesis": lambda: db.search(thesis, exclude_clip=True),
+        "relational_extended": lambda: db.search(extended, exclude_clip=True),
+        "dtw": lambda: dtw_search_database(db, q.clip_id, f"{q.part}_extended", *frames),
+        "ranked": lambda: db.search(extended, rank="dtw", exclude_clip=True),
+    }
+
+
+def wall_and_cpu(call: Callable[[], object]) -> dict[str, float]:
+    """``{"wall": s, "cpu": s}`` of one call: a collection first (untimed), the collector
+    paused during the call (as :func:`_common.timed`)."""
+    gc.collect()
+    gc.disable()
+    try:
+        wall, cpu = time.perf_counter(), time.process_time()
+        call()
+        return {"wall": time.perf_counter() - wall, "cpu": time.process_time() - cpu}
+    finally:
+        gc.enable()
+
+
+def evaluate(db: wb.MotionDatabase, queries: tuple[ExampleQuery, ...], runs: int) -> pd.DataFrame:
+    """One row per (query, method): the measures of the module doc."""
+    rows = []
+    for q in queries:                                   # loop over queries: a handful
+        relevant = relevant_clips(db, q)
+        calls = method_calls(db, q)
+        results = {name: call() for name, call in calls.items()}      # warm-up: indexes, trajectories
+        times = common.interleaved({name: functools.partial(wall_and_cpu, call) for name, call in calls.items()},
+                                   max(runs, 1))
+        for name in METHODS:
+            cutoff = len(relevant) if name == "dtw" else None
+            rows.append({"query": q.name, "method": name, **scores(results[name], q, relevant, cutoff),
+                         "ms": 1e3 * common.median(times[name]["wall"]),
+                         "cpu_ms": 1e3 * common.median(times[name]["cpu"])})
+        print(f"  {q.name}: done", file=sys.stderr, flush=True)
+    return pd.DataFrame(rows)
+
+
+def summary(table: pd.DataFrame) -> dict[str, dict[str, float]]:
+    """Per method: mean p@k and clip precision over the queries, median query time."""
+    out = {}
+    for name in METHODS:
+        part = table[table["method"] == name]
+        out[name] = {"precision_at_5": float(part["p@5"].mean()), "precision_at_10": float(part["p@10"].mean()),
+                     "precision_at_20": float(part["p@20"].mean()), "clip_precision": float(part["clip_prec"].mean()),
+                     "recall": float(part["recall"].mean()), "query_ms": float(part["ms"].median()),
+                     "query_cpu_ms": float(part["cpu_ms"].median())}
+    return out
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = common.base_parser(__doc__.splitlines()[0], runs=3)
+    parser.add_argument("--db", default=None, help="an existing database of the shared corpus (default: build one)")
+    parser.add_argument("--only", nargs="+", default=None, metavar="QUERY",
+                        help=f"run only these queries (names: {', '.join(q.name for q in QUERIES)})")
+    args = parser.parse_args(argv)
+    queries = QUERIES if not args.only else tuple(q for q in QUERIES if q.name in set(args.only))
+    if args.only and len(queries) != len(set(args.only)):
+        parser.error(f"--only: unknown query names in {args.only}")
+
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.db:
+            db = wb.open_database(args.db)
+        else:
+            root = Path(tmp) / "corpus_db"
+            report, seconds = common.timed(lambda: wb.build_database(common.mocap_root(), root, progress=False))
+            print(f"corpus database built in {seconds:.1f} s: {report.summary()}", file=sys.stderr)
+            db = wb.open_database(root)
+        table = evaluate(db, queries, args.runs)
+
+    per_method = summary(table)
+    walk = table[(table["query"] == "walk") & (table["method"] == "relational_extended")]
+    figures: dict = {name: {k: per_method[name][k]
+                            for k in ("precision_at_10", "clip_precision", "query_ms", "precision_at_5",
+                                      "precision_at_20", "recall", "query_cpu_ms")}
+                     for name in METHODS}
+    figures.update({
+        "speedup_ranked_vs_dtw": common.ratio(per_method["dtw"]["query_ms"], per_method["ranked"]["query_ms"]),
+        "speedup_ranked_vs_dtw_cpu": common.ratio(per_method["dtw"]["query_cpu_ms"],
+                                                  per_method["ranked"]["query_cpu_ms"]),
+        "walk_clip_precision_extended": float(walk["clip_prec"].iloc[0]) if len(walk) else math.nan,
+        "queries": [q.name for q in queries],
+        "precision_at_10_by_query": {m: table.loc[table["method"] == m, "p@10"].round(3).tolist() for m in METHODS},
+    })
+
+    common.print_table(
+        ["query", "method", "p@5", "p@10", "p@20", "clip_prec", "recall", "hits", "clips", "ms", "cpu_ms"],
+        [[r["query"], r["method"], r["p@5"], r["p@10"], r["p@20"], r["clip_prec"], r["recall"], int(r["hits"]),
+          int(r["clips"]), r["ms"], r["cpu_ms"]] for r in table.to_dict("records")],
+        title=f"retrieval quality by class, {len(queries)} example queries (own clip excluded; DTW clips: first R)")
+    print()
+    common.print_table(
+        ["method", "p@5", "p@10", "p@20", "clip_prec", "recall", "median ms", "median cpu_ms"],
+        [[m, s["precision_at_5"], s["precision_at_10"], s["precision_at_20"], s["clip_precision"], s["recall"],
+          s["query_ms"], s["query_cpu_ms"]] for m, s in per_method.items()],
+        title="means over the queries (time: median)")
+    print()
+    ranked_p10, dtw_p10 = per_method["ranked"]["precision_at_10"], per_method["dtw"]["precision_at_10"]
+
+    def met(ok: bool, value: float) -> str:
+        return "-" if math.isnan(value) else ("yes" if ok else "NO")
+
+    checks = [
+        ["ranked p@10 >= DTW's", f"{ranked_p10:.3f} vs {dtw_p10:.3f}", "yes" if ranked_p10 >= dtw_p10 else "NO"],
+        ["ranked p@10 >= 0.8", ranked_p10, "yes" if ranked_p10 >= TARGETS["ranked_precision_at_10"] else "NO"],
+        ["ranked speed-up vs DTW >= 100x (wall)", figures["speedup_ranked_vs_dtw"],
+         met(figures["speedup_ranked_vs_dtw"] >= TARGETS["speedup_ranked_vs_dtw"], figures["speedup_ranked_vs_dtw"])],
+        ["  the same in CPU time", figures["speedup_ranked_vs_dtw_cpu"], "-"],
+        ["walk clip precision, legs_extended >= 0.8", figures["walk_clip_precision_extended"],
+         met(figures["walk_clip_precision_extended"] >= TARGETS["walk_clip_precision_extended"],
+             figures["walk_clip_precision_extended"])],
+    ]
+    common.print_table(["target (issue 12)", "value", "met"], checks)
+    if args.json:
+        common.emit_json(figures)
+    return figures
+
+
+if __name__ == "__main__":
+    main()
