@@ -339,8 +339,8 @@ _FLIGHT_NOTE = (
     "clips), and the walk query's hit clips are 80% walks against 96% with the span. Jumps, hops and the "
     "karate kicks (whose capture has no root translation) switch it on as well.")
 _REACH_NOTE = (
-    "A punch stretches the arm forward: the wrist reaches 1.5-1.85 hl in front of the shoulder at the "
-    "Bandai jabs and 1.25-1.5 hl in the CMU boxing takes (guard: about 0.5 hl). Measured on the shared "
+    "A punch stretches the arm forward: the wrist reaches 1.6-1.85 hl in front of the shoulder at the "
+    "Bandai jabs and 1.25-1.6 hl in the CMU boxing takes (guard: 0.4-0.7 hl). Measured on the shared "
     "corpus with on 1.3 / off 1.1, which takes both punch styles: ON in 1% of the frames of right rising "
     "blocks, 3% of right downward blocks and 22% of right elbow strikes (the elbow drives forward, the "
     "wrist stays near the chest), against 19-21% of the punch and boxing clips, whose guard phases "
