@@ -86,10 +86,8 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -100,76 +98,9 @@ import _common as common  # noqa: E402
 
 common.ensure_repo_on_path()
 import workbench as wb  # noqa: E402
-from workbench.eval.dtw import dtw_search_database  # noqa: E402
+from workbench.eval.quality import METHODS, QUERIES, ExampleQuery, method_calls, quality_table  # noqa: E402
 
-METHODS = ("relational_thesis", "relational_extended", "dtw", "ranked")
-TOP_K = (5, 10, 20)
 TARGETS = {"ranked_precision_at_10": 0.8, "speedup_ranked_vs_dtw": 100.0, "walk_clip_precision_extended": 0.8}
-
-
-@dataclass(frozen=True)
-class ExampleQuery:
-    """One example: an excerpt of a corpus clip, its body part and the classes it should find."""
-
-    name: str
-    clip_id: str
-    start_frame: int | None     # native frames, inclusive; None: the clip's first / last frame
-    end_frame: int | None
-    part: str                   # "legs" or "arms": the thesis set; "<part>_extended" the new one
-    relevant: frozenset[str]
-
-
-def _q(name: str, clip_id: str, frames: tuple[int | None, int | None], part: str, *relevant: str) -> ExampleQuery:
-    return ExampleQuery(name, clip_id, frames[0], frames[1], part, frozenset(relevant))
-
-
-#: The fixed example queries (see the module doc for the reasons behind each).
-QUERIES: tuple[ExampleQuery, ...] = (
-    _q("walk", "bandai_ds1/dataset-1_walk_normal_001", (3, 51), "legs", "walk"),
-    _q("run", "bandai_ds1/dataset-1_dash_active_001", (1, 44), "legs", "run"),
-    _q("jog", "bandai_ds1/dataset-1_run_active_001", (1, 42), "legs", "run"),
-    _q("front kick", "hachaj_karate/sr1_mae_geri_right_00", (None, None), "legs", "kick"),
-    _q("jump", "cmu_bfa_m21/content_jump", (60, 140), "legs", "jump"),
-    _q("punch", "bandai_ds1/dataset-1_punch_normal_002", (40, 120), "arms", "punch", "shadowbox", "combination"),
-    _q("elbow strike", "hachaj_karate/sr1_empi_right_00", (None, None), "arms", "strike"),
-    _q("rising block", "hachaj_karate/sr1_age_uke_right_00", (None, None), "arms", "defense"),
-    _q("downward block", "hachaj_karate/sr1_gedan_barai_right_00", (None, None), "arms", "defense", "combination"),
-)
-
-
-def relevant_clips(db: wb.MotionDatabase, q: ExampleQuery) -> set[str]:
-    """Clips with a body whose class is relevant to ``q``, its own clip excluded."""
-    body = db.clips[db.clips["has_body"].astype(bool)]
-    ids = body.loc[body["action_class"].isin(q.relevant), "clip_id"].astype(str)
-    return set(ids) - {q.clip_id}
-
-
-def scores(hits: pd.DataFrame, q: ExampleQuery, relevant: set[str], clip_cutoff: int | None = None) -> dict:
-    """p@k, clip precision and recall of one method's hit list (module doc)."""
-    is_rel = hits["action_class"].isin(q.relevant).to_numpy() if len(hits) else np.zeros(0, bool)
-    out: dict[str, float] = {f"p@{k}": float(is_rel[:k].sum()) / k for k in TOP_K}
-    clip_list = pd.unique(hits["clip_id"].astype(str)) if len(hits) else np.zeros(0, dtype=object)
-    if clip_cutoff is not None:
-        clip_list = clip_list[:clip_cutoff]
-    found = set(clip_list) & relevant
-    out["clip_prec"] = len(found) / len(clip_list) if len(clip_list) else 0.0
-    out["recall"] = len(found) / len(relevant) if relevant else math.nan
-    out["hits"] = len(hits)
-    out["clips"] = len(clip_list)
-    return out
-
-
-def method_calls(db: wb.MotionDatabase, q: ExampleQuery) -> dict[str, Callable[[], pd.DataFrame]]:
-    """The four methods of one query as calls that return its hit list (best first where ranked)."""
-    frames = (q.start_frame, q.end_frame)
-    thesis = db.query_from_clip(q.clip_id, q.part, *frames)
-    extended = db.query_from_clip(q.clip_id, f"{q.part}_extended", *frames)
-    return {
-        "relational_thesis": lambda: db.search(thesis, exclude_clip=True),
-        "relational_extended": lambda: db.search(extended, exclude_clip=True),
-        "dtw": lambda: dtw_search_database(db, q.clip_id, f"{q.part}_extended", *frames),
-        "ranked": lambda: db.search(extended, rank="dtw", exclude_clip=True),
-    }
 
 
 def wall_and_cpu(call: Callable[[], object]) -> dict[str, float]:
@@ -186,18 +117,18 @@ def wall_and_cpu(call: Callable[[], object]) -> dict[str, float]:
 
 
 def evaluate(db: wb.MotionDatabase, queries: tuple[ExampleQuery, ...], runs: int) -> pd.DataFrame:
-    """One row per (query, method): the measures of the module doc."""
+    """One row per (query, method): the measures of :func:`workbench.eval.quality.list_scores`
+    and the median wall (``ms``) and CPU (``cpu_ms``) time of the method's call."""
     rows = []
     for q in queries:                                   # loop over queries: a handful
-        relevant = relevant_clips(db, q)
         calls = method_calls(db, q)
         results = {name: call() for name, call in calls.items()}      # warm-up: indexes, trajectories
         times = common.interleaved({name: functools.partial(wall_and_cpu, call) for name, call in calls.items()},
                                    max(runs, 1))
-        for name in METHODS:
-            cutoff = len(relevant) if name == "dtw" else None
-            rows.append({"query": q.name, "method": name, **scores(results[name], q, relevant, cutoff),
-                         "ms": 1e3 * common.median(times[name]["wall"]),
+        scored = quality_table(db, [q], {q.name: results})
+        for row in scored.to_dict("records"):
+            name = row["method"]
+            rows.append({**row, "ms": 1e3 * common.median(times[name]["wall"]),
                          "cpu_ms": 1e3 * common.median(times[name]["cpu"])})
         print(f"  {q.name}: done", file=sys.stderr, flush=True)
     return pd.DataFrame(rows)

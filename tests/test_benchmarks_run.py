@@ -34,6 +34,7 @@ def test_bench_rank_runs(corpus_build) -> None:
     assert {"speedup_ranked_vs_dtw", "speedup_ranked_vs_dtw_walk", "walk_ranked_ms", "walk_dtw_ms",
             "walk_ranked_p10", "walk_unranked_p10"} <= set(figures)
 
+
 def test_bench_quality_runs(corpus_build) -> None:
     figures = run_benchmark("bench_quality.py", "--db", str(corpus_build[0]), "--runs", "1", "--only", "walk")
     assert set(figures) >= {"relational_thesis", "relational_extended", "dtw", "ranked", "speedup_ranked_vs_dtw"}

@@ -9,7 +9,9 @@ figure displays itself; elsewhere call ``fig.savefig``).
 - :func:`plot_segmentation` -- thesis Fig. 15: segment blocks, labelled with their vectors;
 - :func:`plot_hits` -- a hit list: per hit a strip of stick-figure poses (side view);
 - :func:`plot_frame_strips` -- thesis Figs. 25-27: chosen frames of motions as strips;
-- :func:`plot_query_vs_hit` -- thesis Fig. 23: a query and a retrieved hit side by side.
+- :func:`plot_query_vs_hit` -- thesis Fig. 23: a query and a retrieved hit side by side;
+- :func:`plot_counts_by_class` -- hits per class, most first;
+- :func:`plot_precision_recall` -- clip-level precision-recall curves of ranked lists.
 """
 from __future__ import annotations
 
@@ -26,9 +28,10 @@ from matplotlib.patches import Patch, Rectangle
 from ..core.body import ROLE_INDEX
 from ..core.geometry import mean_facing_direction, native_to_analysis
 from ..errors import DisplayError, TableError
+from ..retrieval.index import counts_by_class
 
-__all__ = ["BONE_CHAINS", "plot_feature_matrix", "plot_frame_strips", "plot_hits", "plot_query_vs_hit",
-           "plot_segmentation"]
+__all__ = ["BONE_CHAINS", "plot_counts_by_class", "plot_feature_matrix", "plot_frame_strips", "plot_hits",
+           "plot_precision_recall", "plot_query_vs_hit", "plot_segmentation"]
 
 # value -> colour: 0 white, 1 black (thesis Fig. 14), 2 grey ("still" of the ternary form)
 _VALUE_COLOURS = ["white", "black", "0.6"]
@@ -394,3 +397,45 @@ def plot_query_vs_hit(db: Any, hit: Any, query: Any, *, query_frames: tuple[int,
     rows = [(fractions * (m.n_frames - 1)).round().astype(int).tolist() for m in (q_motion, h_motion)]
     return plot_frame_strips([q_motion, h_motion], rows,
                              labels=[q_label, f"hit {clip_id.split('/')[-1]} {s}..{e}"])
+
+
+def plot_counts_by_class(hits: pd.DataFrame, *, ax: Axes | None = None, title: str | None = None) -> Figure:
+    """Hits per action class as horizontal bars, the class with most hits on top (the
+    order of :func:`workbench.retrieval.index.counts_by_class`, not the alphabet); each bar
+    says hits and distinct clips.
+
+    hits : a hits table (clip_id, action_class).
+    """
+    counts = counts_by_class(hits)
+    fig, ax = _new_axes(ax, (6.0, 0.35 * max(len(counts), 1) + 1.0))
+    y = np.arange(len(counts))[::-1]                        # most hits at the top
+    ax.barh(y, counts["hits"].to_numpy(), color="tab:blue")
+    for yy, n_hits, n_clips in zip(y, counts["hits"], counts["clips"]):
+        ax.text(n_hits, yy, f" {n_hits} hits, {n_clips} clips", va="center", fontsize=8)
+    ax.set_yticks(y, counts["action_class"].astype(str).tolist())
+    ax.set_xlabel("hits")
+    ax.set_xlim(0, 1.35 * max(int(counts["hits"].max()) if len(counts) else 1, 1))
+    ax.set_title(title or f"{len(hits)} hits by class")
+    return fig
+
+
+def plot_precision_recall(curves: dict[str, pd.DataFrame], *, ax: Axes | None = None,
+                          title: str | None = None) -> Figure:
+    """Clip-level precision against recall down each ranked list, one line per query.
+
+    curves : query name -> :func:`workbench.eval.quality.precision_recall_curve` table
+        (columns precision, recall).
+    """
+    fig, ax = _new_axes(ax, (6.0, 4.5))
+    for name, curve in curves.items():
+        if len(curve):
+            ax.plot(curve["recall"].to_numpy(), curve["precision"].to_numpy(), marker=".", markersize=3,
+                    label=f"{name} ({len(curve)} clips)")
+    ax.set_xlim(0, 1.02)
+    ax.set_ylim(0, 1.05)
+    ax.set_xlabel("recall (relevant clips found)")
+    ax.set_ylabel("precision (relevant / clips so far)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower left")
+    ax.set_title(title or "precision-recall, clip level")
+    return fig
