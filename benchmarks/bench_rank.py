@@ -6,7 +6,7 @@ frames 3-51) and the Bandai punch (``arms``, 40-120), own clip excluded -- and
 least one hit), each round times, interleaved:
 
 * ``db.search(q)`` (the relational hits table, unranked);
-* ``db.search(q, rank="dtw")`` (the same hits plus their scores, sorted; default step 3);
+* ``db.search(q, rank="dtw")`` (the same hits plus their scores, sorted; default step 4);
 * the same at the full analysis rate (``rank_step=1``), for reference;
 * :func:`workbench.eval.dtw.dtw_search_database` on the same excerpt (every clip, full rate).
 

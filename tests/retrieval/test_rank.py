@@ -16,6 +16,7 @@ from workbench.retrieval.dtw import facing_trajectory
 from workbench.retrieval.hits import first_per_clip, merge_groups, overlap_groups
 from workbench.retrieval.query import query_from_motion, query_from_sets
 from workbench.retrieval.rank import (
+    DEFAULT_STEP,
     body_trajectory,
     dtw_scores,
     hit_windows,
@@ -71,7 +72,7 @@ def test_dtw_scores_in_chunks(monkeypatch) -> None:
     monkeypatch.setattr(rank, "_MAX_CELLS", 1)           # one stretch per chunk
     np.testing.assert_allclose(dtw_scores(*args), whole, rtol=1e-6)
     expected = rank_scores(query.astype(np.float64).tolist(), [c.astype(np.float64).tolist() for c in clips], hits,
-                           0.5, 3)
+                           0.5, DEFAULT_STEP)
     np.testing.assert_allclose(whole, expected, rtol=2e-5, atol=2e-6)
 
 
@@ -168,7 +169,7 @@ def test_ranked_search_has_the_same_hits_ordered_by_score(gait_db) -> None:
     order = ranked.sort_values(["score", "clip_id", "start_frame"], kind="stable").index
     assert order.tolist() == list(range(len(ranked)))
     # at the full rate the query's own place (a hit of its own clip) scores (almost) nothing;
-    # every 3rd frame, the stretch's frames may fall between the query's: a frame's offset
+    # on the default step, the stretch's frames may fall between the query's: a frame's offset
     full = gait_db.search(q, rank="dtw", rank_step=1)
     own = full[(full["clip_id"] == "walk_a") & (full["start_frame"] <= 10) & (full["end_frame"] >= 80)]
     assert len(own) and own["score"].min() < 0.02 and full["score"].iloc[0] < 0.02
@@ -189,7 +190,8 @@ def test_ranked_scores_equal_the_oracle_on_the_database(gait_db) -> None:
         clips.append((facing_trajectory(pos, joints) / float(femur_length(pos))).astype(np.float64).tolist())
     hits = [(ids.index(r.clip_id), int(seg.loc[(r.clip_id, r.start_segment), "start_frame"]),
              int(seg.loc[(r.clip_id, r.end_segment), "end_frame"])) for r in ranked.itertuples()]
-    np.testing.assert_allclose(ranked["score"], rank_scores(query.tolist(), clips, hits, 0.5, 3), rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(ranked["score"], rank_scores(query.tolist(), clips, hits, 0.5, DEFAULT_STEP),
+                               rtol=1e-4, atol=1e-5)
 
 
 def test_one_per_clip(gait_db) -> None:
@@ -281,7 +283,7 @@ def test_dtw_scores_on_a_centred_cache() -> None:
     norms = np.einsum("ij,ij->i", centred, centred)
     cached = dtw_scores(query + 40.0, centred, *args, origin=origin, squared_norms=norms)
     expected = rank_scores(query.astype(np.float64).tolist(), [c.astype(np.float64).tolist() for c in clips], hits,
-                           0.5, 3)
+                           0.5, DEFAULT_STEP)
     np.testing.assert_allclose(cached, expected, rtol=2e-5, atol=2e-6)
     np.testing.assert_allclose(dtw_scores(query + 40.0, stacked, *args), expected, rtol=2e-5, atol=2e-6)
 

@@ -13,6 +13,7 @@ from workbench.errors import QueryError
 from workbench.features.registry import DEFAULT_REGISTRY
 from workbench.retrieval.dtw import facing_trajectory
 from workbench.retrieval.query import query_from_sets
+from workbench.retrieval.rank import DEFAULT_STEP
 
 pytestmark = pytest.mark.realdata
 
@@ -44,7 +45,7 @@ def test_ranked_search_returns_the_same_hits_only_ordered(db, queries, name, n_h
     assert np.all(np.diff(score) >= 0) and np.isfinite(score[:10]).all()
 
 
-def _oracle(db, query, hits: pd.DataFrame, rows: list[int], step: int = 3) -> list[float]:
+def _oracle(db, query, hits: pd.DataFrame, rows: list[int], step: int = DEFAULT_STEP) -> list[float]:
     """Brute-force scores of hits ``rows`` of the ranked table ``hits``: every hit of the same
     clip counts for the stretch, as the definition says."""
     joints = [ROLE_INDEX[r] for r in DEFAULT_REGISTRY.feature_set(query.feature_set).joints]

@@ -19,12 +19,14 @@ cost of the numerical baseline) of the query's trajectory against the hit's wind
   and end). A hit alone in its clip: alignments inside its window.
 * **temporal step** -- the recursion runs on every ``step``-th frame of the query (from its
   first frame) and of each stretch (from the stretch's first frame) (default
-  :data:`DEFAULT_STEP` = 3: 10 fps for the 30 fps analysis rate, the feature rate of Müller
-  and Röder's motion templates). A DTW costs query frames x stretch frames cells, so step 3
-  costs a ninth of full resolution; a gait cycle (~1 s) still spans ~10 frames. On the
-  corpus's walk query the ranking at step 3 has a rank correlation of 0.997 with the one at
-  full rate (step 2: 0.999) and the same walks in its first 50 hits. ``step=1`` is the full
-  analysis rate.
+  :data:`DEFAULT_STEP` = 4: 7.5 fps for the 30 fps analysis rate). A DTW costs query frames
+  x stretch frames cells, so step 4 costs a sixteenth of full resolution; a gait cycle
+  (~1 s) still spans ~7 frames. Measured on the corpus against the order at full rate
+  (Spearman rank correlation of the scores; walks / punches shared by the first 50 hits):
+  walk query (legs) 0.999 / 47 at step 2, 0.997 / 48 at step 3, 0.993 / 46 at step 4,
+  0.987 / 45 at step 5; punch query (arms) >= 0.998 / 42 at every step 2-5. Precision at
+  10 of the nine example queries (:mod:`workbench.eval.quality`) is 0.833 at each step 3-6.
+  ``step=1`` is the full analysis rate.
 * **score** -- the least accumulated local cost (Euclidean distance of the stacked joint
   vectors, femur units) of such an alignment of the whole (stepped) query, divided by the
   number of (stepped) query frames: mean distance per query frame, femur units. 0 for an
@@ -67,8 +69,8 @@ RANK_METHODS: tuple[str, ...] = ("dtw",)
 #: Each side of a hit's window, as a fraction of the hit's length in analysis frames.
 DEFAULT_MARGIN = 0.5
 
-#: The DTW runs on every ``DEFAULT_STEP``-th analysis frame (module doc): 10 fps.
-DEFAULT_STEP = 3
+#: The DTW runs on every ``DEFAULT_STEP``-th analysis frame (module doc): 7.5 fps.
+DEFAULT_STEP = 4
 
 #: Names the ranking trajectories in cache keys: change it when :func:`body_trajectory` changes.
 RANK_TRAJECTORY_DEFINITION = f"{TRAJECTORY_DEFINITION}; divided by core.geometry.femur_length of the clip"
