@@ -426,7 +426,7 @@ def plot_precision_recall(curves: dict[str, pd.DataFrame], *, ax: Axes | None = 
     curves : query name -> :func:`workbench.eval.quality.precision_recall_curve` table
         (columns precision, recall).
     """
-    fig, ax = _new_axes(ax, (6.0, 4.5))
+    fig, ax = _new_axes(ax, (8.0, 4.5))
     for name, curve in curves.items():
         if len(curve):
             ax.plot(curve["recall"].to_numpy(), curve["precision"].to_numpy(), marker=".", markersize=3,
@@ -436,6 +436,6 @@ def plot_precision_recall(curves: dict[str, pd.DataFrame], *, ax: Axes | None = 
     ax.set_xlabel("recall (relevant clips found)")
     ax.set_ylabel("precision (relevant / clips so far)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))   # beside: the curves fill the box
     ax.set_title(title or "precision-recall, clip level")
     return fig
