@@ -156,3 +156,33 @@ def emit_json(figures: Mapping[str, Any]) -> None:
     """Print ``figures`` as one JSON line (non-finite numbers become ``null``); call it last."""
     sys.stdout.flush()
     print(json.dumps(_json_safe(dict(figures)), sort_keys=False), flush=True)
+
+
+def random_excerpt(db: Any, name: str, rng: Any) -> tuple[str, int, int]:
+    """A random query excerpt for feature set ``name``: 3-8 consecutive fuzzy (transition-
+    smoothed) segments of a random clip that has that many; ``(clip id, first, last native
+    frame)``. Draws, in this order: the segment count, the clip, the first segment."""
+    from workbench.features.registry import feature_set
+    from workbench.retrieval.query import FUZZY_MIN_FRAMES, smooth_segments
+
+    fs = feature_set(name)
+    table = smooth_segments(db.segments(name), fs.features, fs.cardinalities, FUZZY_MIN_FRAMES)
+    per_clip = table.groupby("clip_id", sort=False).size()
+    n = int(rng.integers(3, 9))
+    clip = str(rng.choice(per_clip.index[per_clip.to_numpy() >= n]))
+    rows = table[table["clip_id"] == clip]
+    k = int(rng.integers(0, len(rows) - n + 1))
+    return clip, int(rows["start_frame_native"].iloc[k]), int(rows["end_frame_native"].iloc[k + n - 1])
+
+
+def corpus_database(db_dir: str | None, tmp: Path) -> Any:
+    """The database in ``db_dir`` (``--db``), or the shared corpus built into ``tmp`` now
+    (its build time and report printed to stderr)."""
+    import workbench as wb
+
+    if db_dir:
+        return wb.open_database(db_dir)
+    root = tmp / "corpus_db"
+    report, seconds = timed(lambda: wb.build_database(mocap_root(), root, progress=False))
+    print(f"corpus database built in {seconds:.1f} s: {report.summary()}", file=sys.stderr)
+    return wb.open_database(root)

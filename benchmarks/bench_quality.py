@@ -157,13 +157,7 @@ def main(argv: list[str] | None = None) -> dict:
         parser.error(f"--only: unknown query names in {args.only}")
 
     with tempfile.TemporaryDirectory() as tmp:
-        if args.db:
-            db = wb.open_database(args.db)
-        else:
-            root = Path(tmp) / "corpus_db"
-            report, seconds = common.timed(lambda: wb.build_database(common.mocap_root(), root, progress=False))
-            print(f"corpus database built in {seconds:.1f} s: {report.summary()}", file=sys.stderr)
-            db = wb.open_database(root)
+        db = common.corpus_database(args.db, Path(tmp))
         table = evaluate(db, queries, args.runs)
 
     per_method = summary(table)

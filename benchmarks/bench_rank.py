@@ -33,21 +33,10 @@ import _common as common  # noqa: E402
 common.ensure_repo_on_path()
 import workbench as wb  # noqa: E402
 from workbench.eval.dtw import dtw_search_database  # noqa: E402
-from workbench.features.registry import feature_set  # noqa: E402
-from workbench.retrieval.query import FUZZY_MIN_FRAMES, smooth_segments  # noqa: E402
 
 TARGET_SPEEDUP = 100.0
 FIXED = {"walk": ("bandai_ds1/dataset-1_walk_normal_001", "legs", 3, 51),
          "punch": ("bandai_ds1/dataset-1_punch_normal_002", "arms", 40, 120)}
-
-
-def corpus_database(db_dir: str | None, tmp: Path) -> wb.MotionDatabase:
-    if db_dir:
-        return wb.open_database(db_dir)
-    root = tmp / "corpus_db"
-    report, seconds = common.timed(lambda: wb.build_database(common.mocap_root(), root, progress=False))
-    print(f"corpus database built in {seconds:.1f} s: {report.summary()}", file=sys.stderr)
-    return wb.open_database(root)
 
 
 def random_excerpts(db: wb.MotionDatabase, count: int, rng: np.random.Generator) -> dict[str, tuple]:
@@ -58,14 +47,7 @@ def random_excerpts(db: wb.MotionDatabase, count: int, rng: np.random.Generator)
     while len(out) < count and tries < 20 * max(count, 1):     # loop over queries: a few
         tries += 1
         name = ("legs", "arms")[len(out) % 2]
-        fs = feature_set(name)
-        table = smooth_segments(db.segments(name), fs.features, fs.cardinalities, FUZZY_MIN_FRAMES)
-        per_clip = table.groupby("clip_id", sort=False).size()
-        n = int(rng.integers(3, 9))
-        clip = str(rng.choice(per_clip.index[per_clip.to_numpy() >= n]))
-        rows = table[table["clip_id"] == clip]
-        k = int(rng.integers(0, len(rows) - n + 1))
-        a, b = int(rows["start_frame_native"].iloc[k]), int(rows["end_frame_native"].iloc[k + n - 1])
+        clip, a, b = common.random_excerpt(db, name, rng)
         if len(db.search(db.query_from_clip(clip, name, a, b), exclude_clip=True)):
             out[f"random{len(out)}"] = (clip, name, a, b)
     return out
@@ -79,7 +61,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     with tempfile.TemporaryDirectory() as tmp:
-        db = corpus_database(args.db, Path(tmp))
+        db = common.corpus_database(args.db, Path(tmp))
         excerpts = {**FIXED, **random_excerpts(db, args.random, rng)}
         queries = {k: db.query_from_clip(clip, name, a, b) for k, (clip, name, a, b) in excerpts.items()}
         for key, (clip, name, a, b) in excerpts.items():   # warm: indexes, trajectories, hit mappers

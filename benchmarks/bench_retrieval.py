@@ -81,15 +81,6 @@ def back_to_back(calls) -> list[float]:
     return out
 
 
-def corpus_database(db_dir: str | None, tmp: Path) -> wb.MotionDatabase:
-    if db_dir:
-        return wb.open_database(db_dir)
-    root = tmp / "corpus_db"
-    report, seconds = common.timed(lambda: wb.build_database(common.mocap_root(), root, progress=False))
-    print(f"corpus database built in {seconds:.1f} s: {report.summary()}", file=sys.stderr)
-    return wb.open_database(root)
-
-
 def synthetic_database(db: wb.MotionDatabase, frames: int, seed: int) -> tuple[np.ndarray, pd.DataFrame]:
     """(canonical (N', R, 3) float32, clips table) of the corpus repeated with noise."""
     body = db.clips[db.clips["has_body"] & (db.clips["analysis_frames"] > 0)].reset_index(drop=True)
@@ -162,14 +153,7 @@ def dtw_comparison(db: wb.MotionDatabase, count: int, rng: np.random.Generator) 
     cases = []
     for i in range(count):                          # loop over queries: a few
         name = ("legs", "arms")[i % 2]
-        fs = feature_set(name)
-        table = smooth_segments(db.segments(name), fs.features, fs.cardinalities, FUZZY_MIN_FRAMES)
-        per_clip = table.groupby("clip_id", sort=False).size()
-        L = int(rng.integers(3, 9))
-        clip = str(rng.choice(per_clip.index[per_clip.to_numpy() >= L]))
-        rows = table[table["clip_id"] == clip]
-        k = int(rng.integers(0, len(rows) - L + 1))
-        start, end = int(rows["start_frame_native"].iloc[k]), int(rows["end_frame_native"].iloc[k + L - 1])
+        clip, start, end = common.random_excerpt(db, name, rng)
         cases.append((name, clip, start, end, db.query_from_clip(clip, name, start, end)))
     for name, clip, start, end, q in cases[:2]:     # build the fuzzy indexes and the trajectories once
         db.search(q)
@@ -233,7 +217,7 @@ def main(argv: list[str] | None = None) -> dict:
     rng = np.random.default_rng(args.seed)
 
     with tempfile.TemporaryDirectory() as tmp:
-        db = corpus_database(args.db, Path(tmp))
+        db = common.corpus_database(args.db, Path(tmp))
         canonical, clips = synthetic_database(db, args.frames, args.seed)
         n_frames = int(canonical.shape[0])
         print(f"synthetic database: {n_frames:,} analysis frames in {len(clips):,} clips "
