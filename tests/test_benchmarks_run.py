@@ -62,3 +62,10 @@ def test_bench_editor_browser_figures_run() -> None:
     assert figures["slider_moves"] == 3
     # every timed move was seen as a new render and changed the canvas pixels
     assert figures["slider_moves_without_redraw"] == 0 and figures["slider_moves_pixels_changed"] == 3
+
+
+def test_bench_scale_runs(tmp_path) -> None:
+    figures = run_benchmark("bench_scale.py", "--frames", "3000", "--queries", "5", "--tmp", str(tmp_path))
+    assert {"frames", "build_s_inprocess", "build_s_dask", "peak_rss_mb", "query_median_ms"} <= set(figures)
+    assert figures["frames"] >= 3000 and figures["same_database"] is True
+    assert list(tmp_path.iterdir()) == []          # the corpora and databases are removed

@@ -18,8 +18,10 @@ from .errors import FetchError
 def _cmd_build(args: argparse.Namespace) -> int:
     from .database.build import build_database
 
-    report = build_database(args.data, args.db, manifest=args.manifest, progress=not args.quiet)
-    print(f"built {report.summary()}")
+    report = build_database(args.data, args.db, manifest=args.manifest, progress=not args.quiet,
+                            scheduler=args.scheduler)
+    where = "" if report.scheduler == "in-process" else f" on {report.scheduler}"
+    print(f"built {report.summary()}, {report.partitions} partitions{where}")
     for s in report.skipped[:20]:
         print(f"  skipped {s['file']}: {s['reason']}")
     if len(report.skipped) > 20:
@@ -250,6 +252,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--report", metavar="FILE.json", help="also write the build report here")
     b.add_argument("--manifest", metavar="FILE", help="manifest (default: DATA/data_manifest.yaml or the project's)")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
+    b.add_argument("--scheduler", metavar="ADDRESS|local[:N]", default=None,
+                   help="run the build's partition tasks on Dask: a scheduler's address (tcp://HOST:8786; its "
+                        "workers must see --data and --db at the same paths) or local[:N] for a local cluster "
+                        "of N worker processes; default: in this process")
     b.set_defaults(func=_cmd_build)
 
     i = sub.add_parser("info", help="summary and class table beside the thesis's Table 2")

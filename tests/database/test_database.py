@@ -56,7 +56,7 @@ STANDING = {
 # The child build reads each new file 50 ms slower than it would: a build of the corpus is
 # fast enough that a signal sent after its first files could otherwise land after its last.
 CHILD_CLI = ("import signal, sys, time; signal.signal(signal.SIGINT, signal.default_int_handler); "
-             "import workbench.database.build as d; read = d._read_and_cache; "
+             "import workbench.database.files as d; read = d._read_and_cache; "
              "d._read_and_cache = lambda *a, **k: (time.sleep(0.05), read(*a, **k))[1]; "
              "from workbench.cli import main; sys.exit(main(sys.argv[1:]))")
 

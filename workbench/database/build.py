@@ -1,38 +1,42 @@
-"""Building a database generation from a folder of motion files (see :mod:`.store` for the layout)."""
+"""Building a database generation from a folder of motion files (see :mod:`.store` for the layout).
+
+A build scans the data folder, cuts its motion files into partitions (:mod:`.partition`),
+runs one task per partition -- in this process, or as Dask tasks (:mod:`.cluster`) -- and
+merges the partitions' pieces into a new generation, which it commits atomically. The
+generation is the same wherever the tasks ran.
+"""
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from ..core.body import body_map_for
-from ..errors import BuildError, DatabaseError, MissingPathError
-from .store import CACHE_FORMAT, CLIP_COLUMNS, DB_FORMAT, current_generation, read_cache_entry, write_cache_entry
-
 try:                         # POSIX; elsewhere concurrent builds are not detected
     import fcntl
 except ImportError:          # pragma: no cover
     fcntl = None  # type: ignore[assignment]  # checked before every use
 
-import numpy as np
 import pandas as pd
 
-from ..core.body import ANALYSIS_FPS, ROLES, body_problem, canonical_positions
-from ..durable import atomic_write_bytes, durable_replace, fsync_files, fsync_tree, sha256_file
-from ..errors import MotionFileError
-from ..io import load_motion
-from ..io.manifest import FileEntry, Manifest, SourceSpec, default_manifest_path, load_manifest
+from ..core.body import ANALYSIS_FPS, ROLES
+from ..durable import atomic_write_bytes, durable_replace, fsync_tree
+from ..errors import BuildError, DatabaseError, MissingPathError
+from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry
+from ..io.manifest import Manifest, default_manifest_path, load_manifest
+from .cluster import Scheduler, describe_scheduler, run_partitions
+from .files import CASE_FOLDED_LABELS, MOTION_SUFFIXES, clip_id_for, clip_labels, scan_motion_files
+from .partition import PARTITION_BYTES, PartitionContext, PartitionResult, merge_partitions, plan_partitions
+from .store import DB_FORMAT, current_generation
 
-MOTION_SUFFIXES = (".bvh", ".amc")
-
+__all__ = ["CASE_FOLDED_LABELS", "LOCK_FILE", "MOTION_SUFFIXES", "BuildReport", "build_database",
+           "clip_id_for", "clip_labels"]
 
 LOCK_FILE = ".build.lock"
 
@@ -47,7 +51,10 @@ class BuildReport:
     ``built``: clip ids read from their files now; ``reused``: clip ids taken from the cache
     (their bytes and recipe unchanged); ``skipped``: ``{"file": path, "reason": message}`` per
     motion file that could not be used; ``missing``: motion files the manifest lists but the
-    data folder lacks (a partial fetch is not an error, so they are not ``skipped``).
+    data folder lacks (a partial fetch is not an error, so they are not ``skipped``);
+    ``scheduler``: where the tasks ran (``in-process``, ``local:N`` or the scheduler's
+    address); ``partitions``: how many tasks; ``feature_caches``: the ``cache/features/``
+    folders the generation's partitions used (kept while the generation is).
     """
 
     built: list[str] = field(default_factory=list)
@@ -58,6 +65,9 @@ class BuildReport:
     generation: str = ""
     clips: int = 0
     analysis_frames: int = 0
+    scheduler: str = "in-process"
+    partitions: int = 0
+    feature_caches: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -69,28 +79,6 @@ class BuildReport:
                 f"{self.seconds:.1f} s")
 
 
-CASE_FOLDED_LABELS = ("action_class", "style", "side")
-"""Label columns of the clips table written in lower case. They are vocabularies a researcher
-filters on (``clips[clips["style"] == "sad"]``), and the sources spell the same word with and
-without a capital ("Sad" in CMU BFA, "sad" in Bandai; "Zombie"/"zombie", "Happy"/"happy", ...),
-so one spelling per word is the lower-case one (the one most labels already use). ``content``
-and ``subject`` are free-text descriptions with proper names ("CMU subject 07", "Heiansyodan
-karate kata") and are kept as the manifest gives them. The manifest itself keeps the labels
-exactly as the mirror's ``clips.csv`` has them (it records provenance)."""
-
-
-def clip_labels(labels: dict[str, str | None]) -> dict[str, str | None]:
-    """A manifest entry's labels as the clips table holds them (:data:`CASE_FOLDED_LABELS`
-    lower-cased, the rest unchanged; ``None`` stays ``None``)."""
-    return {k: v.lower() if k in CASE_FOLDED_LABELS and isinstance(v, str) else v
-            for k, v in labels.items()}
-
-
-def clip_id_for(rel_path: str) -> str:
-    """Stable clip id: the path inside the data folder without its extension."""
-    return str(Path(rel_path).with_suffix("")).replace(os.sep, "/")
-
-
 def _find_manifest(data_dir: Path, manifest: Manifest | str | PathLike[str] | None) -> Manifest:
     if isinstance(manifest, Manifest):
         return manifest
@@ -98,18 +86,6 @@ def _find_manifest(data_dir: Path, manifest: Manifest | str | PathLike[str] | No
         return load_manifest(manifest)
     beside = data_dir / "data_manifest.yaml"
     return load_manifest(beside if beside.exists() else default_manifest_path())
-
-
-def _scan(data_dir: Path) -> list[str]:
-    """Motion files under ``data_dir`` (posix paths relative to it, sorted); hidden folders
-    such as the fetch's ``.partial/`` staging area are not data."""
-    out = []
-    for p in data_dir.rglob("*"):
-        if p.suffix.lower() in MOTION_SUFFIXES and p.is_file():
-            rel = p.relative_to(data_dir)
-            if not any(part.startswith(".") for part in rel.parts):
-                out.append(rel.as_posix())
-    return sorted(out)
 
 
 def _new_generation_name(db_dir: Path) -> str:
@@ -159,6 +135,10 @@ def build_database(
     manifest: Manifest | str | PathLike[str] | None = None,
     progress: bool = True,
     analysis_fps: float = ANALYSIS_FPS,
+    *,
+    scheduler: Scheduler = None,
+    registry: FeatureRegistry = DEFAULT_REGISTRY,
+    partition_bytes: int = PARTITION_BYTES,
 ) -> BuildReport:
     """Build (or incrementally rebuild) the database of every motion file in ``data_dir``.
 
@@ -171,11 +151,22 @@ def build_database(
     builds. Files whose bytes and reading recipe are unchanged come from the cache without
     being parsed again.
 
+    Parameters
+    ----------
+    scheduler : where the partition tasks run: None (this process), ``"local"`` /
+        ``"local:N"`` (a local Dask cluster of N worker processes), a Dask scheduler's
+        address, or a ``distributed.Client`` (see :mod:`.cluster`). The generation is the
+        same in every case. Workers must see ``data_dir`` and ``db_dir`` at the same paths.
+    registry : the features and feature sets to store segments and indexes of (every
+        registered set); sent to the workers with the features' functions.
+    partition_bytes : bytes of motion files per task (:data:`.partition.PARTITION_BYTES`).
+
     Returns the :class:`BuildReport` (also written as ``build_report.json`` in the generation).
 
     Raises:
         FileNotFoundError: ``data_dir`` does not exist or holds no ``.bvh``/``.amc`` file.
-        BuildError: no file could be read (the previous generation stays live).
+        BuildError: no file could be read, or the scheduler cannot be reached (the previous
+            generation stays live).
         DatabaseError: another build is writing ``db_dir``.
     """
     t0 = time.perf_counter()
@@ -183,98 +174,70 @@ def build_database(
     if not data_dir.is_dir():
         raise MissingPathError(f"data folder {data_dir} does not exist (run `workbench data fetch` first)")
     man = _find_manifest(data_dir, manifest)
-    present = _scan(data_dir)
+    present = scan_motion_files(data_dir)
     if not present:
         raise MissingPathError(f"data folder {data_dir} holds no motion files (.bvh, .amc)")
     db_dir.mkdir(parents=True, exist_ok=True)
     with _build_lock(db_dir):
         _remove_temporaries(db_dir)
-        report = BuildReport()
+        report = BuildReport(scheduler=describe_scheduler(scheduler))
         report.missing = sorted({e.path for e in man.motion_files()} - set(present))
-        clips, canonical = _read_all(data_dir, present, man, db_dir / "cache", analysis_fps,
-                                     report, progress)
-        if clips.empty:
-            first = report.skipped[0]
-            raise BuildError(f"none of the {len(present)} motion files in {data_dir} could be read "
-                             f"(first: {first['reason']})", report)
-        report.clips = len(clips)
-        report.analysis_frames = int(canonical.shape[0])
         previous = current_generation(db_dir)
         report.generation = _new_generation_name(db_dir)
-        _commit_generation(db_dir, report, clips, canonical, analysis_fps, man, data_dir, t0)
+        tmp = db_dir / f".{report.generation}.tmp{os.getpid()}"
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        tmp.mkdir(parents=True)
+        try:
+            specs = plan_partitions(data_dir, present, partition_bytes)
+            report.partitions = len(specs)
+            context = PartitionContext(
+                data_dir=str(data_dir.resolve()), cache_dir=str((db_dir / "cache").resolve()),
+                parts_dir=str((tmp / "parts").resolve()), manifest=man, analysis_fps=float(analysis_fps),
+                registry=None if registry is DEFAULT_REGISTRY else registry)
+            results = _run(specs, context, scheduler, progress, len(present))
+            for r in results:
+                report.built += r.built
+                report.reused += r.reused
+                report.skipped += r.skipped
+                if r.feature_cache:
+                    report.feature_caches.append(r.feature_cache)
+            if not any(r.part_dir for r in results):
+                first = report.skipped[0]
+                raise BuildError(f"none of the {len(present)} motion files in {data_dir} could be read "
+                                 f"(first: {first['reason']})", report)
+            clips, report.analysis_frames = merge_partitions(tmp, results)
+            report.clips = len(clips)
+            _commit_generation(db_dir, tmp, report, analysis_fps, man, data_dir, t0)
+        finally:
+            if tmp.exists():
+                shutil.rmtree(tmp, ignore_errors=True)
         _prune(db_dir, keep=[g for g in (report.generation, previous) if g])
     return report
 
 
-def _read_all(data_dir: Path, present: list[str], man: Manifest, cache_dir: Path,
-              analysis_fps: float, report: BuildReport, progress: bool) -> tuple[pd.DataFrame, np.ndarray]:
-    """Clips table and concatenated canonical positions of every readable file; fills
-    ``report.built/reused/skipped``."""
-    cache_dir.mkdir(parents=True, exist_ok=True)
-    rows: list[dict[str, Any]] = []
-    canonicals: list[np.ndarray] = []
-    written: list[Path] = []
-    iterator: Iterable[str] = present
-    if progress:
-        from tqdm.auto import tqdm
+def _run(specs: list, context: PartitionContext, scheduler: Scheduler, progress: bool,
+         n_files: int) -> list[PartitionResult]:
+    """The partitions' results, with a progress bar over files when ``progress``."""
+    if not progress:
+        return run_partitions(specs, context, scheduler)
+    from tqdm.auto import tqdm
 
-        iterator = tqdm(present, desc="build", unit="file", disable=None)  # quiet when not a terminal
-    for rel in iterator:
-        try:
-            row, canon, was_cached = _build_one(data_dir, rel, man, cache_dir, analysis_fps)
-        except (MotionFileError, ValueError, KeyError, OSError) as exc:
-            reason = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-            report.skipped.append({"file": rel, "reason": str(reason)})
-            continue
-        except Exception as exc:  # one bad file never aborts a build
-            report.skipped.append({"file": rel, "reason": f"internal error {type(exc).__name__}: {exc}"})
-            continue
-        (report.reused if was_cached else report.built).append(row["clip_id"])
-        if not was_cached:
-            written.append(cache_dir / f"{row['cache_key']}.npz")
-        rows.append(row)
-        if canon is not None:
-            canonicals.append(canon)
-    fsync_files(written)   # once, before any generation can refer to them
-
-    clips = pd.DataFrame(rows, columns=CLIP_COLUMNS + ["sha256", "cache_key", "analysis_frames", "has_body"])
-    clips = clips.astype({"fps": "float64", "frames": "int64", "duration_s": "float64", "joints": "int64",
-                          "analysis_frames": "int64", "has_body": "bool"})
-    starts = np.concatenate([[0], np.cumsum(clips["analysis_frames"].to_numpy())]).astype(np.int64)
-    clips["analysis_start"] = starts[:-1]
-    if canonicals:
-        canonical = np.concatenate(canonicals, axis=0, dtype=np.float32)
-    else:
-        canonical = np.empty((0, len(ROLES), 3), dtype=np.float32)
-    return clips, canonical
+    with tqdm(total=n_files, desc="build", unit="file", disable=None) as bar:  # quiet when not a terminal
+        return run_partitions(specs, context, scheduler, on_done=lambda r: bar.update(len(r.spec.files)))
 
 
-def _commit_generation(db_dir: Path, report: BuildReport, clips: pd.DataFrame, canonical: np.ndarray,
-                       analysis_fps: float, man: Manifest, data_dir: Path, t0: float) -> None:
-    """Write the generation under a temporary name, fsync it, rename it, point CURRENT at it."""
-    gen = report.generation
-    tmp = db_dir / f".{gen}.tmp{os.getpid()}"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir(parents=True)
-    try:
-        clips.to_parquet(tmp / "clips.parquet", index=False)
-        np.save(tmp / "canonical.npy", canonical)
-        (tmp / "meta.json").write_text(json.dumps({
-            "format": DB_FORMAT, "analysis_fps": analysis_fps, "roles": list(ROLES),
-            "manifest": man.path, "data_dir": str(data_dir.resolve())}))
-        # segments and inverted lists per feature set, beside the clips table
-        from ..retrieval.tables import build_retrieval_tables
-
-        build_retrieval_tables(tmp, clips, canonical, analysis_fps)
-        report.seconds = round(time.perf_counter() - t0, 3)
-        (tmp / "build_report.json").write_text(json.dumps(report.to_json(), indent=1))
-        fsync_tree(tmp)
-        durable_replace(tmp, db_dir / gen)
-        atomic_write_bytes(db_dir / "CURRENT", gen.encode())
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+def _commit_generation(db_dir: Path, tmp: Path, report: BuildReport, analysis_fps: float, man: Manifest,
+                       data_dir: Path, t0: float) -> None:
+    """Finish the generation written in ``tmp``, fsync it, rename it, point CURRENT at it."""
+    (tmp / "meta.json").write_text(json.dumps({
+        "format": DB_FORMAT, "analysis_fps": analysis_fps, "roles": list(ROLES),
+        "manifest": man.path, "data_dir": str(data_dir.resolve())}))
+    report.seconds = round(time.perf_counter() - t0, 3)
+    (tmp / "build_report.json").write_text(json.dumps(report.to_json(), indent=1))
+    fsync_tree(tmp)
+    durable_replace(tmp, db_dir / report.generation)
+    atomic_write_bytes(db_dir / "CURRENT", report.generation.encode())
 
 
 def _cache_keys_of(gen_dir: Path) -> set[str] | None:
@@ -287,119 +250,36 @@ def _cache_keys_of(gen_dir: Path) -> set[str] | None:
     return set(clips[column])
 
 
+def _feature_caches_of(gen_dir: Path) -> set[str]:
+    """``cache/features/`` folders a generation's partitions used (none for a generation
+    built before partitions, whose per-feature files no build reads any more)."""
+    try:
+        return set(json.loads((gen_dir / "build_report.json").read_text()).get("feature_caches", []))
+    except (OSError, ValueError):
+        return set()
+
+
 def _prune(db_dir: Path, keep: list[str]) -> None:
-    """Remove generations not in ``keep`` and cache entries no kept generation uses."""
+    """Remove generations not in ``keep``, and cache entries and feature-cache folders no
+    kept generation uses."""
     for p in db_dir.glob("gen-*"):
         if p.name not in keep and p.is_dir():
             shutil.rmtree(p, ignore_errors=True)
     used: set[str] = set()
+    features: set[str] = set()
     for name in keep:
         keys = _cache_keys_of(db_dir / name)
         if keys is None:          # cannot tell what an older generation needs: keep everything
             return
         used |= keys
+        features |= _feature_caches_of(db_dir / name)
     for p in (db_dir / "cache").glob("*.npz"):
         if p.stem not in used:
             p.unlink(missing_ok=True)
-
-
-def _recipe(data_dir: Path, rel: str, entry: FileEntry | None, man: Manifest,
-            spec: SourceSpec | None, analysis_fps: float) -> tuple[dict[str, Any], Path | None]:
-    """Everything besides the file's bytes that its cache entry depends on, and the ASF
-    skeleton of an AMC file. Raises MotionFileError for a missing or changed skeleton."""
-    path = data_dir / rel
-    asf: Path | None = None
-    asf_sha = None
-    if path.suffix.lower() == ".amc":
-        if entry is not None and entry.asf:
-            asf = data_dir / entry.asf
-            if not asf.is_file():
-                raise MotionFileError(
-                    rel, None, f"its skeleton {entry.asf} (from the manifest) is not in the data folder"
-                )
-        else:
-            from ..io.asfamc import asf_for_amc
-
-            asf = asf_for_amc(path)
-        asf_sha = sha256_file(asf)
-        asf_rel = asf.relative_to(data_dir).as_posix() if asf.is_relative_to(data_dir) else str(asf)
-        try:
-            asf_entry = man.entry(asf_rel)
-        except KeyError:
-            asf_entry = None
-        if asf_entry is not None and asf_entry.sha256 != asf_sha:
-            raise MotionFileError(rel, None, f"its skeleton {asf_rel} has sha256 {asf_sha[:12]}..., "
-                                             f"which differs from the manifest's {asf_entry.sha256[:12]}...")
-    fps = man.fps_for(entry) if entry is not None else (spec.fps_override if spec is not None else None)
-    body = None
-    if spec is not None:
-        unit = man.unit_for(entry) if entry is not None else spec.unit
-        body = {"roles": dict(spec.roles), "up": spec.up_axis, "unit": unit}
-    recipe = {"cache_format": CACHE_FORMAT, "fps": fps, "asf_sha256": asf_sha, "body": body,
-              "analysis_fps": analysis_fps}
-    return recipe, asf
-
-
-def _build_one(data_dir: Path, rel: str, man: Manifest, cache_dir: Path,
-               analysis_fps: float) -> tuple[dict[str, Any], np.ndarray | None, bool]:
-    """One clips-table row for ``rel``, its canonical positions (None without a body map)
-    and whether it came from the cache."""
-    path = data_dir / rel
-    sha = sha256_file(path)
-    try:
-        entry: FileEntry | None = man.entry(rel)
-    except KeyError:
-        entry = None
-    if entry is not None and entry.sha256 != sha:
-        raise MotionFileError(rel, None, f"sha256 {sha[:12]}... differs from the manifest's "
-                                         f"{entry.sha256[:12]}... (file changed or corrupt)")
-    source = entry.source if entry is not None else rel.split("/", 1)[0]
-    spec = man.sources.get(source)
-    recipe, asf = _recipe(data_dir, rel, entry, man, spec, analysis_fps)
-    digest = hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest()[:16]
-    cache_key = f"{sha}-{digest}"
-    cache_path = cache_dir / f"{cache_key}.npz"
-    cached = read_cache_entry(cache_path) if cache_path.exists() else None
-    was_cached = cached is not None
-    meta, canonical = cached if cached is not None else _read_and_cache(path, rel, recipe, asf, spec, sha, cache_path)
-    labels = clip_labels(entry.labels) if entry is not None else {}
-    row = {
-        "clip_id": clip_id_for(rel),
-        "source": source,
-        "path": rel,
-        "action_class": labels.get("action_class"),
-        "content": labels.get("content"),
-        "style": labels.get("style"),
-        "side": labels.get("side"),
-        "subject": labels.get("subject"),
-        "fps": meta["fps"],
-        "frames": meta["frames"],
-        "duration_s": meta["frames"] / meta["fps"],
-        "joints": meta["joints"],
-        "skeleton": spec.skeleton if spec is not None else None,
-        "licence": entry.licence if entry is not None else (spec.licence if spec is not None else None),
-        "sha256": sha,
-        "cache_key": cache_key,
-        "analysis_frames": meta["analysis_frames"],
-        "has_body": meta["analysis_frames"] > 0,
-    }
-    return row, canonical, was_cached
-
-
-def _read_and_cache(path: Path, rel: str, recipe: dict[str, Any], asf: Path | None,
-                    spec: SourceSpec | None, sha: str, cache_path: Path) -> tuple[dict, np.ndarray | None]:
-    """Parse the file, compute its canonical positions, write the cache entry (not yet
-    fsynced); (meta, canonical)."""
-    motion = load_motion(path, fps=recipe["fps"], asf=asf)
-    canonical = None
-    if spec is not None:
-        body = recipe["body"]
-        canonical = canonical_positions(motion, body_map_for(spec, body["unit"]), fps=recipe["analysis_fps"])
-        problem = body_problem(canonical)
-        if problem is not None:
-            raise MotionFileError(rel, None, f"cannot compute features: {problem}")
-    meta = {"cache_format": CACHE_FORMAT, "path": rel, "sha256": sha, "fps": motion.fps,
-            "frames": motion.n_frames, "joints": motion.n_joints, "analysis_fps": recipe["analysis_fps"],
-            "analysis_frames": 0 if canonical is None else int(canonical.shape[0])}
-    write_cache_entry(cache_path, motion, canonical, meta)
-    return meta, canonical
+    for p in (db_dir / "cache" / "features").glob("*"):
+        if p.name in features:
+            continue
+        if p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+        elif p.suffix == ".npz":        # a per-feature file of the layout before partitions
+            p.unlink(missing_ok=True)

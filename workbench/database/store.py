@@ -12,6 +12,9 @@ Layout of a database folder::
                              rate, cache format), so a manifest change re-reads exactly the
                              files it affects. Shared by generations: a rebuild re-reads
                              only files whose bytes (or recipe) changed.
+    cache/features/<digest>/ one per build partition: its per-frame feature columns
+                             (:mod:`workbench.retrieval.tables`); ``digest`` names the
+                             partition and its files' cache keys (:mod:`.partition`)
     gen-000007/              one complete, immutable generation
         clips.parquet        the clips table
         canonical.npy        float32 (N, len(ROLES), 3): every clip's canonical positions,
@@ -19,6 +22,9 @@ Layout of a database folder::
         segments/<set>.parquet, index/<set>.npz   retrieval tables per feature set
         build_report.json
 
+A build runs one task per partition of the files (in-process or on Dask, :mod:`.partition`,
+:mod:`.cluster`); the tasks write their pieces into ``parts/`` of the generation being
+built, and the build merges them into the tables above and removes ``parts/``.
 A build writes a new generation under a temporary name, fsyncs it, renames it, and only then
 points ``CURRENT`` at it (write + fsync + ``os.replace``). A crash, SIGKILL or Ctrl-C at any
 moment therefore leaves the previous generation live and intact; the next build removes the

@@ -289,6 +289,46 @@ class InvertedIndex:
         return cls.from_arrays(codes, clip_index, seg["seg_no"].to_numpy(), ids, card,
                                feature_set=feature_set or "", feature_names=names)
 
+    @classmethod
+    def concatenate(cls, pieces: Sequence[InvertedIndex], clip_ids: Sequence[str] | None = None) -> InvertedIndex:
+        """One index over the clips of several indexes of one feature set (a build's partitions).
+
+        Parameters
+        ----------
+        pieces : indexes of the same feature set (names, cardinalities), over disjoint clips.
+        clip_ids : clip order of the result, a permutation of every piece's clips; default:
+            the pieces' clips in the pieces' order.
+
+        Returns
+        -------
+        The index :meth:`from_arrays` would build from all the pieces' segments: a clip keeps
+        its segments and their codes; global positions follow ``clip_ids``; each inverted
+        list is the union of the pieces' lists for its code, ascending.
+        """
+        if not pieces:
+            raise TableError("concatenate: no indexes given")
+        first = pieces[0]
+        for k, piece in enumerate(pieces[1:], start=1):
+            if (piece.feature_set, piece.feature_names) != (first.feature_set, first.feature_names) or \
+                    not np.array_equal(piece.cardinalities, first.cardinalities):
+                raise TableError(f"concatenate: index {k} is of feature set {piece.feature_set!r} "
+                                 f"{list(piece.feature_names)}, index 0 of {first.feature_set!r} "
+                                 f"{list(first.feature_names)}")
+        ids = np.concatenate([p.clip_ids for p in pieces]).astype(str)
+        seg_clip = np.concatenate([p.seg_clip + base for p, base in
+                                   zip(pieces, np.cumsum([0] + [p.clip_ids.size for p in pieces[:-1]]))])
+        seg_no = np.concatenate([p.seg_no for p in pieces]).astype(np.int64)
+        seg_code = np.concatenate([p.seg_code for p in pieces])
+        if clip_ids is not None:
+            order = [str(c) for c in clip_ids]
+            target = pd.Index(order)
+            if len(order) != ids.size or not target.is_unique or target.get_indexer(pd.Index(ids)).min(initial=0) < 0:
+                raise TableError(f"concatenate: clip_ids must order exactly the pieces' {ids.size} distinct clips")
+            seg_clip = target.get_indexer(pd.Index(ids))[seg_clip]
+            ids = np.asarray(order, dtype=str)
+        return cls.from_arrays(seg_code, seg_clip, seg_no, ids.tolist(), first.cardinalities,
+                               feature_set=first.feature_set, feature_names=first.feature_names)
+
     # ---- persistence ----------------------------------------------------------------
 
     def save(self, path: str | os.PathLike) -> Path:

@@ -20,7 +20,10 @@ How the work is shared:
   features keep them per clip, so the values equal a clip-by-clip evaluation bit for bit.
 * Every set is then a column subset of that matrix, segmented for all clips in one
   vectorised pass (:func:`workbench.segments.segments_from_clips`).
-* Per-frame feature columns are cached in ``<db>/cache/features/<feature>-<digest>.npz``.
+* Per-frame feature columns are cached in ``<cache_dir>/<feature>-<digest>.npz`` (a
+  database build gives each of its partitions its own ``<db>/cache/features/<partition>/``,
+  see :mod:`workbench.database.partition`; the partitions' tables are then merged by
+  :func:`merge_retrieval_tables`).
   A column is keyed by the feature's definition digest (name, values, joints, the code of
   its function and of the feature package, see :func:`feature_digest`) and, per clip, by a
   digest of the clip's canonical positions and the analysis rate (which implies the file's
@@ -378,5 +381,87 @@ def build_retrieval_tables(
         "seconds_features": round(t_feat - t0, 4),
         "seconds_total": round(time.perf_counter() - t0, 4),
     }
+    (gen / "retrieval.json").write_text(json.dumps(report, indent=1))
+    return report
+
+
+def merge_retrieval_tables(
+    gen_dir: str | os.PathLike[str],
+    part_dirs: Sequence[str | os.PathLike[str]],
+    clip_ids: Sequence[str],
+) -> dict[str, Any]:
+    """Merge the retrieval tables of a build's partitions into one generation.
+
+    Parameters
+    ----------
+    gen_dir : the generation folder being built.
+    part_dirs : folders each written by :func:`build_retrieval_tables` over one partition of
+        the clips, in clips-table order (same feature sets, same definitions).
+    clip_ids : the generation's clips table ``clip_id`` column (every partition's clips, in order).
+
+    Writes ``segments/<set>.parquet`` (the partitions' tables one after another, one parquet
+    row group each, so only one partition's segments are in memory at a time),
+    ``index/<set>.npz`` (:meth:`~workbench.retrieval.index.InvertedIndex.concatenate`, clips
+    in sorted clip-id order as :func:`index_for_set` lays them out) and ``retrieval.json``
+    (the partitions' counts summed, plus ``partitions``). The result equals
+    :func:`build_retrieval_tables` over all clips at once.
+
+    Raises
+    ------
+    FeatureError
+        Two partitions were built with different feature-set definitions (digests), e.g. by
+        workers running different versions of a feature.
+    """
+    import pyarrow.parquet as pq
+
+    gen = Path(gen_dir)
+    parts = [Path(p) for p in part_dirs]
+    reports = [json.loads((p / "retrieval.json").read_text()) for p in parts]
+    if not reports:
+        raise FeatureError(f"{gen}: no partition to merge")
+    sets = reports[0]["sets"]
+    for p, rep in zip(parts[1:], reports[1:]):
+        theirs = {k: v["digest"] for k, v in rep["sets"].items()}
+        ours = {k: v["digest"] for k, v in sets.items()}
+        if theirs != ours:
+            raise FeatureError(f"{p}: built with feature sets {theirs}, {parts[0]} with {ours} "
+                               f"(workers with different feature definitions?)")
+    (gen / "segments").mkdir(parents=True, exist_ok=True)
+    (gen / "index").mkdir(parents=True, exist_ok=True)
+    ordered_ids = sorted(str(c) for c in clip_ids)
+    merged_sets: dict[str, Any] = {}
+    for name, info in sets.items():   # loop over feature sets: a handful
+        path = gen / "segments" / f"{name}.parquet"
+        with atomic_open(path, durable=False) as f:
+            writer = None
+            empty = None
+            for p in parts:            # loop over partitions, one in memory at a time
+                table = pq.read_table(p / "segments" / f"{name}.parquet")
+                if table.num_rows == 0:        # no segments (no clip with a body): no row group
+                    empty = table if empty is None else empty
+                    continue
+                if writer is None:
+                    writer = pq.ParquetWriter(f, table.schema)
+                elif table.schema != writer.schema:   # e.g. pandas metadata of another partition
+                    table = table.cast(writer.schema)
+                writer.write_table(table)
+            if writer is None:
+                assert empty is not None
+                writer = pq.ParquetWriter(f, empty.schema)
+                writer.write_table(empty)
+            writer.close()
+        pieces = [InvertedIndex.load(p / "index" / f"{name}.npz") for p in parts]
+        InvertedIndex.concatenate(pieces, clip_ids=ordered_ids).save(gen / "index" / f"{name}.npz")
+        merged_sets[name] = dict(info, segments=int(sum(rep["sets"][name]["segments"] for rep in reports)))
+    report = {
+        "format": RETRIEVAL_FORMAT,
+        "analysis_fps": reports[0]["analysis_fps"],
+        "sets": merged_sets,
+        "partitions": len(parts),
+    }
+    for key in ("frames", "feature_columns_computed", "feature_columns_reused"):
+        report[key] = int(sum(rep[key] for rep in reports))
+    for key in ("seconds_features", "seconds_total"):
+        report[key] = round(float(sum(rep[key] for rep in reports)), 4)
     (gen / "retrieval.json").write_text(json.dumps(report, indent=1))
     return report
