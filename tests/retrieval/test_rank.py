@@ -12,16 +12,19 @@ from workbench.core.body import ROLE_INDEX
 from workbench.core.geometry import femur_length
 from workbench.errors import QueryError
 from workbench.features.synthetic import synthetic_walk
-from workbench.retrieval.dtw import facing_trajectory
-from workbench.retrieval.hits import first_per_clip, merge_groups, overlap_groups
+from workbench.retrieval.dtw import dtw_recursion, facing_trajectory
+from workbench.retrieval.hits import first_per_clip, merge_groups, order_by_score, overlap_groups
 from workbench.retrieval.query import query_from_motion, query_from_sets
 from workbench.retrieval.rank import (
     DEFAULT_STEP,
     body_trajectory,
     dtw_scores,
     hit_windows,
+    row_windows,
     stacked_body_trajectories,
+    stepped_rows,
     window_groups,
+    window_scores,
 )
 
 
@@ -302,3 +305,97 @@ def test_a_clip_without_body_size_scores_inf_and_leaves_the_others_alone() -> No
     in_clip0 = np.array([h[0] == 0 for h in hits])
     assert np.all(bad[in_clip0] == np.inf)
     np.testing.assert_array_equal(bad[~in_clip0], good[~in_clip0])
+
+
+# ----------------------------------------------------------------------------------------
+# the fast paths: the stepped table, the recursion without start tracking, table order
+# ----------------------------------------------------------------------------------------
+def test_stepped_rows_lay_out_each_phase_in_consecutive_rows() -> None:
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(11, 4)).astype(np.float32)
+    norms = rng.random(11).astype(np.float32)
+    for step in (1, 3, 4):
+        table = stepped_rows(x, norms, step)
+        assert table.rows.shape == (12, 5) and table.step == step
+        assert table.rows[0, :4].tolist() == [0.0] * 4 and table.rows[0, 4] == np.inf
+        for r in range(11):                              # row r of x sits at phase_start[r % step] + r // step
+            k = table.phase_start[r % step] + r // step
+            assert table.rows[k, :4].tolist() == x[r].tolist() and table.rows[k, 4] == norms[r]
+
+
+@pytest.mark.parametrize("seed", range(10))
+@pytest.mark.parametrize("step", [1, 2, 3, 4])
+def test_window_scores_on_the_stepped_table_equal_the_oracle(seed: int, step: int, monkeypatch) -> None:
+    """The database's path (windows as rows, the stepped table) against the brute-force
+    oracle, in one pass and cut into chunks; and bit for bit dtw_scores' path, also with a
+    clip of NaN rows among the others."""
+    import workbench.retrieval.rank as rank
+
+    query, clips, hits = _random_case(seed)
+    hits = hits + [(0, 0, 1), (2, 1, 3)]
+    stacked = np.concatenate(clips)
+    starts = np.cumsum([0] + [len(c) for c in clips])[:-1]
+    first = starts[[h[0] for h in hits]]
+    n = np.array([len(clips[h[0]]) for h in hits])
+    start, end = np.array([h[1] for h in hits]), np.array([h[2] for h in hits])
+    r0, r1 = row_windows(first + start, first + end, first, first + n - 1, 0.5)
+    origin = stacked.mean(axis=0)
+    spoilt = stacked.copy()
+    spoilt[starts[1]:starts[2]] = np.nan                 # clip 1: no body size
+    for x in (stacked, spoilt):
+        centred = x - origin
+        norms = np.einsum("ij,ij->i", centred, centred)
+        table = stepped_rows(centred, norms, step)
+        got = window_scores(query, centred, first, r0, r1, step=step, origin=origin, squared_norms=norms,
+                            table=table)
+        plain = dtw_scores(query, centred, first, n, start, end, step=step, origin=origin, squared_norms=norms)
+        np.testing.assert_array_equal(got, plain)        # the same operations on the same values
+    centred = stacked - origin
+    norms = np.einsum("ij,ij->i", centred, centred)
+    table = stepped_rows(centred, norms, step)
+    got = window_scores(query, centred, first, r0, r1, step=step, origin=origin, squared_norms=norms, table=table)
+    expected = rank_scores(query.astype(np.float64).tolist(), [c.astype(np.float64).tolist() for c in clips], hits,
+                           0.5, step)
+    np.testing.assert_allclose(got, expected, rtol=2e-5, atol=2e-6)
+    monkeypatch.setattr(rank, "_MAX_CELLS", 1)           # one stretch per chunk
+    chunked = window_scores(query, centred, first, r0, r1, step=step, origin=origin, squared_norms=norms, table=table)
+    np.testing.assert_allclose(chunked, got, rtol=1e-6)
+    with pytest.raises(QueryError, match="table for step"):
+        window_scores(query, centred, first, r0, r1, step=step + 1, origin=origin, squared_norms=norms, table=table)
+
+
+def test_row_windows_are_hit_windows_shifted() -> None:
+    rng = np.random.default_rng(4)
+    n = rng.integers(1, 60, 50)
+    s = rng.integers(0, n)
+    e = np.minimum(s + rng.integers(0, 20, 50), n - 1)
+    for margin in (0.0, 0.5, 1.3):
+        w0, w1 = hit_windows(s, e, n, margin)
+        r0, r1 = row_windows(s + 100, e + 100, 100, n + 99, margin)
+        assert (r0 - 100).tolist() == w0.tolist() and (r1 - 100).tolist() == w1.tolist()
+    with pytest.raises(QueryError, match="margin"):
+        row_windows(s, e, 0, n - 1, np.nan)
+
+
+@pytest.mark.parametrize("m, width", [(2, 3), (5, 40), (9, 301)])
+def test_recursion_without_start_tracking_is_the_tracked_one(m: int, width: int) -> None:
+    """The ranking's recursion (no start tracking) gives the baseline's costs bit for bit."""
+    rng = np.random.default_rng(m)
+    local = rng.random((m, width)).astype(np.float32)
+    local[:, [0, 1, width // 2, width // 2 + 1]] = np.inf           # padding before two stretches
+    plain, none = dtw_recursion(local, track_start=False)
+    tracked, _ = dtw_recursion(local, track_start=True)
+    assert none is None
+    np.testing.assert_array_equal(plain, tracked)
+
+
+def test_order_by_score_in_table_order_is_the_lexsort() -> None:
+    rng = np.random.default_rng(5)
+    clip_rank = np.sort(rng.integers(0, 6, 80))
+    start = rng.integers(0, 30, 80)
+    table = np.lexsort((start, clip_rank))
+    clip_rank, start = clip_rank[table], start[table]
+    score = rng.choice([0.5, 1.0, 2.0, np.inf, np.nan], 80)         # many ties
+    expected = np.lexsort((start, clip_rank, np.where(np.isnan(score), np.inf, score)))
+    assert order_by_score(score, clip_rank, start).tolist() == expected.tolist()
+    assert order_by_score(score, clip_rank, start, in_table_order=True).tolist() == expected.tolist()

@@ -46,10 +46,13 @@ from ..retrieval.rank import (
     DEFAULT_MARGIN,
     DEFAULT_STEP,
     RANK_TRAJECTORY_DEFINITION,
+    SteppedRows,
     body_trajectory,
     check_rank,
-    dtw_scores,
+    row_windows,
     stacked_body_trajectories,
+    stepped_rows,
+    window_scores,
 )
 from ..retrieval.tables import ClipFeatures, clips_with_body, compute_clip_features, index_for_set, segments_for_set
 
@@ -244,13 +247,35 @@ def _dtw_scores_of_rows(db: MotionDatabase, query: RetrievalQuery, fs: FeatureSe
                         rows: HitRows, margin: float, step: int) -> np.ndarray:
     """(H,) ranking score of each hit of ``rows`` (:func:`workbench.retrieval.rank.dtw_scores`)."""
     q = query_rank_trajectory(query, fs.joints)
-    if mapper.start_analysis is None or mapper.end_analysis is None or mapper.clip_first_row is None \
-            or mapper.clip_analysis_frames is None:
+    at = mapper.analysis_rows()
+    if at is None:
         raise QueryError("rank: this database's tables lack analysis frames (analysis_start, analysis_frames)")
+    seg_first, seg_last, clip_first, clip_last = at
     traj, origin, norms = rank_trajectories(db, fs.joints)
-    return dtw_scores(q, traj, mapper.clip_first_row[rows.clip], mapper.clip_analysis_frames[rows.clip],
-                      mapper.start_analysis[rows.first], mapper.end_analysis[rows.last], margin=margin, step=step,
-                      origin=origin, squared_norms=norms)
+    # the hits' windows as rows of the stacked trajectories (as dtw_scores cuts them from
+    # the hits' analysis frames; positions from the index need no checks)
+    lo = clip_first[rows.first]
+    r0, r1 = row_windows(seg_first[rows.first], seg_last[rows.last], lo, clip_last[rows.first], margin)
+    step = _step(step)
+    return window_scores(q, traj, lo, r0, r1, step=step, origin=origin, squared_norms=norms,
+                         table=rank_table(db, fs.joints, step))
+
+
+def rank_table(db: MotionDatabase, joints: Sequence[str], step: int) -> SteppedRows:
+    """:func:`workbench.retrieval.rank.stepped_rows` of :func:`rank_trajectories` for one
+    temporal step, cached on ``db`` under the roles, the trajectory definition and the step."""
+    key = ("rank_table", tuple(joints), RANK_TRAJECTORY_DEFINITION, int(step))
+    if key not in db.tables:
+        traj, _, norms = rank_trajectories(db, joints)
+        db.tables[key] = stepped_rows(traj, norms, step)
+    return db.tables[key]
+
+
+def _step(step: int) -> int:
+    """``step`` as an int, QueryError unless a whole number >= 1 (as :func:`dtw_scores`)."""
+    if int(step) != step or step < 1:
+        raise QueryError(f"step={step}: must be a whole number >= 1")
+    return int(step)
 
 
 def search_database(
@@ -361,7 +386,7 @@ def search_database(
     if rank == "dtw":
         assert isinstance(query, RetrievalQuery)                    # checked above
         score = _dtw_scores_of_rows(db, query, fs, mapper, rows, rank_margin, rank_step)
-        order = order_by_score(score, mapper.clip_rank[rows.clip], rows.start_frame)
+        order = order_by_score(score, mapper.clip_rank[rows.clip], rows.start_frame, in_table_order=True)
         rows, score = rows.take(order), score[order]
     if one_per_clip:
         keep = first_per_clip(rows.clip)

@@ -85,13 +85,16 @@ def local_costs(query: np.ndarray, frames: np.ndarray, dtype: type = np.float64,
         out = (q * -2.0) @ x.T                                  # (m, n): -2 q.x
         out += x2[None, :]
         out += q2[:, None]
+        # against a row of zeros, not the scalar 0: numpy's float32 maximum with a scalar
+        # operand is ~5x slower (measured: 70 vs 14 us on 13 x 4600)
+        np.maximum(out, np.zeros(out.shape[1], dtype=out.dtype), out=out)
     else:
         gram = q @ x.T                                          # (m, n)
         gram *= 2.0
         out = q2[:, None] + x2[None, :]
         out -= gram                                             # |q|^2 + |x|^2 - 2 q.x
         del gram
-    np.maximum(out, 0.0, out=out)
+        np.maximum(out, 0.0, out=out)
     return np.sqrt(out, out=out)
 
 
@@ -114,11 +117,15 @@ def dtw_recursion(local: np.ndarray, track_start: bool = True) -> tuple[np.ndarr
         None without ``track_start``.
     """
     m, width = local.shape
+    if not track_start and m > 1 and width > 2:
+        return _recursion_rows(local), None
     dtype = local.dtype
     inner = slice(2, width)                                     # columns j >= 2
-    d_prev2 = np.full(width, np.inf, dtype=dtype)               # D[i-2]
+    d_prev2 = np.empty(width, dtype=dtype)                     # D[i-2]
+    d_prev2.fill(np.inf)
     d_prev1 = local[0].copy()                                   # D[0]: open begin
-    d_new = np.full(width, np.inf, dtype=dtype)
+    d_new = np.empty(width, dtype=dtype)
+    d_new.fill(np.inf)
     skip_q = np.empty(width - 2, dtype=dtype)
     skip_x = np.empty(width - 2, dtype=dtype)
     best = np.empty(width - 2, dtype=dtype)
@@ -143,6 +150,36 @@ def dtw_recursion(local: np.ndarray, track_start: bool = True) -> tuple[np.ndarr
         np.add(local[i, 2:], best, out=d_new[inner])
         d_prev2, d_prev1, d_new = d_prev1, d_new, d_prev2
     return d_prev1, (s_prev1 if track_start else None)
+
+
+def _recursion_rows(local: np.ndarray) -> np.ndarray:
+    """:func:`dtw_recursion` without start tracking: the same additions and minima in the
+    same order (so the same costs, bit for bit), on views made once. For few, wide rows (the
+    ranking's: ~10 query frames by a few hundred to a few thousand columns) a row's cost is
+    mostly numpy's per-call overhead, and making a slice costs a fifth of a call.
+    local : (m >= 2, width >= 3)."""
+    m, width = local.shape
+    dtype = local.dtype
+    buffers = (np.empty(width, dtype=dtype), local[0].copy(), np.empty(width, dtype=dtype))   # D[i-2], D[i-1], D[i]
+    buffers[0].fill(np.inf)
+    buffers[2].fill(np.inf)
+    mid = [b[1:-1] for b in buffers]
+    left = [b[:-2] for b in buffers]
+    right = [b[2:] for b in buffers]
+    local_right = list(local[:, 2:])
+    local_mid = list(local[:, 1:-1])
+    skip_q = np.empty(width - 2, dtype=dtype)
+    skip_x = np.empty(width - 2, dtype=dtype)
+    best = np.empty(width - 2, dtype=dtype)
+    p2, p1, new = 0, 1, 2
+    for i in range(1, m):                    # loop over query frames; vector ops over the database
+        np.add(mid[p2], local_right[i - 1], out=skip_q)         # from (i-2, j-1) via (i-1, j)
+        np.add(left[p1], local_mid[i], out=skip_x)              # from (i-1, j-2) via (i, j-1)
+        np.minimum(skip_q, skip_x, out=best)
+        np.minimum(best, mid[p1], out=best)                     # from (i-1, j-1)
+        np.add(local_right[i], best, out=right[new])
+        p2, p1, new = p1, new, p2
+    return buffers[p1]
 
 
 def padded_columns(clip_starts: np.ndarray, n: int) -> tuple[np.ndarray, int]:

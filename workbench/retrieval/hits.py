@@ -75,6 +75,10 @@ class HitMapper:
         info = clips.drop_duplicates("clip_id").set_index(clips.drop_duplicates("clip_id")["clip_id"].astype(str))
         info = info.reindex(index.clip_ids)
         self.clip_ids_str = np.asarray(index.clip_ids, dtype=str)
+        #: index clip numbers of each clip id (one each; a list in case an id repeats)
+        self.clip_numbers: dict[str, list[int]] = {}
+        for k, cid in enumerate(self.clip_ids_str.tolist()):
+            self.clip_numbers.setdefault(cid, []).append(k)
         # pandas arrays in the clips table's own dtypes, so a hit's labels are one take()
         # each -- except that arrow-backed strings become python-backed ones of the same
         # "str" dtype family: their take() is a numpy gather (~3 us, not ~20 us)
@@ -85,6 +89,7 @@ class HitMapper:
         has_rows = {"analysis_start", "analysis_frames"} <= set(info.columns)
         self.clip_first_row = info["analysis_start"].to_numpy(np.int64) if has_rows else None
         self.clip_analysis_frames = info["analysis_frames"].to_numpy(np.int64) if has_rows else None
+        self._analysis_rows: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         # rank of each clip id in sorted order: hits sort by clip_id, then start frame
         self.clip_rank = np.argsort(np.argsort(self.clip_ids_str, kind="stable"), kind="stable")
         # when the index lists clips in id order and segments in frame order, ascending
@@ -96,6 +101,18 @@ class HitMapper:
         self._places = [np.array([k]) for k in range(len(HITS_COLUMNS))]
         self._int_places = np.array([HITS_COLUMNS.index(c) for c in
                                      ("start_segment", "start_frame", "end_segment", "end_frame")])
+
+    def analysis_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """Per index position (P,) int64, as rows of the stacked canonical array (the clip's
+        first row plus the analysis frame): the segment's first and last frame, and its
+        clip's first and last frame -- what the ranking cuts a hit's window from, laid out
+        once (cached). None when the tables lack analysis frames."""
+        if self._analysis_rows is None and self.start_analysis is not None and self.end_analysis is not None \
+                and self.clip_first_row is not None and self.clip_analysis_frames is not None:
+            clip_first = self.clip_first_row[self.seg_clip]
+            self._analysis_rows = (clip_first + self.start_analysis, clip_first + self.end_analysis, clip_first,
+                                   clip_first + self.clip_analysis_frames[self.seg_clip] - 1)
+        return self._analysis_rows
 
     def frame(self, positions: np.ndarray, length: int, exclude: Iterable[str] = (), max_hits: int | None = None,
               min_duration_s: float | None = None, max_duration_s: float | None = None) -> pd.DataFrame:
@@ -170,6 +187,12 @@ def hit_rows(a: HitMapper, positions: np.ndarray, length: int, drop: Iterable[st
     pos = np.asarray(positions, dtype=np.int64)
     last = pos + (length - 1) if last_positions is None else np.asarray(last_positions, dtype=np.int64)
     clip = a.seg_clip[pos]
+    if drop:                              # the dropped clips first: the rest is gathered for the kept hits only
+        dropped = [k for c in drop for k in a.clip_numbers.get(c, ())]
+        if dropped:
+            keep = clip != dropped[0] if len(dropped) == 1 else ~np.isin(clip, dropped)
+            kept = keep.nonzero()[0]
+            pos, last, clip = pos[kept], last[kept], clip[kept]
     # rows: start_segment, start_frame, end_segment, end_frame (see _int_places)
     ints = np.empty((4, pos.size), dtype=np.int64)       # row by row: 1-D gathers are the cheapest
     ints[0] = a.first_seg[pos]
@@ -177,17 +200,14 @@ def hit_rows(a: HitMapper, positions: np.ndarray, length: int, drop: Iterable[st
     ints[2] = a.last_seg[last]
     ints[3] = a.end_native[last]
     duration = (ints[3] - ints[1] + 1) / a.fps[clip]
-    if drop or min_duration_s is not None or max_duration_s is not None:
+    sel: np.ndarray | None = None
+    if min_duration_s is not None or max_duration_s is not None:
         keep = np.ones(pos.size, dtype=bool)
-        if drop:
-            keep &= ~np.isin(a.clip_ids_str, list(drop))[clip]
         if min_duration_s is not None:
             keep &= duration >= min_duration_s
         if max_duration_s is not None:
             keep &= duration <= max_duration_s
-        sel: np.ndarray | None = np.flatnonzero(keep)
-    else:
-        sel = None
+        sel = keep.nonzero()[0]
     in_order = a.position_order_is_table_order and (
         ascending or pos.size < 2 or bool(np.all(pos[1:] > pos[:-1])))
     if not in_order:
@@ -202,8 +222,7 @@ def rows_frame(a: HitMapper, rows: HitRows, extra: Mapping[str, np.ndarray] | No
     """The hits table of ``rows`` (columns :data:`workbench.index.HITS_COLUMNS`, in the order
     of ``rows``), then the ``extra`` columns (name -> (H,) numpy array), in their order."""
     clip, ints, duration = rows.clip, rows.ints, rows.duration
-    labels = [a.labels[c].take(clip) if not isinstance(a.labels[c], np.ndarray) else a.labels[c][clip]
-              for c in ("clip_id", "action_class", "style", "source")]
+    labels = [_take_labels(a.labels[c], clip) for c in ("clip_id", "action_class", "style", "source")]
     n = clip.size
     extra = dict(extra or {})
     if _frame_from_blocks is None:  # older pandas
@@ -220,6 +239,17 @@ def rows_frame(a: HitMapper, rows: HitRows, extra: Mapping[str, np.ndarray] | No
     base = len(HITS_COLUMNS)
     blocks += [(np.asarray(v).reshape(1, -1), np.array([base + k])) for k, v in enumerate(extra.values())]
     return _frame_from_blocks(blocks, index=_row_index(n), columns=_columns(tuple(extra)))
+
+
+def _take_labels(values: Any, clip: np.ndarray) -> Any:
+    """``values.take(clip)`` (a label column of a :class:`HitMapper`; clip >= 0). A python-
+    backed string array is taken on its object array and rewrapped, as its own take() does
+    without pandas' generic take machinery (half the time, and far less code to run)."""
+    if isinstance(values, np.ndarray):
+        return values[clip]
+    if isinstance(values, pd.arrays.StringArray) and hasattr(values, "_from_backing_data"):
+        return values._from_backing_data(values._ndarray.take(clip))
+    return values.take(clip)
 
 
 @functools.lru_cache(maxsize=64)
@@ -243,11 +273,16 @@ def hits_frame(a: HitMapper, positions: np.ndarray, length: int, drop: set[str],
 # ----------------------------------------------------------------------------------------
 # hit-list options: ranking order, one hit per clip, overlapping hits
 # ----------------------------------------------------------------------------------------
-def order_by_score(score: np.ndarray, clip_rank: np.ndarray, start_frame: np.ndarray) -> np.ndarray:
+def order_by_score(score: np.ndarray, clip_rank: np.ndarray, start_frame: np.ndarray,
+                   in_table_order: bool = False) -> np.ndarray:
     """(H,) int64 order of hits by ascending ``score`` (NaN and inf last), ties by clip id
-    (``clip_rank``, the rank of each hit's clip id in sorted order), then ``start_frame``."""
+    (``clip_rank``, the rank of each hit's clip id in sorted order), then ``start_frame``.
+    ``in_table_order=True`` promises that the hits come sorted by (clip_rank, start_frame)
+    (as :func:`hit_rows` returns them): then a stable sort by score alone gives that order."""
     s = np.asarray(score, dtype=np.float64)
     s = np.where(np.isnan(s), np.inf, s)
+    if in_table_order:
+        return s.argsort(kind="stable").astype(np.int64, copy=False)
     return np.lexsort((np.asarray(start_frame), np.asarray(clip_rank), s)).astype(np.int64)
 
 

@@ -738,7 +738,7 @@ def search_positions(index: InvertedIndex, query: Query) -> np.ndarray:
         present = ranks >= 0
         ranks, set_of = ranks[present], set_of[present]
     sizes = np.bincount(set_of, weights=index.list_counts[ranks], minlength=L)
-    d = int(np.argmin(sizes))                                # the first of the shortest lists
+    d = int(sizes.argmin())                                  # the first of the shortest lists
     if sizes[d] == 0:
         return np.zeros(0, np.int64)
     if ranks.size == L:                                      # one code per set: rank d is set d's
@@ -761,7 +761,7 @@ def search_positions(index: InvertedIndex, query: Query) -> np.ndarray:
         seg_rank = index.seg_rank
         # sets in order of increasing list length, each test shrinking the candidates the
         # next one gathers; seg_rank[l:][k] is the rank at k + l without forming k + l
-        order = np.argsort(sizes, kind="stable")[1:].tolist()
+        order = sizes.argsort(kind="stable")[1:].tolist()
         if ranks.size == L:                                  # one rank per set: compare
             wanted = ranks.tolist()
             for l in order:

@@ -42,7 +42,9 @@ walk query (568 hits: 57,000 window frames, 31,000 stretch frames).
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -55,12 +57,16 @@ __all__ = [
     "DEFAULT_STEP",
     "RANK_METHODS",
     "RANK_TRAJECTORY_DEFINITION",
+    "SteppedRows",
     "body_trajectory",
     "check_rank",
     "dtw_scores",
     "hit_windows",
+    "row_windows",
     "stacked_body_trajectories",
+    "stepped_rows",
     "window_groups",
+    "window_scores",
 ]
 
 #: Ranking methods of ``db.search(..., rank=)``.
@@ -78,6 +84,9 @@ RANK_TRAJECTORY_DEFINITION = f"{TRAJECTORY_DEFINITION}; divided by core.geometry
 #: Cells (query frames x window columns) of one pass of the recursion: bounds memory
 #: (float32: 16 MiB of local costs) for very many or very long hits.
 _MAX_CELLS = 1 << 22
+
+#: Multiplies the (H, 2) columns (shift - r0, r1 - shift) of :func:`window_scores`.
+_SIGNS = np.array([-1, 1], dtype=np.int64)
 
 
 def check_rank(rank: str | None) -> str | None:
@@ -136,21 +145,33 @@ def hit_windows(start: np.ndarray, end: np.ndarray, n_frames: np.ndarray,
 
     Returns (H,) int64 ``w0 = max(start - pad, 0)``, ``w1 = min(end + pad, n_frames - 1)``.
     """
-    if not np.isfinite(margin) or margin < 0:
+    if not math.isfinite(margin) or margin < 0:
         raise QueryError(f"margin={margin}: must be a number >= 0")
     s = np.asarray(start, dtype=np.int64)
     e = np.asarray(end, dtype=np.int64)
     n = np.asarray(n_frames, dtype=np.int64)
     if s.size and ((e < s) | (s < 0) | (e >= n)).any():
         raise TableError("hit windows: every hit needs 0 <= start <= end < its clip's frames")
-    pad = np.floor(margin * (e - s + 1)).astype(np.int64)
-    return np.maximum(s - pad, 0), np.minimum(e + pad, n - 1)
+    return row_windows(s, e, 0, n - 1, margin)
+
+
+def row_windows(start: np.ndarray, end: np.ndarray, first: np.ndarray | int, last: np.ndarray | int,
+                margin: float = DEFAULT_MARGIN) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`hit_windows` on any frame axis, unchecked: hits ``start .. end`` (H,) int64
+    (inclusive, ``start <= end``) widened by ``floor(margin * (end - start + 1))`` on each
+    side and clipped to ``first .. last`` (their clip's first and last frame or row, (H,) or
+    scalars). margin >= 0. Returns (H,) int64 ``w0``, ``w1``."""
+    if not math.isfinite(margin) or margin < 0:
+        raise QueryError(f"margin={margin}: must be a number >= 0")
+    pad = (margin * (end - start + 1)).astype(np.int64)  # >= 0: truncation is the floor
+    return np.maximum(start - pad, first), np.minimum(end + pad, last)
 
 
 def window_groups(clip: np.ndarray, w0: np.ndarray, w1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Overlap groups of hit windows: windows of one clip that overlap or touch, chained.
 
-    clip, w0, w1 : (H,) int clip (any integer id) and inclusive window frames of each hit.
+    clip, w0, w1 : (H,) int clip (any integer id) and inclusive window frames of each hit
+        (``w0 <= w1``).
 
     Returns group (H,) int64 (numbered 0, 1, ... by clip, then first frame) and each group's
     stretch g0, g1 (G,) int64: the least first and the greatest last frame of its windows.
@@ -161,18 +182,64 @@ def window_groups(clip: np.ndarray, w0: np.ndarray, w1: np.ndarray) -> tuple[np.
     if clip.size == 0:
         z = np.zeros(0, np.int64)
         return z, z.copy(), z.copy()
-    order = np.lexsort((w0, clip))
-    c, s, e = clip[order], w0[order], w1[order]
-    # one running maximum of the last frames over all clips: offsetting each clip by more
-    # than any frame keeps a clip's maximum from reaching into the next clip
-    span = int(e.max()) + 2
-    reach = np.maximum.accumulate((c - c[0]) * span + e)
-    new = np.ones(c.size, dtype=bool)
-    new[1:] = (c[1:] != c[:-1]) | ((c[1:] - c[0]) * span + s[1:] > reach[:-1] + 1)
-    group = np.empty(c.size, np.int64)
-    group[order] = np.cumsum(new) - 1
-    opens = np.flatnonzero(new)                       # sorted by first frame: a group's first
-    return group, s[opens], np.maximum.reduceat(e, opens)
+    # one axis for all clips: offsetting each clip by more than any frame span (two frames
+    # more) keeps windows of two clips from chaining
+    low = min(int(w0.min()), 0)
+    offset = (clip - int(clip.min())) * (int(w1.max()) - low + 2) - low
+    order, group, opens = _chain(offset + w0, offset + w1)
+    return group, w0[order[opens]], np.maximum.reduceat(w1[order], opens)
+
+
+def _chain(first: np.ndarray, last: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Windows ``first .. last`` (H,) int64, inclusive, on one axis, chained when they
+    overlap or touch: ``order`` (H,) sorting them by first (stable, ties in the given order),
+    ``group`` (H,) of each (numbered by first), ``opens`` (G,) the positions in ``order``
+    where a group begins."""
+    order = first.argsort(kind="stable")
+    s = first[order]
+    reach = np.maximum.accumulate(last[order])               # running maximum of the last frames
+    new = np.empty(s.size, dtype=bool)
+    new[0] = True
+    np.greater(s[1:], reach[:-1] + 1, out=new[1:])
+    group = np.empty(s.size, np.int64)
+    group[order] = np.add.accumulate(new, dtype=np.int64) - 1
+    return order, group, new.nonzero()[0]
+
+
+@dataclass(frozen=True)
+class SteppedRows:
+    """The rows of centred trajectories regrouped for one temporal step (:func:`stepped_rows`).
+
+    step : the step; rows : (1 + N, d + 1) float32, row 0 the padding row (zeros, squared
+    norm +inf), then phase by phase (p = 0 .. step - 1) the rows p, p + step, p + 2 step, ...
+    of the trajectories, each with its squared norm as the last column; phase_start :
+    (step,) int64, the ``rows`` row of each phase's first row: trajectory row r is
+    ``rows[phase_start[r % step] + r // step]``.
+    """
+
+    step: int
+    rows: np.ndarray
+    phase_start: np.ndarray
+
+
+def stepped_rows(trajectories: np.ndarray, squared_norms: np.ndarray, step: int) -> SteppedRows:
+    """:class:`SteppedRows` of ``trajectories`` (N, d) float32 (centred, as :func:`dtw_scores`'
+    ``origin`` says) and their ``squared_norms`` (N,), for ``step`` >= 1: every stretch's
+    stepped frames become one run of consecutive rows (one per generation and step: the
+    database caches it)."""
+    x = np.asarray(trajectories, dtype=np.float32)
+    n, d = x.shape
+    step = int(step)
+    out = np.empty((1 + n, d + 1), np.float32)
+    out[0, :d] = 0.0
+    out[0, d] = np.inf
+    sizes = [len(range(p, n, step)) for p in range(step)]
+    phase_start = 1 + np.concatenate([[0], np.cumsum(sizes[:-1])]).astype(np.int64)
+    for p in range(step):                                 # loop over phases: a few
+        part = out[phase_start[p]:phase_start[p] + sizes[p]]
+        part[:, :d] = x[p::step]
+        part[:, d] = squared_norms[p::step]
+    return SteppedRows(step, out, phase_start)
 
 
 def dtw_scores(
@@ -221,52 +288,109 @@ def dtw_scores(
     if int(step) != step or step < 1:
         raise QueryError(f"step={step}: must be a whole number >= 1")
     step = int(step)
-    first_row = np.asarray(first_row, dtype=np.int64)
     w0, w1 = hit_windows(start, end, n_frames, margin)
-    h = w0.size
-    scores = np.full(h, np.inf)
+    first_row = np.asarray(first_row, dtype=np.int64)
+    return window_scores(q, x, first_row, first_row + w0, first_row + w1, step=step, origin=origin,
+                         squared_norms=squared_norms)
+
+
+def window_scores(query: np.ndarray, trajectories: np.ndarray, first_row: np.ndarray, r0: np.ndarray,
+                  r1: np.ndarray, *, step: int = DEFAULT_STEP, origin: np.ndarray | None = None,
+                  squared_norms: np.ndarray | None = None, table: SteppedRows | None = None) -> np.ndarray:
+    """:func:`dtw_scores` of hits whose windows are given, unchecked: rows ``r0 .. r1`` (H,)
+    int64 (inclusive) of ``trajectories`` inside the clip that begins at row ``first_row``
+    (H,) int64; the clips are disjoint row ranges (as stacked). ``query`` (m, d) float32
+    (not yet stepped), ``step`` an int >= 1; the rest as :func:`dtw_scores`. (For a caller
+    that keeps the windows' rows at hand: :func:`workbench.database.search.search_database`
+    with :func:`row_windows`.) ``table``: :func:`stepped_rows` of the centred ``trajectories``
+    and ``squared_norms`` for this ``step`` (the same scores, bit for bit; the frames are read
+    in runs of consecutive rows with their squared norms beside them)."""
+    if table is not None and table.step != step:
+        raise QueryError(f"window_scores: a table for step {table.step}, asked for step {step}")
+    q = query
+    x = trajectories
+    h = r0.size
     if h == 0:
-        return scores
+        return np.full(0, np.inf)
     # distances by |q|^2 + |x|^2 - 2 q.x in float32 lose ~eps |x|^2 / d: centred (on the
     # query's mean frame, or the cache's origin), |x|^2 is of the order of the distances
     centre = q.mean(axis=0) if origin is None else np.asarray(origin, dtype=np.float32)
     q = q[::step] - centre
     m = q.shape[0]
-    group, g0, g1 = window_groups(first_row, w0, w1)
-    g_row = np.empty(g0.size, np.int64)
-    g_row[group] = first_row
+    # the windows' overlap groups (:func:`window_groups` of the hits' clips): on the axis
+    # row + first_row (= 2 first_row + frame) the clips, disjoint row ranges, lie apart by
+    # more than one, so no window chains into another clip's, and within a clip the order
+    # and overlaps are its frames'
+    order, group, opens = _chain(r0 + first_row, r1 + first_row)
+    g0 = r0[order[opens]]                                # each stretch's first and last row
+    g1 = np.maximum.reduceat(r1[order], opens)
     counts = (g1 - g0) // step + 1                       # stepped frames of each stretch
-    # each hit's end frames as stepped frames of its stretch: ceil / floor of the offsets
-    hit_first = -((g0[group] - w0) // step)
-    hit_last = (w1 - g0[group]) // step
+    cols = counts + 2                                    # and two padding columns before each
+    ends = np.add.accumulate(cols)                       # one past each stretch's last column
     # chunks of whole stretches of at most _MAX_CELLS cells each (one on typical queries)
-    chunk = np.cumsum((counts + 2) * m) // _MAX_CELLS
-    bounds = np.flatnonzero(np.r_[True, chunk[1:] != chunk[:-1], True])
+    if m * int(ends[-1]) < _MAX_CELLS:
+        bounds = [0, g0.size]
+    else:
+        chunk = ends * m // _MAX_CELLS
+        bounds = np.r_[0, (chunk[1:] != chunk[:-1]).nonzero()[0] + 1, g0.size].tolist()
+    scores = np.empty(h)                                 # every hit's stretch is in one chunk
     for lo, hi in zip(bounds[:-1], bounds[1:]):          # loop over chunks: few
-        cnt = counts[lo:hi] + 2
-        # columns: each stretch is two padding columns, then its stepped frames; column c of
-        # stretch k reads row base_k + step * (c - first real column of k)
-        col0 = np.cumsum(cnt) - cnt + 2                  # first real column of each stretch
-        width = int(cnt.sum())
-        rows = np.repeat((g_row + g0)[lo:hi] - step * col0, cnt) + step * np.arange(width, dtype=np.int64)
-        rows[rows < 0] = 0                               # padding before the first frame
-        frames = np.take(x, rows, axis=0).astype(np.float32, copy=False)   # take: faster than x[rows]
-        if origin is None:
-            frames -= centre
-            norms = np.einsum("ij,ij->i", frames, frames)
+        if hi - lo == g0.size:
+            col0 = ends - counts                         # first real column of each stretch
+            mine: np.ndarray | slice = slice(None)
+            hit_group = group
         else:
-            norms = np.einsum("ij,ij->i", frames, frames) if squared_norms is None else squared_norms[rows]
-        local = local_costs(q, frames, np.float32, norms)
-        # padding costs infinity (set after the fact: a padding column reads some row, which may be NaN)
-        local[:, np.concatenate([col0 - 2, col0 - 1])] = np.inf
-        acc, _ = dtw_recursion(local, track_start=False)
-        acc = np.append(acc, np.inf)                     # the end sentinel for reduceat
-        mine = np.flatnonzero((group >= lo) & (group < hi))
-        a = col0[group[mine] - lo] + hit_first[mine]
-        b = col0[group[mine] - lo] + hit_last[mine] + 1
-        ok = b > a                                       # the window holds a stepped frame
-        ranges = np.stack([a, b], axis=1).reshape(-1)    # min over acc[a:b] at even entries
-        best = np.minimum.reduceat(acc, ranges)[0::2]
-        scores[mine] = np.where(ok, best.astype(np.float64) / m, np.inf)
-    scores[~np.isfinite(scores)] = np.inf                # NaN (a body without size) ranks last too
+            col0 = ends[lo:hi] - counts[lo:hi]
+            if lo:
+                col0 -= ends[lo - 1]
+            mine = ((group >= lo) & (group < hi)).nonzero()[0]
+            hit_group = group[mine] - lo
+        width = int(col0[-1] + counts[hi - 1])
+        # column c of stretch k reads row shift_k + step * c (shift_k = g0_k - step * col0_k);
+        # its two padding columns cost infinity
+        shift = g0[lo:hi] - step * col0
+        pad = np.empty(2 * col0.size, np.int64)
+        np.subtract(col0, 2, out=pad[:col0.size])
+        np.subtract(col0, 1, out=pad[col0.size:])
+        if table is not None:
+            # the stretch's stepped frames are consecutive rows of the table, from row
+            # base_k = phase_start[g0_k % step] + g0_k // step; padding reads table row 0
+            # (zeros, |x|^2 = inf: infinite cost)
+            rows = (table.phase_start.take(g0[lo:hi] % step) + g0[lo:hi] // step - col0).repeat(cols[lo:hi])
+            rows += np.arange(width, dtype=np.int64)
+            rows[pad] = 0
+            gathered = table.rows.take(rows, axis=0)
+            local = local_costs(q, gathered[:, :-1], np.float32, gathered[:, -1])
+        else:
+            rows = shift.repeat(cols[lo:hi])
+            rows += np.arange(0, step * width, step, dtype=np.int64)
+            np.maximum(rows, 0, out=rows)                # padding before the first row
+            frames = x.take(rows, axis=0).astype(np.float32, copy=False)   # take: faster than x[rows]
+            if origin is None:
+                frames -= centre
+                norms = np.einsum("ij,ij->i", frames, frames)
+            else:
+                norms = np.einsum("ij,ij->i", frames, frames) if squared_norms is None else squared_norms.take(rows)
+            local = local_costs(q, frames, np.float32, norms)
+            # padding costs infinity (set after the fact: a padding column reads some row, which may be NaN)
+            local[:, pad] = np.inf
+        acc = np.empty(width + 1, local.dtype)           # the accumulated costs, then an end sentinel
+        acc[width] = np.inf
+        acc[:width] = dtw_recursion(local, track_start=False)[0]
+        # each hit's end columns, its window's stepped frames: columns a .. b - 1 with
+        # a = ceil((r0 - shift) / step), b - 1 = floor((r1 - shift) / step)
+        hit_shift = shift.take(hit_group)
+        ranges = np.empty((hit_shift.size, 2), np.int64)  # min over acc[a:b]: the even entries
+        np.subtract(hit_shift, r0[mine], out=ranges[:, 0])
+        np.subtract(r1[mine], hit_shift, out=ranges[:, 1])
+        ranges //= step
+        ranges *= _SIGNS                                 # a = -floor((shift - r0) / step)
+        ranges += _SIGNS > 0                             # b = floor((r1 - shift) / step) + 1
+        a, b = ranges.T
+        ranges = ranges.reshape(-1)
+        best = np.minimum.reduceat(acc, ranges)[0::2].astype(np.float64)
+        best /= m
+        # no stepped frame in the window (b <= a), or NaN (a body without size): ranks last
+        best[(b <= a) | ~(best < np.inf)] = np.inf
+        scores[mine] = best
     return scores
