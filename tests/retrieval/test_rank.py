@@ -399,3 +399,20 @@ def test_order_by_score_in_table_order_is_the_lexsort() -> None:
     expected = np.lexsort((start, clip_rank, np.where(np.isnan(score), np.inf, score)))
     assert order_by_score(score, clip_rank, start).tolist() == expected.tolist()
     assert order_by_score(score, clip_rank, start, in_table_order=True).tolist() == expected.tolist()
+
+
+def test_local_costs_in_column_blocks_are_the_distances(monkeypatch) -> None:
+    """float32 local costs made in blocks of columns (one BLAS thread each) against the
+    distances summed in float64 by hand."""
+    import workbench.retrieval.dtw as dtw
+
+    rng = np.random.default_rng(6)
+    q = rng.normal(size=(5, 4)).astype(np.float32)
+    x = rng.normal(size=(23, 4)).astype(np.float32)
+    expected = np.sqrt(((q[:, None, :].astype(np.float64) - x[None, :, :]) ** 2).sum(axis=2))
+    whole = dtw.local_costs(q, x, np.float32)
+    monkeypatch.setattr(dtw, "_SERIAL_PRODUCT_CELLS", 5 * 4 * 3)   # blocks of 3 columns, the last of 2
+    blocks = dtw.local_costs(q, x, np.float32)
+    assert blocks.shape == (5, 23) and blocks.dtype == np.float32
+    np.testing.assert_allclose(blocks, expected, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(whole, expected, rtol=1e-5, atol=1e-5)

@@ -82,7 +82,7 @@ def local_costs(query: np.ndarray, frames: np.ndarray, dtype: type = np.float64,
     q2 = np.einsum("ij,ij->i", q, q)
     x2 = np.einsum("ij,ij->i", x, x) if frames_squared is None else np.asarray(frames_squared, dtype=dtype)
     if dtype == np.float32:
-        out = (q * -2.0) @ x.T                                  # (m, n): -2 q.x
+        out = _serial_product(q * -2.0, x)                     # (m, n): -2 q.x
         out += x2[None, :]
         out += q2[:, None]
         # against a row of zeros, not the scalar 0: numpy's float32 maximum with a scalar
@@ -96,6 +96,27 @@ def local_costs(query: np.ndarray, frames: np.ndarray, dtype: type = np.float64,
         del gram
         np.maximum(out, 0.0, out=out)
     return np.sqrt(out, out=out)
+
+
+#: OpenBLAS runs a matrix product on one thread while m * n * k is at most this (its
+#: GEMM_MULTITHREAD_THRESHOLD 4 x 65536); above it, on every core, which for the ranking's
+#: short, wide products costs more in thread hand-off than it saves (measured: 13 x 24 by
+#: 4600 columns, 150 us on one thread, 200-280 us on two of a loaded 2-core machine).
+_SERIAL_PRODUCT_CELLS = 4 * 65536
+
+
+def _serial_product(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``a @ x.T`` (a (m, k), x (n, k) float32) in column blocks small enough for one BLAS
+    thread each (:data:`_SERIAL_PRODUCT_CELLS`); one product when it is small already."""
+    m, k = a.shape
+    n = x.shape[0]
+    cols = max(_SERIAL_PRODUCT_CELLS // max(m * k, 1), 1)
+    if n <= cols:
+        return a @ x.T
+    out = np.empty((m, n), dtype=np.result_type(a, x))
+    for lo in range(0, n, cols):                # loop over column blocks: a few
+        out[:, lo:lo + cols] = a @ x[lo:lo + cols].T
+    return out
 
 
 def dtw_recursion(local: np.ndarray, track_start: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
