@@ -38,7 +38,12 @@ between stretches, :func:`.dtw.dtw_recursion`) and the recursion makes one pass 
 query frames, each row a few vector operations over every stretch frame at once, in float32
 (the distances computed centred on the query's mean frame, so float32 keeps ~1e-6 relative
 accuracy). Sharing one stretch among overlapping hits halves the frames on the corpus's
-walk query (568 hits: 57,000 window frames, 31,000 stretch frames).
+walk query (568 hits: 57,000 window frames, 31,000 stretch frames). The database keeps, per
+generation and step, the trajectories regrouped so that each stretch's stepped frames are
+consecutive rows with their squared norms beside them (:func:`stepped_rows`), and cuts the
+windows from per-position rows laid out once (:func:`window_scores`, :func:`row_windows`);
+on typical queries (10-600 hits) a call is a hundred or so numpy calls on small arrays, so
+their per-call overhead, not arithmetic, is most of its time.
 """
 from __future__ import annotations
 
