@@ -22,6 +22,7 @@ one file that crashes a worker is one skipped file with the reason, as in-proces
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -43,14 +44,12 @@ def describe_scheduler(scheduler: Scheduler) -> str:
         return "in-process"
     if isinstance(scheduler, str):
         return scheduler
-    return str(getattr(scheduler, "scheduler", None) and scheduler.scheduler.address or scheduler)
+    return str(getattr(getattr(scheduler, "scheduler", None), "address", None) or scheduler)
 
 
 def _local_workers(spec: str) -> int:
     _, _, count = spec.partition(":")
     if not count:
-        import os
-
         return max(1, os.cpu_count() or 1)
     if not count.isdigit() or int(count) < 1:
         raise DatabaseError(f"--scheduler {spec!r}: expected local or local:N with N a positive number of workers")

@@ -30,9 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import shutil
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,6 +43,7 @@ from ..durable import fsync_files
 from ..errors import DatabaseError, OutOfRangeError
 from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry
 from ..io.manifest import Manifest
+from ..retrieval.tables import build_retrieval_tables, merge_retrieval_tables
 from .files import read_clip_file, skip_reason
 from .store import CLIP_COLUMNS
 
@@ -121,8 +120,6 @@ class PartitionResult:
     frames: int = 0
     part_dir: str | None = None
     feature_cache: str | None = None
-    seconds: float = 0.0
-    pid: int = 0
 
 
 def plan_partitions(data_dir: Path, files: list[str], partition_bytes: int = PARTITION_BYTES) -> list[PartitionSpec]:
@@ -173,12 +170,11 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
     it); anything else that fails raises, and the build retries the partition file by file.
     New per-file cache entries are fsynced before this returns.
     """
-    t0 = time.perf_counter()
     data_dir, cache_dir = Path(context.data_dir), Path(context.cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     canonicals: list[np.ndarray] = []
-    result = PartitionResult(spec, clips_frame([]), pid=os.getpid())
+    result = PartitionResult(spec, clips_frame([]))
     written: list[Path] = []
     for rel in spec.files:
         try:
@@ -194,7 +190,6 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
             canonicals.append(canon)
     fsync_files(written)   # before any generation can refer to them
     if not rows:
-        result.seconds = time.perf_counter() - t0
         return result
     clips = clips_frame(rows)
     canonical = (np.concatenate(canonicals, axis=0, dtype=np.float32) if canonicals
@@ -204,15 +199,12 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
         shutil.rmtree(part_dir)
     part_dir.mkdir(parents=True)
     np.save(part_dir / "canonical.npy", canonical)
-    from ..retrieval.tables import build_retrieval_tables
-
     digest = hashlib.sha256(json.dumps([spec.name, clips["cache_key"].tolist()]).encode()).hexdigest()[:16]
     feature_cache = cache_dir / "features" / digest
     build_retrieval_tables(part_dir, clips, canonical, context.analysis_fps, feature_sets=context.feature_sets,
                            cache_dir=feature_cache, registry=context.registry or DEFAULT_REGISTRY)
     result.clips, result.frames = clips, int(canonical.shape[0])
     result.part_dir, result.feature_cache = str(part_dir), digest
-    result.seconds = time.perf_counter() - t0
     return result
 
 
@@ -240,8 +232,6 @@ def merge_partitions(gen_dir: Path, results: list[PartitionResult]) -> tuple[pd.
     ``results`` in clips-table order. Returns the clips table and the analysis frame count.
     The ``parts/`` folder is removed afterwards.
     """
-    from ..retrieval.tables import merge_retrieval_tables
-
     parts = [r for r in results if r.part_dir is not None]
     clips = with_analysis_starts(pd.concat([r.clips for r in parts], ignore_index=True))
     frames = int(clips["analysis_frames"].sum())
