@@ -320,5 +320,8 @@ def test_chain_plan_is_shared_per_rig_and_keyed_by_values():
     assert kinematics._chain_plan(parents.astype(np.int32).copy(), ["ZXY"] * 5) is a
     assert kinematics._chain_plan(np.array([-1, 0, 1, 2, 0]), ("ZXY",) * 5) is not a
     assert kinematics._chain_plan(parents, ("ZXY",) * 4 + ("XYZ",)) is not a
-    assert [lv[0].tolist() for lv in a.levels] == [[1, 4], [2, 3]]
+    # joints by level (roots, then [1, 4], then [2, 3]), each level a slice; parents as rows
+    assert a.joint_order.tolist() == [0, 1, 4, 2, 3]
+    assert [(s, e, par.tolist()) for s, e, par in a.pos_levels] == [(1, 3, [0, 0]), (3, 5, [1, 1])]
+    assert a.inner_order.tolist() == [0, 1] and [(s, e, p.tolist()) for s, e, p in a.rot_levels] == [(1, 2, [0])]
     assert a.inner.tolist() == [True, True, False, False, False]

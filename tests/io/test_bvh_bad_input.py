@@ -141,6 +141,9 @@ BROKEN: dict[str, tuple[bytes, int | None, tuple[str, ...]]] = {
     "underscore_value": (text(base(l19="1 2 3 1_0 20 30 5 6 7")), 19, ("'1_0' is not a number",)),
     "malformed_exponent": (text(base(l20="4 5 6 40 50 1e 8 9 10")), 20, ("'1e' is not a number",)),
     "unicode_separator": (text(base(l19="1 2 3 10 20 30 5 6\u20287")), 19, ("value 8", "is not a number")),
+    # An ASCII control byte is no white space to bytes.split() (nor to the strict rules):
+    # "6\x1c7" is one token, not two values.
+    "control_byte_separator": (text(base(l19="1 2 3 10 20 30 5 6\x1c7")), 19, ("value 8", "is not a number")),
     "comma_decimal": (text(base(l20="4 5 6 40 50 60,5 8 9 10")), 20, ("'60,5' is not a number",)),
     # The same kinds of bad values in a block with mixed tab/space separators, which the
     # reader's token path handles even above SMALL_BLOCK_BYTES (pyarrow's CSV reader refuses it).

@@ -379,11 +379,11 @@ def euler_to_matrices_by_joint(euler_deg: np.ndarray, orders: tuple[str, ...]) -
 
 # Clips of at most this many frames take the level-by-level FK below instead of the
 # per-joint chain walk, whose cost on a short clip is its ~25 numpy calls per joint.
-# Measured on corpus files (median of 7 interleaved runs, 2 loaded shared cores), walk vs
-# levels: Bandai 120 frames x 22 joints (8 levels) 6.7 vs 2.9 ms, karate 76 x 20 2.7 vs
-# 2.3 ms, CMU walks 268 x 29 8.8 vs 7.8 ms, CMU 1729 x 21 20.1 vs 22.0 ms; slices of one
-# CMU file: 512 frames 4.2 vs 5.7 ms.
-_FK_LEVELWISE_MAX_FRAMES = 384
+# Measured (CPU time, min of 7, 2 loaded shared cores) on slices of corpus files, walk vs
+# levels: CMU content_box (21 joints) 128 frames 1.60 vs 0.79 ms, 256 2.17 vs 1.31, 384
+# 2.53 vs 2.01, 512 2.83 vs 2.40, 768 3.51 vs 5.75, 1024 4.47 vs 6.25; a CMU walk (29
+# joints) 128 frames 2.28 vs 1.09, 256 3.06 vs 2.21.
+_FK_LEVELWISE_MAX_FRAMES = 512
 
 
 def _joint_levels(parents: np.ndarray) -> list[np.ndarray]:
@@ -402,26 +402,48 @@ def _joint_levels(parents: np.ndarray) -> list[np.ndarray]:
 class _ChainPlan:
     """What FK needs to know about a skeleton besides its frames, computed once per rig.
 
+    The level-by-level FK works in two orders of the joints, each grouping the joints of a
+    tree level into one contiguous run (roots first), so a level is a slice, not a gather:
+
     Attributes:
         inner: bool ``(J,)``, joints with children; ``inner_idx`` their indices.
-        roots: the joints of the first level.
-        levels: per further tree level ``(joints, their parents, inner joints of the level,
-            those joints' parents)``, index arrays.
-        order_groups: rotation order -> the inner joints with that order.
+        inner_order: the inner joints by level, the order of the rotation array;
+            ``n_inner_roots`` of them are roots; ``rot_levels`` per further level
+            ``(start, stop, parent slots)`` (a slot is a row of the rotation array).
+        joint_order: every joint by level, the order of the position array; ``n_roots``
+            roots; ``pos_levels`` per further level ``(start, stop, parent rows)``;
+            ``parent_slot`` ``(J - n_roots,)``: the rotation slot of each non-root's parent.
+        order_groups: rotation order -> the rows of ``inner_order`` with that order.
     """
 
-    __slots__ = ("inner", "inner_idx", "roots", "levels", "order_groups")
+    __slots__ = ("inner", "inner_idx", "inner_order", "n_inner_roots", "rot_levels", "joint_order",
+                 "n_roots", "pos_levels", "parent_slot", "order_groups")
 
     def __init__(self, parents: np.ndarray, orders: tuple[str, ...] | None):
         self.inner = _inner_joints(parents)
         self.inner_idx = np.flatnonzero(self.inner)
         levels = _joint_levels(parents)
-        self.roots = levels[0]
-        self.levels = []
+        self.joint_order = np.concatenate(levels)
+        self.inner_order = self.joint_order[self.inner[self.joint_order]]
+        row = np.empty(len(parents), dtype=np.int64)
+        row[self.joint_order] = np.arange(len(parents))
+        slot = np.full(len(parents), -1, dtype=np.int64)
+        slot[self.inner_order] = np.arange(len(self.inner_order))
+        self.n_roots = len(levels[0])
+        self.n_inner_roots = int(np.count_nonzero(self.inner[levels[0]]))
+        self.pos_levels, self.rot_levels = [], []
+        pos_start, rot_start = self.n_roots, self.n_inner_roots
         for level in levels[1:]:
+            self.pos_levels.append((pos_start, pos_start + len(level), row[parents[level]]))
+            pos_start += len(level)
             keep = level[self.inner[level]]
-            self.levels.append((level, parents[level], keep, parents[keep]))
-        self.order_groups = {} if orders is None else _group_by_order(orders, self.inner_idx)
+            if len(keep):
+                self.rot_levels.append((rot_start, rot_start + len(keep), slot[parents[keep]]))
+                rot_start += len(keep)
+        self.parent_slot = slot[parents[self.joint_order[self.n_roots:]]]
+        self.order_groups = {} if orders is None else {
+            o: np.flatnonzero(np.array([orders[j] == o for j in self.inner_order.tolist()], dtype=bool))
+            for o in dict.fromkeys(orders[j] for j in self.inner_order.tolist())}
 
 
 @lru_cache(maxsize=64)
@@ -439,76 +461,83 @@ def _positions_by_level(local_rot: np.ndarray, translations: np.ndarray, plan: _
     """FK positions ``(F, J, 3)`` computed one tree level at a time, all its joints together.
 
     Args:
-        local_rot: ``(J, 3 rows, 3 cols, F)`` local rotation matrices, frame-last; only rows
-            of ``plan.inner`` joints are read (a leaf's rotation moves no position).
+        local_rot: ``(I, 3 rows, 3 cols, F)`` local rotation matrices, frame-last, of the
+            inner joints in ``plan.inner_order`` (a leaf's rotation moves no position).
         translations: ``(F, J, 3)`` local translations.
         plan: the skeleton's :class:`_ChainPlan`.
 
-    A short clip's cost in the per-joint walk is its numpy calls (about 25 per joint), not
-    its frames; here it is about 15 per level of the tree. Frames are the last, contiguous
-    axis, so every elementwise operation runs one long inner loop. The products sum in the
-    same order as the walk (``R[r, 0] t[0] + R[r, 1] t[1] + R[r, 2] t[2]``).
+    A short clip's cost is its numpy calls, not its frames: here about 6 per level for the
+    rotations (``R_j = R_parent · L_j`` written into the level's slice), then every
+    ``R_parent · t_j`` at once, and 2 calls per level to add the parents' positions. Frames
+    are the last, contiguous axis, so every elementwise operation runs one long inner
+    loop. The products sum in the same order as the walk
+    (``R[r, 0] t[0] + R[r, 1] t[1] + R[r, 2] t[2]``, then the parent's position).
     """
     n_frames, n_joints = translations.shape[:2]
-    trans = np.empty((n_joints, 3, n_frames))
-    np.copyto(trans, translations.transpose(1, 2, 0))
-    glob_r = np.empty((n_joints, 3, 3, n_frames))
-    glob_p = np.empty((n_joints, 3, n_frames))
-    roots = plan.roots
-    glob_p[roots] = trans[roots]
-    glob_r[roots] = local_rot[roots]
-    for level, par, keep, keep_par in plan.levels:
-        g_par = glob_r[par]                                # (k, 3, 3, F)
-        t = trans[level]                                   # (k, 3, F)
-        pos = g_par[:, :, 0] * t[:, None, 0]
-        pos += g_par[:, :, 1] * t[:, None, 1]
-        pos += g_par[:, :, 2] * t[:, None, 2]
-        pos += glob_p[par]
-        glob_p[level] = pos
-        if len(keep):
-            g_keep = glob_r[keep_par]                      # (m, 3, 3, F)
-            local = local_rot[keep]
-            # R_j = R_parent · L_j: column c of R_j is R_parent · (column c of L_j).
-            rot = g_keep[:, :, 0, None] * local[:, None, 0]
-            rot += g_keep[:, :, 1, None] * local[:, None, 1]
-            rot += g_keep[:, :, 2, None] * local[:, None, 2]
-            glob_r[keep] = rot
-    return np.ascontiguousarray(glob_p.transpose(2, 0, 1))
+    glob_r = np.empty_like(local_rot)
+    n = plan.n_inner_roots
+    glob_r[:n] = local_rot[:n]
+    for start, stop, par in plan.rot_levels:
+        # R_j = R_parent · L_j for the level's joints, written into their slice
+        np.einsum("kijf,kjlf->kilf", glob_r[par], local_rot[start:stop], out=glob_r[start:stop])
+    # Translations in joint_order, frame-last (one gather of the transposed view).
+    trans = translations.transpose(1, 2, 0)[plan.joint_order]          # (J, 3, F)
+    glob_p = np.empty_like(trans)
+    r = plan.n_roots
+    glob_p[:r] = trans[:r]
+    if n_joints > r:
+        # R_parent · t_j of every non-root at once, then the parents' positions level by level
+        np.einsum("kijf,kjf->kif", glob_r[plan.parent_slot], trans[r:], out=glob_p[r:])
+        for start, stop, par in plan.pos_levels:
+            glob_p[start:stop] += glob_p[par]
+    out = np.empty((n_frames, n_joints, 3))
+    out.transpose(1, 2, 0)[plan.joint_order] = glob_p
+    return out
 
 
-def _euler_matrices_frame_last(euler_deg: np.ndarray, order_groups: dict[str, np.ndarray]) -> np.ndarray:
-    """Local rotation matrices ``(J, 3 rows, 3 cols, F)`` from Euler angles in degrees
-    ``(F, J, 3)`` of the joints in ``order_groups`` (rotation order -> joints with that
-    intrinsic order); other joints' rows are left unset.
+def _euler_matrices_frame_last(euler_deg: np.ndarray, plan: _ChainPlan) -> np.ndarray:
+    """Local rotation matrices ``(I, 3 rows, 3 cols, F)`` of the inner joints in
+    ``plan.inner_order`` from Euler angles in degrees ``(F, J, 3)``.
 
-    The arithmetic of :func:`euler_to_matrices` (first elementary rotation written out,
-    then two column-mixing right-multiplications), with frames last and one pass per
-    rotation order rather than per joint.
+    Written out per rotation order: with ``P`` the permutation matrix that takes axis ``i``
+    to ``order[i]`` (``P e_i = e_order[i]``), ``R_order[0](a) R_order[1](b) R_order[2](c)
+    = P Rx(a) Ry(b) Rz(c) P^T`` for an even (cyclic) order, and the same with every angle
+    negated for an odd one (``P`` is then a reflection, which reverses the sense of each
+    rotation). So entry ``[order[r], order[c]]`` is entry ``[r, c]`` of the XYZ matrix,
+    with the sines negated for odd orders: nine products of cosines and sines of the
+    frame-last angles, no stacked matmuls.
     """
-    n_frames, n_joints = euler_deg.shape[:2]
-    out = np.empty((n_joints, 3, 3, n_frames))
-    for order, js in order_groups.items():
-        rad = np.empty((len(js), 3, n_frames))
-        np.copyto(rad, euler_deg[:, js].transpose(1, 2, 0))
-        np.deg2rad(rad, out=rad)
-        cos, sin = np.cos(rad), np.sin(rad)
-        m = np.zeros((len(js), 3, 3, n_frames))
-        a = _AXIS_INDEX[order[0]]
-        b, d = (a + 1) % 3, (a + 2) % 3
-        m[:, a, a] = 1.0
-        m[:, b, b] = cos[:, 0]
-        m[:, d, d] = cos[:, 0]
-        m[:, b, d] = -sin[:, 0]
-        m[:, d, b] = sin[:, 0]
-        for i in (1, 2):
-            a = _AXIS_INDEX[order[i]]
-            b, d = (a + 1) % 3, (a + 2) % 3
-            c, s = cos[:, None, i], sin[:, None, i]
-            col_b = m[:, :, b].copy()
-            col_d = m[:, :, d]
-            m[:, :, b] = col_b * c + col_d * s
-            m[:, :, d] = col_d * c - col_b * s
-        out[js] = m
+    n_frames = euler_deg.shape[0]
+    out = np.empty((len(plan.inner_order), 3, 3, n_frames))
+    for order, rows in plan.order_groups.items():
+        js = plan.inner_order[rows]
+        rad = euler_deg[:, js].transpose(1, 2, 0) * (np.pi / 180.0)    # (k, 3, F)
+        c, s = np.cos(rad), np.sin(rad)
+        i, j, k = (_AXIS_INDEX[a] for a in order)
+        if (j - i) % 3 != 1:
+            np.negative(s, out=s)                          # an odd order: angles negated
+        cx, cy, cz = c[:, 0], c[:, 1], c[:, 2]
+        sx, sy, sz = s[:, 0], s[:, 1], s[:, 2]
+        m = np.empty((len(js), 3, 3, n_frames))
+        sxsy, cxsy = sx * sy, cx * sy
+        np.multiply(cy, cz, out=m[:, i, i])
+        np.multiply(cy, sz, out=m[:, i, j])
+        np.negative(m[:, i, j], out=m[:, i, j])
+        m[:, i, k] = sy
+        np.multiply(sxsy, cz, out=m[:, j, i])
+        m[:, j, i] += cx * sz
+        np.multiply(cx, cz, out=m[:, j, j])
+        m[:, j, j] -= sxsy * sz
+        np.multiply(sx, cy, out=m[:, j, k])
+        np.negative(m[:, j, k], out=m[:, j, k])
+        np.multiply(sx, sz, out=m[:, k, i])
+        m[:, k, i] -= cxsy * cz
+        np.multiply(sx, cz, out=m[:, k, j])
+        m[:, k, j] += cxsy * sz
+        np.multiply(cx, cy, out=m[:, k, k])
+        if len(plan.order_groups) == 1:
+            return m
+        out[rows] = m
     return out
 
 
@@ -525,8 +554,8 @@ def forward_kinematics_positions(
     plan = _chain_plan(parents)
     inner, inner_idx = plan.inner, plan.inner_idx
     if n_frames <= _FK_LEVELWISE_MAX_FRAMES:
-        local = np.empty((n_joints, 3, 3, n_frames))
-        local[inner_idx] = quaternions_to_matrices(rotations[:, inner_idx]).transpose(1, 2, 3, 0)
+        local = np.ascontiguousarray(
+            quaternions_to_matrices(rotations[:, plan.inner_order]).transpose(1, 2, 3, 0))
         return _positions_by_level(local, translations, plan)
     out_pos = np.empty((n_frames, n_joints, 3))
 
@@ -562,8 +591,7 @@ def forward_kinematics_positions_euler(
     plan = _chain_plan(parents, orders)
     inner, inner_idx = plan.inner, plan.inner_idx
     if n_frames <= _FK_LEVELWISE_MAX_FRAMES:
-        local = _euler_matrices_frame_last(euler_deg, plan.order_groups)
-        return _positions_by_level(local, translations, plan)
+        return _positions_by_level(_euler_matrices_frame_last(euler_deg, plan), translations, plan)
     slots = _rotation_slots(inner).tolist()
     axes = [tuple(_AXIS_INDEX[a] for a in order) for order in orders]
     out_pos = np.empty((n_frames, n_joints, 3))

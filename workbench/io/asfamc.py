@@ -66,6 +66,7 @@ from ..core import kinematics
 from ..core.motion import Motion
 from ..core.skeleton import Skeleton
 from ..errors import MotionFileError, UnknownNameError
+from .bvh import float_tokens
 
 DEFAULT_FPS = 120.0            # CMU (and HDM05) capture rate; AMC files carry no rate
 INCH_IN_METRES = 0.0254
@@ -777,11 +778,11 @@ def _check_counts(mat: np.ndarray, length: np.ndarray, rows: np.ndarray, name_le
 
 def _parse_rows(mat: np.ndarray, length: np.ndarray, rows: np.ndarray, name_len: int, n_values: int,
                 name: str, labels: tuple[str, ...], path: str) -> np.ndarray:
-    """Values ``(len(rows), n_values)`` of one joint's lines, by one ``np.fromstring`` call."""
+    """Values ``(len(rows), n_values)`` of one joint's lines, by one :func:`~workbench.io.bvh.float_tokens` call."""
     block = _check_counts(mat, length, rows, name_len, n_values, name, labels, path)
-    flat = _fromstring(block.tobytes(), np.float64)
-    if flat is not None and flat.size == rows.size * n_values and np.isfinite(flat).all():
-        return flat.reshape(rows.size, n_values)
+    tokens = float_tokens(block.tobytes(), rows.size * n_values)
+    if tokens is not None and np.isfinite(tokens[0]).all():
+        return np.ascontiguousarray(tokens[0]).reshape(rows.size, n_values)
     # Slow path, only after the fast parse failed: find the first bad value.
     for r, k in enumerate(rows):
         for v, tok in enumerate(bytes(block[r]).split()):

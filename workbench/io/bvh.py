@@ -9,12 +9,13 @@ are fine; ``Frame Time: 0`` needs ``fps=``.
 The MOTION block is read by vectorised calls over the whole text. A large block (over
 ``SMALL_BLOCK_BYTES``) goes to pyarrow's multithreaded CSV reader first. A small one, or a
 large one whose layout is irregular (tab and space separators mixed, as in the CMU files),
-takes the token path: each line break is turned into a ``nan`` marker, and one whitespace
-split plus one string -> float64 cast (pyarrow.compute) yield the values *and* the position
-of every line break, from which the per-line value counts are checked exactly. A block
-holding an ``n`` or an ``x`` (``nan``, ``inf``, hex) never reaches the token path. Only when
-a check fails does a slow per-line pass run, to name the offending line; it applies the
-strict rules (decimal numbers only, finite, one per channel on every line).
+takes the token path (:func:`float_tokens`): one ``bytes.translate`` checks that only number
+characters and ASCII white space are present, numpy finds every token's boundaries in the
+bytes, and those boundaries serve directly as the offsets of a pyarrow string array that
+one string -> float64 cast converts (no split, no copy); the line breaks' positions among
+the boundaries give the per-line value counts, checked exactly. Only when a check fails
+does a slow per-line pass run, to name the offending line; it applies the strict rules
+(decimal numbers only, finite, one per channel on every line).
 
 The hierarchy is parsed once per distinct header (``_SKELETON_CACHE``, keyed by its exact
 bytes): files of one rig share one read-only Skeleton, and with it the per-skeleton set-up
@@ -27,13 +28,13 @@ import math
 import re
 import threading
 import weakref
+from concurrent.futures import ThreadPoolExecutor
 from itertools import repeat
 from os import PathLike
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
 import pyarrow.csv as pa_csv
 
 from ..core.motion import Motion
@@ -561,12 +562,6 @@ def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: st
     if n_body > SMALL_BLOCK_BYTES and _parse_frames_arrow(data, start, frames, n_channels, sink):
         return sink
     body = data[start:]
-    # What the nan-marker path would take that the strict per-line rules do not: nan/inf
-    # words would confuse its markers (nan, inf, infinity, nan(...) all hold an n). No
-    # valid frame block holds an x or an n, and four memchr scans cost far less than a
-    # full byte-class check.
-    if b"n" in body or b"N" in body or b"x" in body or b"X" in body:
-        _diagnose_frames(body, head, n_channels, path)
     values = _parse_frames_tokens(body, frames, n_channels)
     if values is not None:
         sink.fill(values)
@@ -575,35 +570,107 @@ def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: st
     raise MotionFileError(path, body_line, "frame data could not be read")  # pragma: no cover
 
 
-def _parse_frames_tokens(body: bytes, frames: int, n_channels: int) -> np.ndarray | None:
-    """The frame rows ``(frames, n_channels)`` of a block without ``n``/``x`` bytes, or None.
+# The bytes a frame block may hold under the strict rules: the characters of a decimal
+# number (_NUMBER_RE) and the ASCII white space bytes.split() splits at. All of the white
+# space bytes are <= 0x20 and all of the others above it.
+_FRAME_BYTES = b"0123456789.+-eE \t\n\r\x0b\x0c"
+_EVERY_OTHER = b"\x55" * (1 << 15)        # validity bitmap 1, 0, 1, 0, ... (LSB first)
 
-    Any layout: values separated by any run of ASCII white space (the bytes ``bytes.split``
-    splits at). Each line break becomes a ``nan`` marker, then one whitespace split and one
-    string -> float64 cast (pyarrow.compute, the same number grammar as its CSV reader)
-    yield the values *and* the position of every line break, from which each line's value
-    count is checked exactly. None when anything is off (a token that is not a number,
-    non-UTF-8 bytes, a count, a non-finite value): the caller then finds the line.
+
+def _parse_frames_tokens(body: bytes, frames: int, n_channels: int) -> np.ndarray | None:
+    """The frame rows ``(frames, n_channels)`` of a block, or None if anything is off.
+
+    Any layout: values separated by any run of ASCII white space (:func:`float_tokens`).
+    The newlines' positions among the token boundaries give each line's value count,
+    checked exactly. None for a token that is not a number, a count, a non-finite value:
+    the caller then finds the line.
     """
-    marked = body.replace(b"\n", b" nan ")
-    try:
-        # Zero-copy: one large_binary value over the marked bytes; the cast to text checks UTF-8.
-        block = pa.Array.from_buffers(
-            pa.large_binary(), 1,
-            [None, pa.py_buffer(np.array([0, len(marked)], dtype=np.int64)), pa.py_buffer(marked)])
-        tokens = pc.ascii_split_whitespace(pc.ascii_trim_whitespace(block.cast(pa.large_string())))
-        flat = tokens.flatten().cast(pa.float64()).to_numpy()
-    except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
+    tokens = float_tokens(body, frames * n_channels)
+    if tokens is None:
         return None
-    # The block's last line has no marker of its own; the first break is "line -1".
-    breaks = np.flatnonzero(np.isnan(flat))
-    counts = np.diff(breaks, prepend=-1, append=len(flat)) - 1
-    data_lines = counts > 0
-    if (len(flat) - len(breaks) != frames * n_channels or np.count_nonzero(data_lines) != frames
-            or np.any(counts[data_lines] != n_channels)):
+    values, bounds, raw = tokens
+    # Tokens starting before each line break (a boundary index below it, rounded up to a start).
+    before = (np.searchsorted(bounds, np.flatnonzero(raw == 10)) + 1) // 2
+    counts = np.diff(before, prepend=0, append=len(values))
+    counts = counts[counts > 0]
+    if len(counts) != frames or np.any(counts != n_channels):
         return None
-    values = np.delete(flat, breaks).reshape(frames, n_channels)
+    values = values.reshape(frames, n_channels)
     return values if np.isfinite(values).all() else None
+
+
+def float_tokens(text: bytes, expected: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The numbers of ASCII-white-space separated text, or None if a token is not one.
+
+    The text must hold only number characters and white space (one ``bytes.translate``);
+    numpy then finds every token's start and end in the bytes (where "above 0x20"
+    changes), and those boundaries are, as they stand, the offsets of a pyarrow string
+    array whose elements alternate token, separator, token, ...: with the separators
+    marked null, one string -> float64 cast (the number grammar of pyarrow's CSV reader)
+    converts every token in place, with no split and no copy of the text.
+
+    Args:
+        text: the bytes.
+        expected: the number of tokens required, if known (None is returned for another
+            count before anything is converted).
+
+    Returns:
+        ``(values (N,) float64, bounds (2N,) int64, raw (len(text),) uint8)``: the values
+        (a strided view; not checked for finiteness), token ``k`` spanning
+        ``text[bounds[2k]:bounds[2k + 1]]``, and the text as bytes; or None.
+    """
+    if text.translate(None, _FRAME_BYTES):
+        return None                       # a byte no number or separator holds (n, x, ...)
+    raw = np.frombuffer(text, dtype=np.uint8)
+    solid = np.zeros(len(raw) + 2, dtype=bool)
+    np.greater(raw, 0x20, out=solid[1:-1])
+    # bounds[2k], bounds[2k + 1]: start and end (exclusive) of token k
+    bounds = np.flatnonzero(solid[1:] != solid[:-1])
+    if not len(bounds) or (expected is not None and len(bounds) != 2 * expected):
+        return None
+    n_items = len(bounds) - 1             # tokens and the separators between them
+    n_bitmap = (n_items + 7) // 8
+    valid = _EVERY_OTHER[:n_bitmap] if n_bitmap <= len(_EVERY_OTHER) else b"\x55" * n_bitmap
+    items = pa.Array.from_buffers(pa.large_string(), n_items,
+                                  [pa.py_buffer(valid), pa.py_buffer(bounds), pa.py_buffer(text)])
+    try:
+        flat = _cast_to_float64(items)
+    except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+        return None
+    return flat[::2], bounds, raw
+
+
+# Above this many items (tokens and separators) the cast runs in two halves, the second on
+# a worker thread (pyarrow releases the GIL), as the CSV reader of large blocks uses two.
+_CAST_SPLIT_ITEMS = 1 << 14
+_CAST_THREADS = False
+_cast_pool: ThreadPoolExecutor | None = None
+_cast_pool_lock = threading.Lock()
+
+
+def _float_values(parsed: pa.Array) -> np.ndarray:
+    return np.frombuffer(parsed.buffers()[1], dtype=np.float64, count=len(parsed), offset=8 * parsed.offset)
+
+
+def _cast_to_float64(items: pa.Array) -> np.ndarray:
+    """``items.cast(float64)`` as a numpy array (values undefined where ``items`` is null)."""
+    global _cast_pool
+    n = len(items)
+    if not _CAST_THREADS or n < _CAST_SPLIT_ITEMS or pa.cpu_count() < 2:
+        return _float_values(items.cast(pa.float64()))
+    if _cast_pool is None:
+        with _cast_pool_lock:
+            if _cast_pool is None:
+                _cast_pool = ThreadPoolExecutor(1, thread_name_prefix="workbench-bvh-cast")
+    half = n // 2
+    second = _cast_pool.submit(items.slice(half).cast, pa.float64())
+    out = np.empty(n)
+    try:
+        out[:half] = _float_values(items.slice(0, half).cast(pa.float64()))
+    finally:
+        tail = second.result()                # waited for even when the first half failed
+    out[half:] = _float_values(tail)
+    return out
 
 
 def _parse_frames_arrow(data: bytes, start: int, frames: int, n_channels: int, sink: _FrameSink) -> bool:
