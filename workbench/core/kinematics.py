@@ -403,7 +403,7 @@ class _ChainPlan:
     """What FK needs to know about a skeleton besides its frames, computed once per rig.
 
     The level-by-level FK works in two orders of the joints, each grouping the joints of a
-    tree level into one contiguous run (roots first), so a level is a slice, not a gather:
+    tree level into one contiguous run (roots first), so a level is a slice, not a gather.
 
     Attributes:
         inner: bool ``(J,)``, joints with children; ``inner_idx`` their indices.
@@ -466,12 +466,12 @@ def _positions_by_level(local_rot: np.ndarray, translations: np.ndarray, plan: _
         translations: ``(F, J, 3)`` local translations.
         plan: the skeleton's :class:`_ChainPlan`.
 
-    A short clip's cost is its numpy calls, not its frames: here about 6 per level for the
-    rotations (``R_j = R_parent · L_j`` written into the level's slice), then every
-    ``R_parent · t_j`` at once, and 2 calls per level to add the parents' positions. Frames
-    are the last, contiguous axis, so every elementwise operation runs one long inner
-    loop. The products sum in the same order as the walk
-    (``R[r, 0] t[0] + R[r, 1] t[1] + R[r, 2] t[2]``, then the parent's position).
+    A short clip's cost is its numpy calls, not its frames: here 2 per level for the
+    rotations (the parents' gathered, ``R_j = R_parent · L_j`` by one einsum into the
+    level's slice), one einsum for every ``R_parent · t_j`` at once, and 2 per level to add
+    the parents' positions. Frames are the last, contiguous axis, so every operation runs
+    one long inner loop. (The einsums may round differently from the per-joint walk in
+    the last bits.)
     """
     n_frames, n_joints = translations.shape[:2]
     glob_r = np.empty_like(local_rot)

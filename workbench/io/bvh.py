@@ -28,7 +28,6 @@ import math
 import re
 import threading
 import weakref
-from concurrent.futures import ThreadPoolExecutor
 from itertools import repeat
 from os import PathLike
 from pathlib import Path
@@ -63,9 +62,10 @@ _EXACT_COUNT_ABOVE = 2_000_000
 # Frame blocks of at most this many bytes skip pyarrow's CSV reader for the token path
 # (_parse_frames_tokens). The CSV reader's set-up grows with the column count (about 1 ms
 # for Bandai's 138 columns, single- or multithreaded), the token path has none but parses
-# on one thread. Measured (median of 21 calls, 2 shared cores): Bandai 0.14 MB 2.5 vs 6.0 ms
-# (tokens vs CSV), 0.58 MB 8.4 vs 10.8 ms, 2.3 MB 28.8 vs 28.5 ms; CMU 96 columns 1.8 MB
-# 20.9 vs 17.2 ms, 14.7 MB 205 vs 121 ms (the CSV reader's second thread pays off).
+# on one thread. Measured with the token path as it is now (load_motion, min of 7 x 3,
+# 2 shared cores at load 5-6), CMU content_box (96 columns) repeated: 1.84 MB 31-35 vs
+# 25-34 ms (tokens vs CSV), 3.7 MB 66 vs 59, 7.3 MB 130 vs 114, 18.3 MB 335 vs 299; a
+# Bandai file (0.18 MB) 1.5 ms on the token path, of which 0.84 ms is the float cast.
 SMALL_BLOCK_BYTES = 1_000_000
 _NON_FINITE_WORDS = {"nan", "inf", "infinity"}
 
@@ -640,37 +640,14 @@ def float_tokens(text: bytes, expected: int | None = None) -> tuple[np.ndarray, 
     return flat[::2], bounds, raw
 
 
-# Above this many items (tokens and separators) the cast runs in two halves, the second on
-# a worker thread (pyarrow releases the GIL), as the CSV reader of large blocks uses two.
-_CAST_SPLIT_ITEMS = 1 << 14
-_CAST_THREADS = False
-_cast_pool: ThreadPoolExecutor | None = None
-_cast_pool_lock = threading.Lock()
-
-
-def _float_values(parsed: pa.Array) -> np.ndarray:
-    return np.frombuffer(parsed.buffers()[1], dtype=np.float64, count=len(parsed), offset=8 * parsed.offset)
-
-
 def _cast_to_float64(items: pa.Array) -> np.ndarray:
-    """``items.cast(float64)`` as a numpy array (values undefined where ``items`` is null)."""
-    global _cast_pool
-    n = len(items)
-    if not _CAST_THREADS or n < _CAST_SPLIT_ITEMS or pa.cpu_count() < 2:
-        return _float_values(items.cast(pa.float64()))
-    if _cast_pool is None:
-        with _cast_pool_lock:
-            if _cast_pool is None:
-                _cast_pool = ThreadPoolExecutor(1, thread_name_prefix="workbench-bvh-cast")
-    half = n // 2
-    second = _cast_pool.submit(items.slice(half).cast, pa.float64())
-    out = np.empty(n)
-    try:
-        out[:half] = _float_values(items.slice(0, half).cast(pa.float64()))
-    finally:
-        tail = second.result()                # waited for even when the first half failed
-    out[half:] = _float_values(tail)
-    return out
+    """``items.cast(float64)`` as a numpy array (values undefined where ``items`` is null).
+
+    One thread: splitting the cast in two halves on two threads (pyarrow releases the GIL)
+    was slower on the 2 loaded shared cores, 28 corpus files 134-159 vs 93-125 ms.
+    """
+    parsed = items.cast(pa.float64())
+    return np.frombuffer(parsed.buffers()[1], dtype=np.float64, count=len(parsed), offset=8 * parsed.offset)
 
 
 def _parse_frames_arrow(data: bytes, start: int, frames: int, n_channels: int, sink: _FrameSink) -> bool:
