@@ -108,16 +108,14 @@ class PartitionContext:
 class PartitionResult:
     """What a task returns: its clips-table rows (``clips``, :func:`clips_frame`, in file
     order, ``analysis_start`` counted within the partition), the files it skipped
-    (``{"file", "reason"}``), clip ids read now / taken from the cache, its analysis frame
-    count, the folder of its pieces (None when none of its files could be read) and the
-    feature-cache folder it used."""
+    (``{"file", "reason"}``), clip ids read now / taken from the cache, the folder of its
+    pieces (None when none of its files could be read) and the feature-cache folder it used."""
 
     spec: PartitionSpec
     clips: pd.DataFrame
     skipped: list[dict[str, str]] = field(default_factory=list)
     built: list[str] = field(default_factory=list)
     reused: list[str] = field(default_factory=list)
-    frames: int = 0
     part_dir: str | None = None
     feature_cache: str | None = None
 
@@ -203,7 +201,7 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
     feature_cache = cache_dir / "features" / digest
     build_retrieval_tables(part_dir, clips, canonical, context.analysis_fps, feature_sets=context.feature_sets,
                            cache_dir=feature_cache, registry=context.registry or DEFAULT_REGISTRY)
-    result.clips, result.frames = clips, int(canonical.shape[0])
+    result.clips = clips
     result.part_dir, result.feature_cache = str(part_dir), digest
     return result
 
