@@ -59,6 +59,44 @@ def test_segment_borders_map_to_segment_borders_exactly() -> None:
         assert c.borders.tolist() == (base[1:-1] - 12).tolist()
 
 
+@pytest.mark.parametrize(("base_fps", "donor_fps"), [(30.0, 30.0), (30.0, 60.0)])
+def test_a_compressed_border_steps_at_the_donors_own_speed(base_fps: float, donor_fps: float) -> None:
+    """Where the base plays a donor segment faster, the frame before a border and the one
+    after map to the donor exactly one base frame's worth of donor time away (rate = donor
+    fps / base fps); so with whole-frame knots, the step across the border is the donor's own
+    step between those frames. Oracle: the knots and the rate themselves."""
+    rate = donor_fps / base_fps
+    base = np.array([0, 10, 16, 40, 50])
+    donor = np.array([0, 12, 60, 84, 96]) * rate              # segment 2: 48 donor frames in 6 base frames
+    c = correspond(base, donor, base_fps, donor_fps, trim=False)
+    pos = c.time_map()
+    assert pos[base].tolist() == donor.tolist()            # knots still map to knots
+    assert np.all(np.diff(pos) > 0)
+    for k in (1, 2, 3):                                     # each side of a faster segment
+        left, right = (donor[k] - donor[k - 1]) / (base[k] - base[k - 1]), (donor[k + 1] - donor[k]) / (base[k + 1] - base[k])
+        if left > rate:
+            assert pos[base[k] - 1] == pytest.approx(donor[k] - rate, abs=1e-9)
+        if right > rate:
+            assert pos[base[k] + 1] == pytest.approx(donor[k] + rate, abs=1e-9)
+    # the donor's joint angles at those positions are its own frames (Bezier through frames):
+    # the aligned step into border 2 equals the donor's native step there, however fast it is
+    m = _motion(int(donor[-1]) + 1, seed=5, fps=donor_fps, amplitude=80.0)
+    aligned = bezier_sample(m.euler_angles(), pos)
+    b, d = int(base[2]), int(donor[2])
+    assert np.allclose(aligned[b] - aligned[b - 1], m.euler_angles()[d] - m.euler_angles()[d - int(rate)], atol=1e-9)
+    # and the linear map (no easing) takes a step of the whole 8x speed-up there
+    lin = c.time_map(smooth=False)
+    assert lin[b] - lin[b - 1] == pytest.approx(8.0 * rate)
+
+
+def test_easing_needs_room_inside_the_segment() -> None:
+    """A faster segment only one base frame long has no frame inside to ease into: its knots
+    keep the plain monotone map, which still passes through every knot."""
+    base, donor = np.array([0, 10, 11, 20]), np.array([0.0, 10.0, 30.0, 39.0])
+    pos = correspond(base, donor, 30.0, 30.0, trim=False).time_map()
+    assert pos[base].tolist() == donor.tolist() and np.all(np.diff(pos) > 0)
+
+
 def test_long_outer_segments_are_trimmed_to_the_base_and_reported() -> None:
     c = correspond(np.array([0, 10, 20, 30]), np.array([0, 200, 220, 600]), 30.0, 60.0)
     # the base's first/last segments last 10 frames at 30 fps = 20 donor frames at 60 fps

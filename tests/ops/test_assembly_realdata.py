@@ -84,17 +84,12 @@ def test_twenty_assemblies_border_jump_within_sources_steps(corpus_db, case, spa
     assert np.all(wide[("border_jump_deg", "result")] <= level + 1e-6)
 
 
-NATIVE_RATE = ("known short of issue 10 under the strict reading (sources = base and donor at their own rates): a "
-               "donor segment the base plays in fewer frames moves faster, so at a border the result (there equal "
-               "to the aligned donor) steps more than either source does anywhere (measured: 1 of 20 punch, ~11 "
-               "deg; 3 of 20 walk, < 0.6 deg)")
-
-
-@pytest.mark.parametrize("case", [pytest.param("punch", marks=pytest.mark.xfail(reason=NATIVE_RATE, strict=True)),
-                                  pytest.param("walk", marks=pytest.mark.xfail(reason=NATIVE_RATE, strict=True))])
+@pytest.mark.parametrize("case", ["punch", "walk"])
 def test_twenty_assemblies_border_jump_within_sources_native_steps(corpus_db, case) -> None:
     """The acceptance read strictly: every result's border jump at most the largest
-    frame-to-frame step of its two sources, each at its own rate (no time warp)."""
+    frame-to-frame step of its two sources, each at its own rate (no time warp). Before the
+    time map played the donor at its own speed across compressed borders, 1 of 20 punch
+    results (a boxing hand, 59.6 against 48.4 deg) and 3 of 20 walk results failed this."""
     _, wide = _run(corpus_db, case, "rotvec")
     native = np.maximum(wide[("max_step_deg", "base")], wide[("max_step_deg", "donor")])
     over = wide[("border_jump_deg", "result")] > native + 1e-6

@@ -17,11 +17,11 @@ at the motion's native frame rate:
 
 :func:`assembly_naturalness` measures an assembly with its two sources and judges its
 border jump against their largest step, the donor counted both at its own rate and as it
-plays in the result: a donor segment the base plays faster moves faster, which is the
-thesis's time alignment, not a jump. On the shared corpus (20 punch + 20 walk assemblies,
-tests/ops/test_assembly_realdata.py) the native-rate level alone would be exceeded by
-exactly such speed-ups (the donor's own fast hand or foot motion at a border, up to 11 deg
-on the punch, < 0.6 deg on the walk), never by a discontinuity.
+plays in the result: a donor segment the base plays faster moves faster inside the segment,
+which is the thesis's time alignment, not a jump. Across a border the time map plays the
+donor at its own speed (:meth:`~workbench.ops.correspond.Correspondence.time_map`), so on
+the shared corpus (20 punch + 20 walk assemblies, tests/ops/test_assembly_realdata.py) no
+border jump exceeds even the native-rate level of base and donor.
 """
 from __future__ import annotations
 
