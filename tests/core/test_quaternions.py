@@ -44,3 +44,32 @@ def test_products_logs_and_means_agree_with_scipy() -> None:
     mean = k.mean_quaternions(q)
     assert _angle(Rotation.from_quat(mean[0]), a.mean()) < 1e-9
     assert _angle(Rotation.from_quat(mean[1]), b.mean()) < 1e-9
+
+
+@pytest.mark.parametrize("k_axes", [1, 2, 3])
+def test_fixed_axes_quaternions_agree_with_scipy_rotvec_products(k_axes: int) -> None:
+    """Rotations about arbitrary per-joint unit axes, first one first, against scipy's
+    product of ``from_rotvec`` rotations; the same sign of ``w`` as the Hamilton products
+    written in that order (``euler_to_quaternions`` for the basis axes)."""
+    rng = np.random.default_rng(k_axes)
+    n_frames, n_joints = 30, 5
+    angles = rng.uniform(-400, 400, (n_frames, n_joints, k_axes))      # degrees, beyond a turn
+    axes = rng.normal(size=(n_joints, k_axes, 3))
+    axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
+    q = k.fixed_axes_to_quaternions(np.deg2rad(angles) / 2, axes)
+    assert q.shape == (n_frames, n_joints, 4) and q.flags.c_contiguous
+    for j in range(n_joints):
+        ref = Rotation.identity(n_frames)
+        for i in range(k_axes):
+            ref = Rotation.from_rotvec(np.deg2rad(angles[:, j, i, None]) * axes[j, i]) * ref
+        assert _angle(Rotation.from_quat(q[:, j]), ref) < 1e-12
+    # basis axes: exactly the quaternions of the extrinsic Euler products, sign included
+    basis = np.tile(np.eye(3)[:k_axes], (n_joints, 1, 1))
+    order = "xyz"[:k_axes]
+    np.testing.assert_allclose(k.fixed_axes_to_quaternions(np.deg2rad(angles) / 2, basis),
+                               k.euler_to_quaternions(angles, order), atol=1e-15)
+    # zero angles are the identity, whatever the axis
+    np.testing.assert_array_equal(k.fixed_axes_to_quaternions(np.zeros((2, n_joints, k_axes)), axes),
+                                  np.tile([0.0, 0.0, 0.0, 1.0], (2, n_joints, 1)))
+    with pytest.raises(k.MotionError, match="axes must be"):
+        k.fixed_axes_to_quaternions(np.zeros((2, n_joints, k_axes)), axes[:, :1].repeat(k_axes + 1, axis=1))

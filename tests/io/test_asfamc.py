@@ -12,6 +12,7 @@ from conftest import require_data
 from scipy.spatial.transform import Rotation
 
 import workbench as wb
+from workbench.io import asfamc
 from workbench.io.asfamc import AsfSkeleton, asf_for_amc, asf_length_to_metres, parse_asf, read_amc, read_asf
 
 CMU = MOCAP / "cmu_asfamc"
@@ -348,6 +349,130 @@ def test_amc_fps_that_is_not_a_number(chain):
 
 
 # ----------------------------------------------------------------------------------------
+# the regular-layout reader against the line reader
+# ----------------------------------------------------------------------------------------
+def _chain_asf() -> AsfSkeleton:
+    return parse_asf(CHAIN_ASF, "chain.asf")
+
+
+def _long_chain_amc(n_frames: int, first: int = 1) -> str:
+    """CHAIN_AMC's layout over ``n_frames`` frames of random values in assorted formats."""
+    rng = np.random.default_rng(n_frames)
+    fmts = ["%.6g", "%.17g", "%e", "%.3f", "%d"]
+    out = ["#!OML:ASF chain.asf", ":FULLY-SPECIFIED", ":DEGREES"]   # CHAIN_AMC's header
+    for f in range(first, first + n_frames):
+        v = rng.uniform(-400, 400, 9)
+        v[rng.random(9) < 0.1] = 0.0
+        s = [fmts[rng.integers(len(fmts))] % x for x in v]
+        out += [str(f), "root " + " ".join(s[:6]), "upper " + s[6], "lower " + " ".join(s[7:])]
+    return "\n".join(out) + "\n"
+
+
+def _tip_each_frame(text: str) -> str:
+    return "".join(line + ("tip\n" if line.startswith("lower") else "") for line in text.splitlines(keepends=True))
+
+
+REGULAR_AMC = {
+    "plain": CHAIN_AMC,
+    "crlf": CHAIN_AMC.replace("\n", "\r\n"),
+    "radians": CHAIN_AMC.replace(":DEGREES", ":RADIANS"),
+    "no final line break": CHAIN_AMC.rstrip("\n"),
+    "blank lines at the end": CHAIN_AMC + "\n \n\n",
+    "no header": CHAIN_AMC[CHAIN_AMC.index("1\n"):],
+    "a no-dof bone in every frame": _tip_each_frame(CHAIN_AMC),
+    "another bone order, every frame": CHAIN_AMC.replace("upper 90\nlower 0 90\n", "lower 0 90\nupper 90\n")
+                                                .replace("upper 0\nlower 0 0\n", "lower 0 0\nupper 0\n")
+                                                .replace("upper 0\nlower 90 90\n", "lower 90 90\nupper 0\n"),
+    "one frame": CHAIN_AMC[:CHAIN_AMC.index("2\n")],
+    "a frame number with a zero in front": CHAIN_AMC.replace("\n2\n", "\n02\n"),
+    "long, from frame 0": _long_chain_amc(3000, first=0),
+    "long, CRLF": _long_chain_amc(1500).replace("\n", "\r\n"),
+}
+
+
+def _same_values(a: tuple[list[np.ndarray], str], b: tuple[list[np.ndarray], str]) -> None:
+    assert a[1] == b[1]
+    assert len(a[0]) == len(b[0])
+    for x, y in zip(a[0], b[0]):
+        assert x.shape == y.shape and np.array_equal(x, y)      # bit for bit
+
+
+@pytest.mark.parametrize("name", list(REGULAR_AMC))
+def test_regular_reader_answers_and_agrees_with_line_reader(name):
+    data = REGULAR_AMC[name].encode()
+    asf = _chain_asf()
+    regular = asfamc._parse_amc_regular(data, asf)
+    assert regular is not None, name
+    _same_values(regular, asfamc._parse_amc_lines(data, asf, "x.amc"))
+    assert regular[1] == ("rad" if name == "radians" else "deg")
+
+
+IRREGULAR_AMC = {
+    "comment between frames": CHAIN_AMC.replace("\n2\n", "\n# two\n2\n"),
+    "blank line between frames": CHAIN_AMC.replace("\n2\n", "\n\n2\n"),
+    "tab": CHAIN_AMC.replace("lower 0 90", "lower\t0 90"),
+    "two spaces": CHAIN_AMC.replace("lower 0 90", "lower 0  90"),
+    "leading space": CHAIN_AMC.replace("upper 0\n", " upper 0\n"),
+    "trailing space": CHAIN_AMC.replace("upper 0\n", "upper 0 \n"),
+    "frame number with a trailing space": CHAIN_AMC.replace("\n2\n", "\n2 \n"),
+    "bone order changes": CHAIN_AMC.replace("upper 0\nlower 0 0\n", "lower 0 0\nupper 0\n"),
+    "a no-dof bone in one frame": CHAIN_AMC.replace("lower 0 0\n", "lower 0 0\ntip\n"),
+}
+
+
+@pytest.mark.parametrize("name", list(IRREGULAR_AMC))
+def test_irregular_layouts_go_to_the_line_reader(name):
+    """Layouts the module docstring allows but the regular reader does not take: it says
+    None, and the line reader reads the same values as from the plain file."""
+    asf = _chain_asf()
+    data = IRREGULAR_AMC[name].encode()
+    assert asfamc._parse_amc_regular(data, asf) is None, name
+    plain = asfamc._parse_amc_lines(CHAIN_AMC.encode(), asf, "x.amc")
+    _same_values(asfamc._parse_amc_values(data, asf, "x.amc"), plain)
+
+
+# (old, new, line of the error, words of the message): each breaks one check of the regular reader
+BAD_REGULAR_AMC = [
+    ("upper 0\nlower 0 0", "uppex 0\nlower 0 0", 10, ("unknown bone 'uppex'",)),       # same length
+    ("upper 0\nlower 0 0", "upper 0\nlowe 0 0", 11, ("unknown bone 'lowe'",)),
+    ("upper 0\nlower 0 0", "upper 0 lower\n0 0", 11, ("unknown bone '0'",)),          # same tokens
+    ("lower 0 90", "lower 0\x0190", 7, ("bone 'lower' has 1 values",)),                  # control byte
+    ("\n2\n", "\n+2\n", 8, ("unknown bone '+2'",)),                                       # cast reads 2
+    ("\n3\n", "\n3e0\n", 12, ("unknown bone '3e0'",)),
+    ("\n3\n", "\n4\n", 12, ("frame number", "(frames must count up by one)")),
+    ("upper 90", "upper " + "0" * 5000 + "90", 6, ("line longer than 4096 bytes",)),
+    ("lower 90 90", "lower 90 inf", 15, ("bone 'lower', value 2 (rz)", "'inf' is not a finite number")),
+    ("lower 90 90", "lower 90 1e999", 15, ("'1e999' is not a finite number",)),
+    ("lower 90 90", "lower 90 0x5", 15, ("'0x5' is not a finite number",)),
+    ("lower 0 90\n2\n", "lower 0 90\r2\n", 11, ("frame number", "(frames must count up by one)")),  # a bare CR
+    ("lower 90 90\n", "lower 90 90\n\x01\n", 16, ("unknown bone",)),                   # after the last frame
+    (":DEGREES\n", ":DEGREES\nupper 5\n", 4, ("bone data before the first frame number",)),
+]
+
+
+@pytest.mark.parametrize("case", BAD_REGULAR_AMC, ids=[c[1][:20] for c in BAD_REGULAR_AMC])
+def test_bad_amc_regular_reader_declines_and_the_error_names_the_line(tmp_path, chain, case):
+    old, new, line, words = case
+    assert old in CHAIN_AMC
+    text = CHAIN_AMC.replace(old, new, 1)
+    assert asfamc._parse_amc_regular(text.encode(), _chain_asf()) is None
+    p = tmp_path / "bad.amc"
+    p.write_bytes(text.encode())
+    _raises(p, line, *words, asf=chain[0])
+    # the same error in a long file, after 1997 good frames (4 lines each)
+    if not old.startswith(":"):                   # an error among the frames, not in the header
+        frames = text.split("\n", 3)[-1]            # CHAIN_AMC's frames, after its 3 header lines
+        renumbered = "".join(f"{int(t) + 1997}\n" if t.strip().isdigit() else t
+                             for t in frames.splitlines(keepends=True))
+        text, line = _long_chain_amc(1997) + renumbered, line + 4 * 1997
+    else:
+        text = _long_chain_amc(1997).replace(old, new, 1)
+    assert asfamc._parse_amc_regular(text.encode(), _chain_asf()) is None
+    p.write_bytes(text.encode())
+    _raises(p, line, *words, asf=chain[0])
+
+
+# ----------------------------------------------------------------------------------------
 # the CMU files
 # ----------------------------------------------------------------------------------------
 CMU_CLIPS = ["07_05", "09_06", "135_06"]
@@ -551,3 +676,13 @@ def test_cmu_bvh_round_trip(tmp_path, cmu, stem):
     ends, ends_back = _end_site_positions(m), _end_site_positions(back)
     for j in ends:
         np.testing.assert_allclose(ends_back[j], ends[j], atol=1e-6, rtol=0)
+
+
+@realdata
+@pytest.mark.parametrize("stem", CMU_CLIPS)
+def test_regular_reader_on_cmu(stem):
+    data = (CMU / f"{stem}.amc").read_bytes()
+    asf = read_asf(CMU / f"{stem.split('_')[0]}.asf")
+    regular = asfamc._parse_amc_regular(data, asf)
+    assert regular is not None
+    _same_values(regular, asfamc._parse_amc_lines(data, asf, stem))

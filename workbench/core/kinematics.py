@@ -50,6 +50,50 @@ def euler_to_quaternions(angles_deg: np.ndarray, order: str) -> np.ndarray:
     return out
 
 
+def fixed_axes_to_quaternions(half_angles: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """Rotations about fixed axes, one sequence per joint, as quaternions ``(F, J, 4)`` (x, y, z, w).
+
+    Args:
+        half_angles: ``(F, J, k)`` half of each rotation angle, radians.
+        axes: ``(J, k, 3)`` unit axes; rotation ``i`` of joint ``j`` turns about
+            ``axes[j, i]``, the first one first (so ``q = e_{k-1} ··· e_1 e_0`` with
+            ``e_i = (sin(a_i/2) axes[j, i], cos(a_i/2))``, later rotations on the left).
+
+    With every ``axes[j, i]`` a basis vector this is ``euler_to_quaternions`` for a
+    lowercase (extrinsic) order, and with basis vectors turned by a rotation ``C`` it is
+    ``C · (that) · C⁻¹`` (conjugation turns the axis of each factor). The Hamilton product
+    is linear in each factor, and each factor is ``cos · (0, 0, 0, 1) + sin · (axis, 0)``,
+    so ``q`` is the sum over the ``2^k`` choices of one part per factor of the chosen
+    cosines and sines multiplied together (a weight per frame), times the product of the
+    chosen parts (a quaternion per joint, computed once). Per joint that is one
+    ``(4, 2^k) @ (2^k, F)`` matrix product, frames last; no per-frame quaternion products.
+    A zero angle contributes exactly nothing beyond its cosine 1, so joints with fewer
+    rotations pad with zeros (and any axis); a joint with all zeros gets ``(0, 0, 0, 1)``.
+    """
+    half = np.asarray(half_angles, dtype=np.float64)
+    axes = np.asarray(axes, dtype=np.float64)
+    n_frames, n_joints, k = half.shape
+    if axes.shape != (n_joints, k, 3):
+        raise MotionError(f"axes must be ({n_joints}, {k}, 3) for angles {half.shape}, got {axes.shape}")
+    frame_last = np.ascontiguousarray(half.transpose(1, 2, 0))      # (J, k, F)
+    trig = (np.cos(frame_last), np.sin(frame_last))
+    sin_parts = np.zeros((n_joints, k, 1, 4))
+    sin_parts[..., 0, :3] = axes
+    # Choice m takes the sine of factor i where bit i of m is set. Weights (J, 2^k, F)
+    # and parts (J, 2^k, 4) are built factor by factor, doubling the choices each time.
+    weights = np.empty((n_joints, 1 << k, n_frames))
+    parts = np.zeros((n_joints, 1 << k, 4))
+    weights[:, 0] = 1.0
+    parts[:, 0, 3] = 1.0
+    for i in range(k):
+        m = 1 << i
+        np.multiply(weights[:, :m], trig[1][:, i, None], out=weights[:, m:2 * m])
+        weights[:, :m] *= trig[0][:, i, None]
+        parts[:, m:2 * m] = quaternion_multiply(sin_parts[:, i], parts[:, :m])   # later on the left
+    out = np.matmul(parts.transpose(0, 2, 1), weights)               # (J, 4, F)
+    return np.ascontiguousarray(out.transpose(2, 0, 1))
+
+
 def quaternions_to_euler(quat: np.ndarray, order: str) -> np.ndarray:
     """Quaternions ``(..., 4)`` to intrinsic Euler angles in degrees ``(..., 3)`` in ``order``.
 

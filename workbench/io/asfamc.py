@@ -60,13 +60,14 @@ from pathlib import Path
 from typing import cast
 
 import numpy as np
+import pyarrow as pa
 from scipy.spatial.transform import Rotation
 
 from ..core import kinematics
 from ..core.motion import Motion
 from ..core.skeleton import Skeleton
 from ..errors import MotionFileError, UnknownNameError
-from .bvh import float_tokens
+from .bvh import _cast_to_float64, float_tokens
 
 DEFAULT_FPS = 120.0            # CMU (and HDM05) capture rate; AMC files carry no rate
 INCH_IN_METRES = 0.0254
@@ -629,7 +630,209 @@ def _joint_value_labels(asf: AsfSkeleton) -> list[tuple[str, ...]]:
 
 
 def _parse_amc_values(data: bytes, asf: AsfSkeleton, path: str) -> tuple[list[np.ndarray], str]:
-    """Each joint's AMC values ``(F, n_values)`` (in its dof order) and the angle unit."""
+    """Each joint's AMC values ``(F, n_values)`` (in its dof order) and the angle unit.
+
+    A file in the regular layout goes through :func:`_parse_amc_regular` in one pass; any
+    other (or a bad one) through :func:`_parse_amc_lines`, which reads every layout the
+    module docstring allows and names the line of the first error. Both give the same
+    values, bit for bit, wherever the first one answers.
+    """
+    regular = _parse_amc_regular(data, asf)
+    if regular is not None:
+        return regular
+    return _parse_amc_lines(data, asf, path)
+
+
+_HEADER_MAX_LINES = 1000          # lines before the first frame number the regular reader scans
+_NAME_PAD = bytes(8)              # after the text, so an 8-byte window may start at any byte
+_LINE_BREAK, _SPACE = 10, 32
+
+
+def _amc_header(data: bytes, angle: str) -> tuple[int, str] | None:
+    """Byte offset of the first frame-number line and the angle unit its header sets.
+
+    The header's lines are blank, ``#`` comments or ``:`` keywords (``:DEGREES`` and
+    ``:RADIANS`` override the ASF's ``angle``). None for anything else (bone data before
+    the first frame, no frame number in the first lines, an over-long line): the line
+    reader then gives the verdict.
+    """
+    pos, n = 0, len(data)
+    for _ in range(_HEADER_MAX_LINES):
+        end = data.find(b"\n", pos)
+        end = n if end < 0 else end
+        if end - pos >= MAX_LINE_BYTES:
+            return None
+        line = data[pos:end].translate(_WHITESPACE).strip()
+        if line.isdigit():
+            return pos, angle
+        if line and line[:1] != b"#":
+            if line[:1] != b":":
+                return None
+            word = line.split()[0].upper()
+            if word == b":DEGREES":
+                angle = "deg"
+            elif word == b":RADIANS":
+                angle = "rad"
+        if end >= n:
+            return None
+        pos = end + 1
+    return None
+
+
+def _first_frame_lines(body: bytes, n: int, asf: AsfSkeleton) -> list[int] | None:
+    """The joint of each bone line of the first frame, in order (``body[:n]`` starts at its
+    frame number line).
+
+    None unless each line is a known name with as many values as its dofs, and every
+    joint with dofs has exactly one line (a bone without dofs may have a line).
+    """
+    labels = _joint_value_labels(asf)
+    name_to_joint = {name.encode(): j for j, name in enumerate(asf.skeleton.joint_names)}
+    joints: list[int] = []
+    pos = body.find(b"\n", 0, n) + 1
+    while 0 < pos < n and len(joints) <= 2 * len(labels):
+        end = body.find(b"\n", pos, n)
+        end = n if end < 0 else end
+        toks = body[pos:end].split()
+        if not toks or (len(toks) == 1 and toks[0].isdigit()):
+            break                             # the next frame (or a blank line)
+        j = name_to_joint.get(toks[0], -1)
+        if j < 0 or len(toks) - 1 != len(labels[j]) or (labels[j] and j in joints):
+            return None
+        joints.append(j)
+        pos = end + 1
+    if len({j for j in joints if labels[j]}) != sum(1 for lab in labels if lab):
+        return None
+    return joints
+
+
+def _parse_amc_regular(data: bytes, asf: AsfSkeleton) -> tuple[list[np.ndarray], str] | None:
+    """The values of an AMC file in the regular layout, in one pass; None for any other.
+
+    The regular layout (CMU's, HDM05's): after the header, every frame is its number on a
+    line, then the same bone lines in the same order as the first frame, one line per
+    joint with dofs (and any bones without dofs), values separated by one space, lines by
+    one line break (LF or CRLF), no blank lines or comments between the frames.
+
+    So the file's tokens (runs of bytes above 0x20) are frames of a fixed ``T`` tokens:
+    the frame number, then per bone line its name and values. Token boundaries come from
+    one numpy compare, and, as in :func:`~workbench.io.bvh.float_tokens`, they are the
+    offsets of a pyarrow string array whose elements alternate token, separator; with the
+    separators and the bone names marked null, one string -> float64 cast converts every
+    frame number and value where it lies. Then everything is checked exactly, against
+    the layout the first frame sets: the token count (a multiple of ``T``), every
+    separator (one byte: a line break after a line's last token, a space elsewhere),
+    each name token (its length and bytes), each frame-number token (digits only, counting
+    up by one), every value (finite), every line's length (under ``MAX_LINE_BYTES``).
+    Any mismatch returns None, and :func:`_parse_amc_lines` reads or diagnoses the file.
+    """
+    if b"\r" in data:
+        data = data.replace(b"\r\n", b"\n")
+        if b"\r" in data:
+            return None
+    head = _amc_header(data, asf.angle)
+    if head is None:
+        return None
+    start, angle = head
+    buf = b"".join((memoryview(data)[start:], _NAME_PAD))
+    n = len(buf) - len(_NAME_PAD)
+    line_joints = _first_frame_lines(buf, n, asf)
+    if line_joints is None:
+        return None
+    labels = _joint_value_labels(asf)
+    names = [asf.skeleton.joint_names[j].encode() for j in line_joints]
+
+    # The first frame's layout: token kinds and the separator after each token.
+    line_first = [0]                          # first token of each line (frame number's first)
+    name_tokens: list[int] = []
+    value_tokens: dict[int, list[int]] = {}
+    t = 1
+    for j in line_joints:
+        line_first.append(t)
+        name_tokens.append(t)
+        value_tokens[j] = list(range(t + 1, t + 1 + len(labels[j])))
+        t += 1 + len(labels[j])
+    n_per_frame = t
+    line_last = [k - 1 for k in line_first[1:]] + [n_per_frame - 1]
+    separators = np.full(n_per_frame, _SPACE, dtype=np.uint8)
+    separators[line_last] = _LINE_BREAK
+
+    raw = np.frombuffer(buf, dtype=np.uint8)
+    solid = np.zeros(n + 2, dtype=bool)
+    np.greater(raw[:n], 0x20, out=solid[1:-1])
+    bounds = np.flatnonzero(solid[1:] != solid[:-1])
+    n_tokens = len(bounds) // 2
+    if n_tokens == 0 or n_tokens % n_per_frame:
+        return None
+    n_frames = n_tokens // n_per_frame
+    # One byte between tokens, and white space only around them.
+    if int(bounds[-1] - bounds[0]) - int(np.count_nonzero(solid)) != n_tokens - 1:
+        return None
+    if buf[:bounds[0]].strip(b" \n") or buf[bounds[-1]:n].strip(b" \t\n\x0b\x0c"):
+        return None
+    starts = bounds[0::2].reshape(n_frames, n_per_frame)
+    ends = bounds[1::2].reshape(n_frames, n_per_frame)
+    after = raw[ends]                          # the separator after each token
+    after[-1, -1] = _LINE_BREAK               # (the last token's: a line break or the end)
+    if not np.array_equal(after, np.broadcast_to(separators, after.shape)):
+        return None
+    if int((ends[:, line_last] - starts[:, line_first]).max()) >= MAX_LINE_BYTES:
+        return None
+
+    # One cast: the frame numbers and values valid, the names and separators null.
+    valid = np.zeros(2 * n_per_frame, dtype=bool)
+    valid[0::2] = True
+    valid[2 * np.array(name_tokens, dtype=np.int64)] = False
+    bitmap = np.packbits(np.tile(valid, 8), bitorder="little")      # 8 frames' bits
+    bitmap = np.tile(bitmap, -(-n_frames // 8))
+    items = pa.Array.from_buffers(pa.large_string(), 2 * n_tokens - 1,
+                                  [pa.py_buffer(bitmap), pa.py_buffer(bounds), pa.py_buffer(buf)])
+    try:
+        table = _cast_to_float64(items)[::2].reshape(n_frames, n_per_frame)
+    except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+        return None
+
+    # Frame numbers: digits only (at most 8), counting up by one.
+    numbers = table[:, 0]
+    if not (0 <= numbers[0] < 1e8 and np.array_equal(numbers, numbers[0] + np.arange(n_frames))):
+        return None
+    digit_len = ends[:, 0] - starts[:, 0]
+    if int(digit_len.max()) > 8:
+        return None
+    window = raw[starts[:, :1] + np.arange(8)]                      # (F, 8)
+    if not np.all(((window - 48) < 10) | (np.arange(8) >= digit_len[:, None])):
+        return None
+    # Names: the length and the bytes of every name token, 8 bytes at a time.
+    if names:
+        name_len = np.array([len(s) for s in names], dtype=np.int64)
+        name_starts = starts[:, name_tokens]
+        if not np.array_equal(ends[:, name_tokens] - name_starts, np.broadcast_to(name_len, name_starts.shape)):
+            return None
+        windows = np.ndarray((n + 1,), dtype="<u8", buffer=buf, strides=(1,))
+        for w in range(0, int(name_len.max()), 8):
+            cols = np.flatnonzero(name_len > w)
+            chunk = [s[w:w + 8] for s in (names[c] for c in cols)]
+            expect = np.array([int.from_bytes(c, "little") for c in chunk], dtype=np.uint64)
+            mask = np.array([(1 << (8 * len(c))) - 1 for c in chunk], dtype=np.uint64)
+            got = windows[name_starts[:, cols] + w] & mask
+            if not np.array_equal(got, np.broadcast_to(expect, got.shape)):
+                return None
+    # The values, joint by joint; all finite.
+    columns = [k for j in range(len(labels)) for k in value_tokens.get(j, ())]
+    every = table[:, columns]
+    if not np.isfinite(every).all():
+        return None
+    values: list[np.ndarray] = []
+    col = 0
+    for lab in labels:
+        values.append(every[:, col:col + len(lab)])
+        col += len(lab)
+    return values, angle
+
+
+def _parse_amc_lines(data: bytes, asf: AsfSkeleton, path: str) -> tuple[list[np.ndarray], str]:
+    """Each joint's AMC values ``(F, n_values)`` (in its dof order) and the angle unit, for
+    any layout: the line reader (see the module docstring), which names the line of an error."""
     lines = data.translate(_WHITESPACE).split(b"\n")
     n_lines = len(lines)
     lengths = np.fromiter(map(len, lines), dtype=np.int64, count=n_lines)
@@ -798,38 +1001,61 @@ def _parse_rows(mat: np.ndarray, length: np.ndarray, rows: np.ndarray, name_len:
 
 
 def _amc_to_local(values: list[np.ndarray], asf: AsfSkeleton, angle: str) -> tuple[np.ndarray, np.ndarray]:
-    """Local quaternions ``(F, J, 4)`` (x, y, z, w) and translations ``(F, J, 3)``."""
+    """Local quaternions ``(F, J, 4)`` (x, y, z, w) and translations ``(F, J, 3)``.
+
+    A joint's rotation ``C · M · C⁻¹`` is ``M``'s fixed-axes rotations about the axes
+    turned by ``C`` (conjugation turns each factor's axis), so the joints with ``k``
+    rotation dofs get their quaternions from one
+    :func:`~workbench.core.kinematics.fixed_axes_to_quaternions` call (``k`` = 1, 2, 3).
+    """
     skeleton = asf.skeleton
-    labels = _joint_value_labels(asf)
     n_frames = values[0].shape[0]
     n_joints = skeleton.n_joints
+    groups, trans_cols = _amc_layout(asf)
+    table = values[0] if len(values) == 1 else np.concatenate(values, axis=1)    # (F, all values)
     translations = np.empty((n_frames, n_joints, 3))
     translations[:] = skeleton.offsets
-    for k, label in enumerate(labels[0]):
-        if label[0] == "t":
-            translations[:, 0, "xyz".index(label[1])] += values[0][:, k]
-
-    # M of every joint with rotation dofs, one scipy call per distinct dof sequence.
+    for axis, col in trans_cols:
+        translations[:, 0, axis] += table[:, col]
     rotations = np.zeros((n_frames, n_joints, 4))
     rotations[..., 3] = 1.0
-    groups: dict[str, list[int]] = {}
-    for j, joint_labels in enumerate(labels):
-        seq = "".join(d[1] for d in joint_labels if d[0] == "r")
-        if seq:
-            groups.setdefault(seq, []).append(j)
-    if not groups:
-        return rotations, translations
-    for seq, joints in groups.items():
-        angles = np.stack([values[j][:, [k for k, d in enumerate(labels[j]) if d[0] == "r"]] for j in joints], axis=1)
-        if angle == "rad":
-            angles = np.rad2deg(angles)
-        rotations[:, joints] = kinematics.euler_to_quaternions(angles, seq)
-    # C · M · C⁻¹ turns by M's angle about the C-rotated axis of M: its quaternion is M's
-    # with the vector part rotated by C (one einsum instead of two quaternion products).
-    moving = np.array(sorted(j for js in groups.values() for j in js))
-    c = asf.axis_rotations.as_matrix()[moving]
-    rotations[:, moving, :3] = np.einsum("jab,fjb->fja", c, rotations[:, moving, :3])
+    scale = 0.5 if angle == "rad" else np.pi / 360.0      # half the angle, radians
+    for joints, columns, axes in groups:
+        rotations[:, joints] = kinematics.fixed_axes_to_quaternions(table[:, columns] * scale, axes)
     return rotations, translations
+
+
+def _amc_layout(asf: AsfSkeleton) -> tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], list[tuple[int, int]]]:
+    """Where :func:`_amc_to_local` finds each joint's rotation dofs and the root translation.
+
+    Returns ``(groups, translations)``: per number ``k`` of rotation dofs, ``(joints (n,),
+    columns (n, k), axes (n, k, 3))``: the joints, the columns of their rotation dofs (in
+    file order) in the value table (every joint's values side by side), and each dof's
+    axis turned by the joint's ``C``; and the root's translation dofs as ``(axis, column)``.
+    """
+    labels = _joint_value_labels(asf)
+    c = asf.axis_rotations.as_matrix()                  # (J, 3, 3)
+    by_count: dict[int, tuple[list[int], list[list[int]], list[np.ndarray]]] = {}
+    translations: list[tuple[int, int]] = []
+    col = 0
+    for j, lab in enumerate(labels):
+        cols, axes = [], []
+        for d in lab:
+            axis = "xyz".index(d[1])
+            if d[0] == "r":
+                cols.append(col)
+                axes.append(c[j][:, axis])
+            elif j == 0:
+                translations.append((axis, col))
+            col += 1
+        if cols:
+            group = by_count.setdefault(len(cols), ([], [], []))
+            group[0].append(j)
+            group[1].append(cols)
+            group[2].append(np.array(axes))
+    groups = [(np.array(js), np.array(cols, dtype=np.int64), np.array(axes))
+              for _, (js, cols, axes) in sorted(by_count.items())]
+    return groups, translations
 
 
 __all__ = ["AsfBone", "AsfSkeleton", "DEFAULT_FPS", "asf_for_amc", "asf_length_to_metres",
