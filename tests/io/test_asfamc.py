@@ -407,6 +407,15 @@ def test_regular_reader_answers_and_agrees_with_line_reader(name):
     assert regular[1] == ("rad" if name == "radians" else "deg")
 
 
+
+def test_a_regular_file_never_reaches_the_line_reader(monkeypatch, chain):
+    def refuse(*args):
+        raise AssertionError("the line reader was called for a regular file")
+
+    monkeypatch.setattr(asfamc, "_parse_amc_lines", refuse)
+    m = read_amc(chain[1], asf=chain[0])
+    np.testing.assert_allclose(m.global_positions(), EXPECTED_JOINTS, atol=1e-12)
+
 IRREGULAR_AMC = {
     "comment between frames": CHAIN_AMC.replace("\n2\n", "\n# two\n2\n"),
     "blank line between frames": CHAIN_AMC.replace("\n2\n", "\n\n2\n"),
