@@ -126,6 +126,7 @@ BROKEN: dict[str, tuple[bytes, int | None, tuple[str, ...]]] = {
     "truncated_header": (text(BASE_LINES[:8]), 8, ("file ends inside joint 'Spine'",)),
     "truncated_mid_line": (text(BASE_LINES[:4])[:-3], 4, ("OFFSET needs 3 numbers",)),
     "no_motion": (text(BASE_LINES[:15]), 15, ("no MOTION",)),
+    "no_motion_but_a_joint_named_so": (text(base(l6="\tJOINT MOTION")[:15]), 15, ("no MOTION",)),
     "too_few_values": (text(base(l20="4 5 6 40 50 60 8 9")), 20, ("frame 1 has 8 values", "9 channels")),
     "too_many_values": (text(base(l19="1 2 3 10 20 30 5 6 7 8")), 19, ("frame 0 has 10 values",)),
     # The right total, split wrongly between the lines: only a per-line count catches it.
@@ -373,6 +374,12 @@ VALID: dict[str, bytes] = {
                                                             "0 0 0 0 0 0 0 0 0", "1 2 3 10 20 30 5 6 7",
                                                             "4.5 5 6 40 50 60.25 8 9 10"]),
     "frames_zero": text(BASE_LINES[:16] + ["Frames: 0", "Frame Time: 0.04"]),
+    # The MOTION line is looked for from the first "MOTION" bytes on: here a joint's name.
+    "joint_named_motion": text(_variant(_skeleton(SIX_ZXY, "3 Zrotation Xrotation Yrotation", spine_name="MOTION"),
+                                        ["1 2 3 10 20 30 5 6 7 1 2 3", "4 5 6 40 50 60 8 9 10 4 5 6"])),
+    # Not one line break per frame line: the per-line count decides.
+    "blank_line_between_frames": text(BASE_LINES[:19] + ["", "  "] + BASE_LINES[19:]),
+    "blank_line_before_frames_no_final_break": text(BASE_LINES[:18] + [""] + BASE_LINES[18:]).rstrip(b"\n"),
 }
 
 

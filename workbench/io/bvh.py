@@ -114,7 +114,7 @@ def parse_bvh(data: bytes | str, path: str = "<bvh>", fps: float | None = None) 
                               "binary data (NUL byte): not a BVH text file")
     if b"\n" not in data and b"\r" in data:
         data = data.replace(b"\r", b"\n")          # classic Mac line endings
-    match = _MOTION_RE.search(data)
+    match = _find_motion_line(data)
     if match is None:
         # Parse what is there: a truncated or malformed hierarchy gets its own message.
         _parse_hierarchy(_decode_header(data, path), path, at_end="file ends")
@@ -136,6 +136,16 @@ def parse_bvh(data: bytes | str, path: str = "<bvh>", fps: float | None = None) 
     sink = _parse_frames(data, head, skeleton, path)
     return Motion.from_euler(skeleton, sink.euler, sink.translations, fps, source=path)
 
+
+
+def _find_motion_line(data: bytes) -> re.Match[bytes] | None:
+    """The first ``MOTION`` line (``_MOTION_RE``), searched from the line of the first
+    ``MOTION`` bytes: a match holds them, so none starts on an earlier line, and the
+    regex does not step through the whole header (a few hundred microseconds on 20 kB)."""
+    first = data.find(b"MOTION")
+    if first < 0:
+        return None
+    return _MOTION_RE.search(data, data.rfind(b"\n", 0, first) + 1)
 
 # Parsed hierarchies by their exact header bytes. A corpus is many takes of few rigs (the
 # shared one: 606 BVH files, 14 distinct headers), so most files skip the hierarchy parse
@@ -591,10 +601,16 @@ def _parse_frames_tokens(body: bytes, frames: int, n_channels: int) -> np.ndarra
     values, bounds, raw = tokens
     # Tokens starting before each line break (a boundary index below it, rounded up to a start).
     before = (np.searchsorted(bounds, np.flatnonzero(raw == 10)) + 1) // 2
-    counts = np.diff(before, prepend=0, append=len(values))
-    counts = counts[counts > 0]
-    if len(counts) != frames or np.any(counts != n_channels):
-        return None
+    n_breaks = len(before)
+    # The common layout, one line break after each frame line (the last one optional), is
+    # recognised by one comparison; any other (blank lines, breaks before the first frame)
+    # by the count of tokens on each non-empty line.
+    if not ((n_breaks == frames or n_breaks == frames - 1)
+            and np.array_equal(before, np.arange(n_channels, n_channels * (n_breaks + 1), n_channels))):
+        counts = np.diff(before, prepend=0, append=len(values))
+        counts = counts[counts > 0]
+        if len(counts) != frames or np.any(counts != n_channels):
+            return None
     values = values.reshape(frames, n_channels)
     return values if np.isfinite(values).all() else None
 
