@@ -52,6 +52,7 @@ its rows. A slow per-row pass runs only after a check failed, to name the offend
 """
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -204,14 +205,17 @@ class AsfSkeleton:
         """``C`` of every joint of :attr:`skeleton` (root: ``orientation`` in ``root_axis``)."""
         axes = [(self.root_axis, self.root_orientation_deg)]
         axes += [(b.axis_order, b.axis_deg) for b in self._child_bones]
-        quats = np.array([_fixed_axes_rotation(order, xyz).as_quat() for order, xyz in axes])
+        # x, y, z angles applied about fixed axes in the order token ("XYZ": x first), one
+        # scipy call per distinct order (CMU: all XYZ), not one per bone.
+        quats = np.empty((len(axes), 4))
+        by_order: dict[str, list[int]] = {}
+        for j, (order, _) in enumerate(axes):
+            by_order.setdefault(order, []).append(j)
+        for order, joints in by_order.items():
+            xyz = np.array([axes[j][1] for j in joints])
+            quats[joints] = Rotation.from_euler(order.lower(), xyz[:, ["XYZ".index(a) for a in order]],
+                                                degrees=True).as_quat()
         return Rotation.from_quat(quats)
-
-
-def _fixed_axes_rotation(order: str, xyz_deg: np.ndarray) -> Rotation:
-    """Rotation by x, y, z angles (degrees) applied about fixed axes in ``order`` (e.g. "XYZ")."""
-    angles = [xyz_deg["XYZ".index(a)] for a in order]
-    return Rotation.from_euler(order.lower(), angles, degrees=True)
 
 
 def _root_channels(order: tuple[str, ...]) -> tuple[str, ...]:
@@ -321,7 +325,7 @@ def _number(path: str, lineno: int, tok: str, what: str) -> float:
         val = float(tok)
     except ValueError:
         raise MotionFileError(path, lineno, f"{what}: {tok!r} is not a number") from None
-    if np.isnan(val):
+    if math.isnan(val):               # math, not numpy: this runs per ASF number
         raise MotionFileError(path, lineno, f"{what}: {tok!r} is not a number")
     return val
 
@@ -329,10 +333,10 @@ def _number(path: str, lineno: int, tok: str, what: str) -> float:
 def _numbers(path: str, lineno: int, toks: list[str], count: int, what: str) -> np.ndarray:
     if len(toks) != count:
         raise MotionFileError(path, lineno, f"{what} needs {count} numbers, found {len(toks)}")
-    vals = np.array([_number(path, lineno, t, what) for t in toks])
-    if not np.isfinite(vals).all():
+    vals = [_number(path, lineno, t, what) for t in toks]
+    if not all(map(math.isfinite, vals)):
         raise MotionFileError(path, lineno, f"{what}: values must be finite, got {' '.join(toks)}")
-    return vals
+    return np.array(vals)
 
 
 def _axis_order(path: str, lineno: int, tok: str, what: str) -> str:
