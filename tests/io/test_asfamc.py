@@ -422,6 +422,7 @@ IRREGULAR_AMC = {
     "tab": CHAIN_AMC.replace("lower 0 90", "lower\t0 90"),
     "two spaces": CHAIN_AMC.replace("lower 0 90", "lower 0  90"),
     "leading space": CHAIN_AMC.replace("upper 0\n", " upper 0\n"),
+    "leading space before the first frame number": CHAIN_AMC.replace("\n1\n", "\n  1\n"),
     "trailing space": CHAIN_AMC.replace("upper 0\n", "upper 0 \n"),
     "frame number with a trailing space": CHAIN_AMC.replace("\n2\n", "\n2 \n"),
     "bone order changes": CHAIN_AMC.replace("upper 0\nlower 0 0\n", "lower 0 0\nupper 0\n"),
@@ -455,6 +456,8 @@ BAD_REGULAR_AMC = [
     ("lower 90 90", "lower 90 0x5", 15, ("'0x5' is not a finite number",)),
     ("lower 0 90\n2\n", "lower 0 90\r2\n", 11, ("frame number", "(frames must count up by one)")),  # a bare CR
     ("lower 90 90\n", "lower 90 90\n\x01\n", 16, ("unknown bone",)),                   # after the last frame
+    ("lower 90 90\n", "lower 90 90\n" + " " * 5000 + "\n", 16, ("line longer than 4096 bytes",)),
+    ("\n1\n", "\n" + " " * 5000 + "1\n", 4, ("line longer than 4096 bytes",)),
     (":DEGREES\n", ":DEGREES\nupper 5\n", 4, ("bone data before the first frame number",)),
 ]
 
@@ -471,7 +474,7 @@ def test_bad_amc_regular_reader_declines_and_the_error_names_the_line(tmp_path, 
     # the same error in a long file, after 1997 good frames (4 lines each)
     if not old.startswith(":"):                   # an error among the frames, not in the header
         frames = text.split("\n", 3)[-1]            # CHAIN_AMC's frames, after its 3 header lines
-        renumbered = "".join(f"{int(t) + 1997}\n" if t.strip().isdigit() else t
+        renumbered = "".join(f"{t[:len(t) - len(t.lstrip())]}{int(t) + 1997}\n" if t.strip().isdigit() else t
                              for t in frames.splitlines(keepends=True))
         text, line = _long_chain_amc(1997) + renumbered, line + 4 * 1997
     else:

@@ -45,10 +45,16 @@ the reverse of its dof order (``rx ry rz`` -> ``Zrotation Yrotation Xrotation``,
 equivalent), so for bones whose ``axis`` is ``0 0 0`` a BVH export writes the AMC values
 themselves; joints without dofs get no channels.
 
-The AMC text is parsed without a Python loop per line or value: the lines become one
-fixed-width byte matrix, each line's first token is classified (frame number, bone, comment)
-with array operations, and each bone's values are parsed by one ``np.fromstring`` call over
-its rows. A slow per-row pass runs only after a check failed, to name the offending line.
+The AMC text is read without a Python loop per line or value, in one of two ways. A file
+in the regular layout (every frame its number, then the same bone lines in the same order,
+single spaces, one line break per line, as CMU writes them) is read in one pass over all its
+tokens, with one string -> float cast for every number, then checked exactly against the
+first frame's layout (:func:`_parse_amc_regular`). Any other file, and any file failing a
+check, goes to the line reader (:func:`_parse_amc_lines`): the lines become one fixed-width
+byte matrix, each line's first token is classified (frame number, bone, comment) with array
+operations, and each bone's values are parsed by one cast over its rows; it reads every
+layout described above and, only after a check failed, a slow per-row pass names the
+offending line. Both give the same values, bit for bit.
 """
 from __future__ import annotations
 
@@ -713,7 +719,7 @@ def _first_frame_lines(body: bytes, n: int, asf: AsfSkeleton) -> list[int] | Non
 def _parse_amc_regular(data: bytes, asf: AsfSkeleton) -> tuple[list[np.ndarray], str] | None:
     """The values of an AMC file in the regular layout, in one pass; None for any other.
 
-    The regular layout (CMU's, HDM05's): after the header, every frame is its number on a
+    The regular layout (as CMU writes it): after the header, every frame is its number on a
     line, then the same bone lines in the same order as the first frame, one line per
     joint with dofs (and any bones without dofs), values separated by one space, lines by
     one line break (LF or CRLF), no blank lines or comments between the frames.
@@ -769,10 +775,11 @@ def _parse_amc_regular(data: bytes, asf: AsfSkeleton) -> tuple[list[np.ndarray],
     if n_tokens == 0 or n_tokens % n_per_frame:
         return None
     n_frames = n_tokens // n_per_frame
-    # One byte between tokens, and white space only around them.
-    if int(bounds[-1] - bounds[0]) - int(np.count_nonzero(solid)) != n_tokens - 1:
+    # One byte between tokens, the first token at the start, only (short) white space after
+    # the last.
+    if int(bounds[-1] - bounds[0]) - int(np.count_nonzero(solid)) != n_tokens - 1 or bounds[0] != 0:
         return None
-    if buf[:bounds[0]].strip(b" \n") or buf[bounds[-1]:n].strip(b" \t\n\x0b\x0c"):
+    if n - bounds[-1] >= MAX_LINE_BYTES or buf[bounds[-1]:n].strip(b" \t\n\x0b\x0c"):
         return None
     starts = bounds[0::2].reshape(n_frames, n_per_frame)
     ends = bounds[1::2].reshape(n_frames, n_per_frame)
