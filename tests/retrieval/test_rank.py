@@ -12,7 +12,7 @@ from workbench.core.body import ROLE_INDEX
 from workbench.core.geometry import femur_length
 from workbench.errors import QueryError
 from workbench.features.synthetic import synthetic_walk
-from workbench.retrieval.dtw import dtw_recursion, facing_trajectory
+from workbench.retrieval.dtw import accumulated_costs, dtw_recursion, facing_trajectory
 from workbench.retrieval.hits import first_per_clip, merge_groups, order_by_score, overlap_groups
 from workbench.retrieval.query import query_from_motion, query_from_sets
 from workbench.retrieval.rank import (
@@ -180,6 +180,28 @@ def test_ranked_search_has_the_same_hits_ordered_by_score(gait_db) -> None:
     pd.testing.assert_frame_equal(gait_db.search(q, rank="dtw", max_hits=3), ranked.head(3))
 
 
+def test_hits_tables_by_blocks_directly_equal_the_block_constructor(gait_db) -> None:
+    """The hits tables assembled from pandas' block classes directly (the fast path, taken on
+    this pandas) equal create_dataframe_from_blocks' tables: ranked, merged, grouped, cut."""
+    q = gait_db.query_from_clip("walk_a", "legs", 10, 80)
+    options = [{}, {"rank": "dtw"}, {"rank": "dtw", "overlaps": "merge"}, {"overlaps": "group"},
+               {"rank": "dtw", "one_per_clip": True, "max_hits": 2}, {"rank": "dtw", "exclude_clip": True}]
+    fast = [gait_db.search(q, **kw) for kw in options]
+    mappers = [v for k, v in gait_db.tables.items() if k[0] == "hit_mapper"]
+    assert mappers and all(m._label_blocks is not None for m in mappers)
+    saved = [m._label_blocks for m in mappers]
+    try:
+        for m in mappers:
+            m._label_blocks = None
+        for kw, got in zip(options, fast):
+            expected = gait_db.search(q, **kw)
+            assert len(expected)
+            pd.testing.assert_frame_equal(got, expected)
+    finally:
+        for m, blocks in zip(mappers, saved):
+            m._label_blocks = blocks
+
+
 def test_ranked_scores_equal_the_oracle_on_the_database(gait_db) -> None:
     q = gait_db.query_from_clip("walk_a", "legs", 10, 80)
     ranked = gait_db.search(q, rank="dtw", exclude_clip=True)
@@ -316,11 +338,14 @@ def test_stepped_rows_lay_out_each_phase_in_consecutive_rows() -> None:
     norms = rng.random(11).astype(np.float32)
     for step in (1, 3, 4):
         table = stepped_rows(x, norms, step)
-        assert table.rows.shape == (12, 5) and table.step == step
-        assert table.rows[0, :4].tolist() == [0.0] * 4 and table.rows[0, 4] == np.inf
-        for r in range(11):                              # row r of x sits at phase_start[r % step] + r // step
-            k = table.phase_start[r % step] + r // step
-            assert table.rows[k, :4].tolist() == x[r].tolist() and table.rows[k, 4] == norms[r]
+        assert table.rows.shape == (12, 6) and table.step == step and table.row_of.shape == (11,)
+        assert table.rows[0].tolist() == [0.0] * 6
+        # phase by phase: rows p, p + step, ... of x, each [x, |x|^2, 1], from table row 1 on
+        expected = [r for p in range(step) for r in range(p, 11, step)]
+        assert sorted(table.row_of.tolist()) == list(range(1, 12))
+        for k, r in enumerate(expected):
+            assert table.row_of[r] == 1 + k
+            assert table.rows[1 + k].tolist() == x[r].tolist() + [float(norms[r]), 1.0]
 
 
 @pytest.mark.parametrize("seed", range(10))
@@ -387,6 +412,9 @@ def test_recursion_without_start_tracking_is_the_tracked_one(m: int, width: int)
     tracked, _ = dtw_recursion(local, track_start=True)
     assert none is None
     np.testing.assert_array_equal(plain, tracked)
+    with_tail = accumulated_costs(local, tail=2)                    # the ranking's: an inf sentinel after
+    np.testing.assert_array_equal(with_tail, np.r_[tracked, np.inf, np.inf].astype(np.float32))
+    np.testing.assert_array_equal(accumulated_costs(local[:1], tail=1), np.r_[local[0], np.inf].astype(np.float32))
 
 
 def test_order_by_score_in_table_order_is_the_lexsort() -> None:
@@ -416,3 +444,10 @@ def test_local_costs_in_column_blocks_are_the_distances(monkeypatch) -> None:
     assert blocks.shape == (5, 23) and blocks.dtype == np.float32
     np.testing.assert_allclose(blocks, expected, rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(whole, expected, rtol=1e-5, atol=1e-5)
+    # the ranking's: the sums inside one product of augmented rows [-2q, 1, |q|^2] . [x, |x|^2, 1]
+    rows = np.c_[x, (x * x).sum(axis=1), np.ones(23)].astype(np.float32)
+    aug_blocks = dtw.augmented_costs(dtw.augmented_query(q), rows)
+    assert aug_blocks.shape == (5, 23) and aug_blocks.dtype == np.float32
+    np.testing.assert_allclose(aug_blocks, expected, rtol=1e-5, atol=1e-5)
+    monkeypatch.undo()
+    np.testing.assert_allclose(dtw.augmented_costs(dtw.augmented_query(q), rows), expected, rtol=1e-5, atol=1e-5)

@@ -51,6 +51,7 @@ from ..retrieval.rank import (
     check_rank,
     row_windows,
     stacked_body_trajectories,
+    stepped_query,
     stepped_rows,
     window_scores,
 )
@@ -252,13 +253,19 @@ def _dtw_scores_of_rows(db: MotionDatabase, query: RetrievalQuery, fs: FeatureSe
         raise QueryError("rank: this database's tables lack analysis frames (analysis_start, analysis_frames)")
     seg_first, seg_last, clip_first, clip_last = at
     traj, origin, norms = rank_trajectories(db, fs.joints)
+    step = _step(step)
+    # the query's stepped, centred frames as the local costs want them, cached on the query
+    # (like its trajectory) under the database's origin
+    key = (tuple(fs.joints), RANK_TRAJECTORY_DEFINITION, "stepped", step, origin.tobytes())
+    augmented = query.trajectories.get(key)
+    if augmented is None:
+        augmented = query.trajectories[key] = stepped_query(q, step, origin)
     # the hits' windows as rows of the stacked trajectories (as dtw_scores cuts them from
     # the hits' analysis frames; positions from the index need no checks)
-    lo = clip_first[rows.first]
-    r0, r1 = row_windows(seg_first[rows.first], seg_last[rows.last], lo, clip_last[rows.first], margin)
-    step = _step(step)
+    lo = clip_first.take(rows.first)
+    r0, r1 = row_windows(seg_first.take(rows.first), seg_last.take(rows.last), lo, clip_last.take(rows.first), margin)
     return window_scores(q, traj, lo, r0, r1, step=step, origin=origin, squared_norms=norms,
-                         table=rank_table(db, fs.joints, step))
+                         table=rank_table(db, fs.joints, step), augmented=augmented)
 
 
 def rank_table(db: MotionDatabase, joints: Sequence[str], step: int) -> SteppedRows:
@@ -386,8 +393,10 @@ def search_database(
     if rank == "dtw":
         assert isinstance(query, RetrievalQuery)                    # checked above
         score = _dtw_scores_of_rows(db, query, fs, mapper, rows, rank_margin, rank_step)
-        order = order_by_score(score, mapper.clip_rank[rows.clip], rows.start_frame, in_table_order=True)
-        rows, score = rows.take(order), score[order]
+        # order_by_score's order: the hits come in table order and window_scores gives no
+        # NaN (inf instead), so a stable sort by score alone is it
+        order = score.argsort(kind="stable")
+        rows, score = rows.take(order), score.take(order)
     if one_per_clip:
         keep = first_per_clip(rows.clip)
         rows = rows.take(keep)

@@ -107,7 +107,8 @@ _SERIAL_PRODUCT_CELLS = 4 * 65536
 
 def _serial_product(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``a @ x.T`` (a (m, k), x (n, k) float32) in column blocks small enough for one BLAS
-    thread each (:data:`_SERIAL_PRODUCT_CELLS`); one product when it is small already."""
+    thread each (:data:`_SERIAL_PRODUCT_CELLS`), each written in place into the result;
+    one product when it is small already."""
     m, k = a.shape
     n = x.shape[0]
     cols = max(_SERIAL_PRODUCT_CELLS // max(m * k, 1), 1)
@@ -115,8 +116,35 @@ def _serial_product(a: np.ndarray, x: np.ndarray) -> np.ndarray:
         return a @ x.T
     out = np.empty((m, n), dtype=np.result_type(a, x))
     for lo in range(0, n, cols):                # loop over column blocks: a few
-        out[:, lo:lo + cols] = a @ x[lo:lo + cols].T
+        np.matmul(a, x[lo:lo + cols].T, out=out[:, lo:lo + cols])
     return out
+
+
+def augmented_query(query: np.ndarray) -> np.ndarray:
+    """The query side of :func:`augmented_costs`: (m, d + 2) float32 rows ``[-2 q, 1, |q|^2]``
+    of ``query`` (m, d) float32."""
+    m, d = query.shape
+    out = np.empty((m, d + 2), np.float32)
+    np.multiply(query, -2.0, out=out[:, :d])
+    out[:, d] = 1.0
+    np.einsum("ij,ij->i", query, query, out=out[:, d + 1])
+    return out
+
+
+def augmented_costs(query: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Euclidean distances of every query frame to every frame, from augmented rows.
+
+    query : (m, d + 2) float32 :func:`augmented_query` rows ``[-2 q, 1, |q|^2]``; frames :
+    (n, d + 2) float32 rows ``[x, |x|^2, 1]`` (finite or NaN; no infinities: a product with
+    an infinity raises numpy's invalid-value warning inside BLAS). Returns (m, n) float32
+    ``sqrt(max(|q|^2 + |x|^2 - 2 q.x, 0))``: the whole sum in one matrix product (blocks of
+    one BLAS thread, :func:`_serial_product`) and two passes, no broadcast additions.
+    """
+    out = _serial_product(query, frames)
+    # against a row of zeros, not the scalar 0: numpy's float32 maximum with a scalar
+    # operand is ~5x slower (measured: 70 vs 14 us on 13 x 4600)
+    np.maximum(out, np.zeros(out.shape[1], dtype=out.dtype), out=out)
+    return np.sqrt(out, out=out)
 
 
 def dtw_recursion(local: np.ndarray, track_start: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
@@ -173,17 +201,22 @@ def dtw_recursion(local: np.ndarray, track_start: bool = True) -> tuple[np.ndarr
     return d_prev1, (s_prev1 if track_start else None)
 
 
-def _recursion_rows(local: np.ndarray) -> np.ndarray:
+def _recursion_rows(local: np.ndarray, tail: int = 0) -> np.ndarray:
     """:func:`dtw_recursion` without start tracking: the same additions and minima in the
     same order (so the same costs, bit for bit), on views made once. For few, wide rows (the
     ranking's: ~10 query frames by a few hundred to a few thousand columns) a row's cost is
     mostly numpy's per-call overhead, and making a slice costs a fifth of a call.
-    local : (m >= 2, width >= 3)."""
+    local : (m >= 2, width >= 3). Returns (width + tail,): the accumulated costs, then
+    ``tail`` entries of +inf (a sentinel the caller's reductions may read)."""
     m, width = local.shape
     dtype = local.dtype
-    buffers = (np.empty(width, dtype=dtype), local[0].copy(), np.empty(width, dtype=dtype))   # D[i-2], D[i-1], D[i]
-    buffers[0].fill(np.inf)
-    buffers[2].fill(np.inf)
+    full = (np.empty(width + tail, dtype=dtype), np.empty(width + tail, dtype=dtype),
+            np.empty(width + tail, dtype=dtype))                       # D[i-2], D[i-1], D[i]
+    full[0].fill(np.inf)
+    full[2].fill(np.inf)
+    full[1][width:] = np.inf
+    full[1][:width] = local[0]
+    buffers = [b[:width] for b in full]
     mid = [b[1:-1] for b in buffers]
     left = [b[:-2] for b in buffers]
     right = [b[2:] for b in buffers]
@@ -200,7 +233,19 @@ def _recursion_rows(local: np.ndarray) -> np.ndarray:
         np.minimum(best, mid[p1], out=best)                     # from (i-1, j-1)
         np.add(local_right[i], best, out=right[new])
         p2, p1, new = p1, new, p2
-    return buffers[p1]
+    return full[p1]
+
+
+def accumulated_costs(local: np.ndarray, tail: int = 0) -> np.ndarray:
+    """:func:`dtw_recursion`'s accumulated costs (no start tracking) of ``local`` (m >= 1,
+    width >= 3) float, followed by ``tail`` entries of +inf: (width + tail,)."""
+    m, width = local.shape
+    if m > 1:
+        return _recursion_rows(local, tail)
+    out = np.empty(width + tail, dtype=local.dtype)
+    out[:width] = local[0]                                      # one query frame: D[0] is its costs
+    out[width:] = np.inf
+    return out
 
 
 def padded_columns(clip_starts: np.ndarray, n: int) -> tuple[np.ndarray, int]:

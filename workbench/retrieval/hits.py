@@ -24,6 +24,12 @@ try:  # pandas >= 3: a DataFrame from ready-made column blocks, without per-colu
     from pandas.api.internals import create_dataframe_from_blocks as _frame_from_blocks
 except ImportError:  # pragma: no cover - older pandas: the plain constructor
     _frame_from_blocks = None
+try:  # the blocks and block manager themselves (pandas internals): a third of the cost again
+    from pandas._libs.internals import BlockPlacement as _BlockPlacement
+    from pandas.core.internals.blocks import get_block_type as _get_block_type
+    from pandas.core.internals.managers import BlockManager as _BlockManager
+except ImportError:  # pragma: no cover - another pandas: create_dataframe_from_blocks
+    _BlockManager = None
 
 from .index import HITS_COLUMNS, InvertedIndex
 
@@ -101,6 +107,10 @@ class HitMapper:
         self._places = [np.array([k]) for k in range(len(HITS_COLUMNS))]
         self._int_places = np.array([HITS_COLUMNS.index(c) for c in
                                      ("start_segment", "start_frame", "end_segment", "end_frame")])
+        #: the label columns' block classes, for :func:`rows_frame`'s direct path (None: not taken)
+        self._label_blocks: list[Any] | None = None
+        if _BlockManager is not None and _frame_from_blocks is not None:
+            self._label_blocks = _direct_label_blocks(self)
 
     def analysis_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
         """Per index position (P,) int64, as rows of the stacked canonical array (the clip's
@@ -121,6 +131,10 @@ class HitMapper:
         of a query of ``length`` sets; clips in ``exclude`` dropped, then the duration
         bounds, then the first ``max_hits``."""
         return hits_frame(self, positions, length, set(exclude), max_hits, min_duration_s, max_duration_s)
+
+
+#: The block class of int64 and float64 columns (pandas internals; None without them).
+_NUMPY_BLOCK: Any = _get_block_type(np.dtype(np.float64)) if _BlockManager is not None else None
 
 
 @functools.lru_cache(maxsize=1024)
@@ -231,6 +245,8 @@ def rows_frame(a: HitMapper, rows: HitRows, extra: Mapping[str, np.ndarray] | No
                      "duration_s": duration})
         data.update(extra)
         return pd.DataFrame(data)
+    if a._label_blocks is not None:
+        return _direct_frame(a, labels, ints, duration, extra)
     blocks = [(col if not isinstance(col, np.ndarray) else col.reshape(1, -1), a._places[k])
               for k, col in enumerate(labels)]
     blocks += [(ints, a._int_places), (duration.reshape(1, -1), a._places[8])]
@@ -239,6 +255,70 @@ def rows_frame(a: HitMapper, rows: HitRows, extra: Mapping[str, np.ndarray] | No
     base = len(HITS_COLUMNS)
     blocks += [(np.asarray(v).reshape(1, -1), np.array([base + k])) for k, v in enumerate(extra.values())]
     return _frame_from_blocks(blocks, index=_row_index(n), columns=_columns(tuple(extra)))
+
+
+def _direct_frame(a: HitMapper, labels: list[Any], ints: np.ndarray, duration: np.ndarray,
+                  extra: dict[str, np.ndarray]) -> pd.DataFrame:
+    """:func:`rows_frame` by pandas' block classes and block manager directly (what
+    ``create_dataframe_from_blocks`` does, without its per-block checks, which
+    :func:`_direct_label_blocks` made once): the float64 extra columns share one block
+    with duration_s, the others get a block each."""
+    assert a._label_blocks is not None
+    n = duration.size
+    blocks = [klass(col.reshape(1, -1) if two_d else col, ndim=2, placement=place)
+              for (klass, place, two_d), col in zip(a._label_blocks, labels)]
+    blocks.append(_NUMPY_BLOCK(ints, ndim=2, placement=_placement(tuple(a._int_places.tolist()))))
+    base = len(HITS_COLUMNS)
+    floats = [k for k, v in enumerate(extra.values()) if v.dtype == np.float64]
+    values = np.empty((1 + len(floats), n))
+    values[0] = duration
+    for row, v in enumerate(v for v in extra.values() if v.dtype == np.float64):    # the extras: a few
+        values[1 + row] = v
+    blocks.append(_NUMPY_BLOCK(values, ndim=2, placement=_placement((base - 1, *(base + k for k in floats)))))
+    for k, v in enumerate(extra.values()):                                           # the extras: a few
+        if v.dtype != np.float64:
+            v = np.asarray(v)
+            blocks.append(_get_block_type(v.dtype)(v.reshape(1, -1), ndim=2, placement=_placement((base + k,))))
+    columns = a.columns if not extra else _columns(tuple(extra))
+    axes = [columns, _row_index(n)]
+    return pd.DataFrame._from_mgr(_BlockManager(blocks, axes, verify_integrity=False), axes)
+
+
+def _direct_label_blocks(a: HitMapper) -> list[Any] | None:
+    """Per label column of ``a`` (clip_id, action_class, style, source): its block class,
+    placement and whether its values need a 2-D shape (numpy arrays), when every class takes
+    a one-row block as it is (no datetimes, no 2-D extension arrays) and a small table made
+    this way equals ``create_dataframe_from_blocks``'; else None (that function is used)."""
+    out = []
+    for k, c in enumerate(("clip_id", "action_class", "style", "source")):        # four columns
+        values = a.labels[c]
+        dtype = values.dtype
+        if isinstance(values, np.ndarray):
+            if dtype.kind in "mM":
+                return None
+        elif getattr(dtype, "_supports_2d", False) or dtype.kind in "mM":
+            return None
+        out.append((_get_block_type(dtype), _placement((k,)), isinstance(values, np.ndarray)))
+    try:                                             # one check per mapper, on its first clips
+        clip = np.arange(min(3, len(a.clip_ids_str)), dtype=np.int64)
+        ints = np.arange(4 * clip.size, dtype=np.int64).reshape(4, -1)
+        rows = HitRows(clip, clip, clip, ints, clip * 0.5)
+        labels = [_take_labels(a.labels[c], clip) for c in ("clip_id", "action_class", "style", "source")]
+        saved, a._label_blocks = a._label_blocks, None
+        expected = rows_frame(a, rows, {"score": clip * 0.25, "group": clip})
+        a._label_blocks = out
+        got = _direct_frame(a, labels, ints, rows.duration, {"score": clip * 0.25, "group": clip})
+        a._label_blocks = saved
+        pd.testing.assert_frame_equal(got, expected)
+    except Exception:                               # noqa: BLE001 - any difference: the public path
+        return None
+    return out
+
+
+@functools.lru_cache(maxsize=256)
+def _placement(places: tuple[int, ...]) -> Any:
+    """A pandas BlockPlacement of ``places`` (immutable, shared)."""
+    return _BlockPlacement(np.array(places, dtype=np.intp))
 
 
 def _take_labels(values: Any, clip: np.ndarray) -> Any:

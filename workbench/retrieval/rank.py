@@ -40,10 +40,14 @@ query frames, each row a few vector operations over every stretch frame at once,
 accuracy). Sharing one stretch among overlapping hits halves the frames on the corpus's
 walk query (568 hits: 57,000 window frames, 31,000 stretch frames). The database keeps, per
 generation and step, the trajectories regrouped so that each stretch's stepped frames are
-consecutive rows with their squared norms beside them (:func:`stepped_rows`), and cuts the
-windows from per-position rows laid out once (:func:`window_scores`, :func:`row_windows`);
-on typical queries (10-600 hits) a call is a hundred or so numpy calls on small arrays, so
-their per-call overhead, not arithmetic, is most of its time.
+consecutive rows ``[x, |x|^2, 1]`` (:func:`stepped_rows`); the query, stepped and centred,
+becomes rows ``[-2 q, 1, |q|^2]`` (:func:`stepped_query`, cached on the query), so every
+local cost's sum ``|q|^2 + |x|^2 - 2 q.x`` comes out of one matrix product
+(:func:`.dtw.augmented_costs`), and the windows are cut from per-position rows laid out once
+(:func:`window_scores`, :func:`row_windows`). On typical queries (10-600 hits) a call is a
+hundred or so numpy calls on small arrays, so their per-call overhead, not arithmetic, is
+most of its time (and, right after other work has emptied the CPU caches, fetching their
+code and data).
 """
 from __future__ import annotations
 
@@ -55,7 +59,7 @@ import numpy as np
 
 from ..core.geometry import femur_length
 from ..errors import QueryError, TableError
-from .dtw import TRAJECTORY_DEFINITION, dtw_recursion, facing_trajectory, local_costs
+from .dtw import TRAJECTORY_DEFINITION, accumulated_costs, augmented_costs, augmented_query, facing_trajectory
 
 __all__ = [
     "DEFAULT_MARGIN",
@@ -69,6 +73,7 @@ __all__ = [
     "hit_windows",
     "row_windows",
     "stacked_body_trajectories",
+    "stepped_query",
     "stepped_rows",
     "window_groups",
     "window_scores",
@@ -90,8 +95,13 @@ RANK_TRAJECTORY_DEFINITION = f"{TRAJECTORY_DEFINITION}; divided by core.geometry
 #: (float32: 16 MiB of local costs) for very many or very long hits.
 _MAX_CELLS = 1 << 22
 
-#: Multiplies the (H, 2) columns (shift - r0, r1 - shift) of :func:`window_scores`.
+#: Multiplies the (H, 2) columns (shift - r0, r1 - shift) of :func:`window_scores`, and
+#: then moves each window's end one past its last column.
 _SIGNS = np.array([-1, 1], dtype=np.int64)
+_END_AFTER = np.array([0, 1], dtype=np.int64)
+
+#: A stretch's padding columns, before its first column col0: col0 - 2 and col0 - 1.
+_PAD_BEFORE = np.array([2, 1], dtype=np.int64)
 
 
 def check_rank(rank: str | None) -> str | None:
@@ -168,8 +178,12 @@ def row_windows(start: np.ndarray, end: np.ndarray, first: np.ndarray | int, las
     scalars). margin >= 0. Returns (H,) int64 ``w0``, ``w1``."""
     if not math.isfinite(margin) or margin < 0:
         raise QueryError(f"margin={margin}: must be a number >= 0")
-    pad = (margin * (end - start + 1)).astype(np.int64)  # >= 0: truncation is the floor
-    return np.maximum(start - pad, first), np.minimum(end + pad, last)
+    pad = end - start
+    pad += 1
+    pad = np.multiply(pad, margin).astype(np.int64)      # >= 0: truncation is the floor
+    w0 = np.subtract(start, pad)
+    w1 = np.add(end, pad, out=pad)
+    return np.maximum(w0, first, out=w0), np.minimum(w1, last, out=w1)
 
 
 def window_groups(clip: np.ndarray, w0: np.ndarray, w1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -199,15 +213,17 @@ def _chain(first: np.ndarray, last: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     """Windows ``first .. last`` (H,) int64, inclusive, on one axis, chained when they
     overlap or touch: ``order`` (H,) sorting them by first (stable, ties in the given order),
     ``group`` (H,) of each (numbered by first), ``opens`` (G,) the positions in ``order``
-    where a group begins."""
+    where a group begins. ``first`` may be overwritten."""
     order = first.argsort(kind="stable")
-    s = first[order]
-    reach = np.maximum.accumulate(last[order])               # running maximum of the last frames
+    first -= 1                                            # a window opens a group when first - 1 > reach
+    s = first.take(order)
+    reach = np.maximum.accumulate(last.take(order))      # running maximum of the last frames
     new = np.empty(s.size, dtype=bool)
-    new[0] = True
-    np.greater(s[1:], reach[:-1] + 1, out=new[1:])
+    np.greater(s[1:], reach[:-1], out=new[1:])
+    new[0] = False                                        # group numbers from 0: count the opens after the first
     group = np.empty(s.size, np.int64)
-    group[order] = np.add.accumulate(new, dtype=np.int64) - 1
+    group[order] = np.add.accumulate(new, dtype=np.int64)
+    new[0] = True
     return order, group, new.nonzero()[0]
 
 
@@ -215,16 +231,17 @@ def _chain(first: np.ndarray, last: np.ndarray) -> tuple[np.ndarray, np.ndarray,
 class SteppedRows:
     """The rows of centred trajectories regrouped for one temporal step (:func:`stepped_rows`).
 
-    step : the step; rows : (1 + N, d + 1) float32, row 0 the padding row (zeros, squared
-    norm +inf), then phase by phase (p = 0 .. step - 1) the rows p, p + step, p + 2 step, ...
-    of the trajectories, each with its squared norm as the last column; phase_start :
-    (step,) int64, the ``rows`` row of each phase's first row: trajectory row r is
-    ``rows[phase_start[r % step] + r // step]``.
+    step : the step; rows : (1 + N, d + 2) float32, row 0 zeros (a spare row, never scored),
+    then phase by phase (p = 0 .. step - 1) the rows p, p + step, p + 2 step, ... of the
+    trajectories, each as ``[x, |x|^2, 1]`` (its squared norm and a one beside it: the
+    frames side of :func:`.dtw.augmented_costs`); row_of : (N,) int64, the ``rows`` row of
+    each trajectory row (``1 + (start of phase r % step) + r // step``), so that every
+    stretch's stepped frames are the consecutive rows from ``row_of[first frame]``.
     """
 
     step: int
     rows: np.ndarray
-    phase_start: np.ndarray
+    row_of: np.ndarray
 
 
 def stepped_rows(trajectories: np.ndarray, squared_norms: np.ndarray, step: int) -> SteppedRows:
@@ -235,16 +252,17 @@ def stepped_rows(trajectories: np.ndarray, squared_norms: np.ndarray, step: int)
     x = np.asarray(trajectories, dtype=np.float32)
     n, d = x.shape
     step = int(step)
-    out = np.empty((1 + n, d + 1), np.float32)
-    out[0, :d] = 0.0
-    out[0, d] = np.inf
+    out = np.empty((1 + n, d + 2), np.float32)
+    out[0] = 0.0
+    out[1:, d + 1] = 1.0
     sizes = [len(range(p, n, step)) for p in range(step)]
     phase_start = 1 + np.concatenate([[0], np.cumsum(sizes[:-1])]).astype(np.int64)
     for p in range(step):                                 # loop over phases: a few
         part = out[phase_start[p]:phase_start[p] + sizes[p]]
         part[:, :d] = x[p::step]
         part[:, d] = squared_norms[p::step]
-    return SteppedRows(step, out, phase_start)
+    r = np.arange(n, dtype=np.int64)
+    return SteppedRows(step, out, phase_start[r % step] + r // step)
 
 
 def dtw_scores(
@@ -299,9 +317,17 @@ def dtw_scores(
                          squared_norms=squared_norms)
 
 
+def stepped_query(query: np.ndarray, step: int, centre: np.ndarray) -> np.ndarray:
+    """The query side of the ranking's local costs: every ``step``-th frame of ``query``
+    (m, d) float32 from its first, minus ``centre`` (d,) float32, as
+    :func:`.dtw.augmented_query` rows (ceil(m / step), d + 2) float32."""
+    return augmented_query(query[::step] - centre)
+
+
 def window_scores(query: np.ndarray, trajectories: np.ndarray, first_row: np.ndarray, r0: np.ndarray,
                   r1: np.ndarray, *, step: int = DEFAULT_STEP, origin: np.ndarray | None = None,
-                  squared_norms: np.ndarray | None = None, table: SteppedRows | None = None) -> np.ndarray:
+                  squared_norms: np.ndarray | None = None, table: SteppedRows | None = None,
+                  augmented: np.ndarray | None = None) -> np.ndarray:
     """:func:`dtw_scores` of hits whose windows are given, unchecked: rows ``r0 .. r1`` (H,)
     int64 (inclusive) of ``trajectories`` inside the clip that begins at row ``first_row``
     (H,) int64; the clips are disjoint row ranges (as stacked). ``query`` (m, d) float32
@@ -309,19 +335,19 @@ def window_scores(query: np.ndarray, trajectories: np.ndarray, first_row: np.nda
     that keeps the windows' rows at hand: :func:`workbench.database.search.search_database`
     with :func:`row_windows`.) ``table``: :func:`stepped_rows` of the centred ``trajectories``
     and ``squared_norms`` for this ``step`` (the same scores, bit for bit; the frames are read
-    in runs of consecutive rows with their squared norms beside them)."""
+    in runs of consecutive rows with their squared norms beside them). ``augmented``:
+    :func:`stepped_query` of ``query`` for this ``step`` and ``origin`` (a caller's cache)."""
     if table is not None and table.step != step:
         raise QueryError(f"window_scores: a table for step {table.step}, asked for step {step}")
-    q = query
     x = trajectories
     h = r0.size
     if h == 0:
         return np.full(0, np.inf)
     # distances by |q|^2 + |x|^2 - 2 q.x in float32 lose ~eps |x|^2 / d: centred (on the
     # query's mean frame, or the cache's origin), |x|^2 is of the order of the distances
-    centre = q.mean(axis=0) if origin is None else np.asarray(origin, dtype=np.float32)
-    q = q[::step] - centre
-    m = q.shape[0]
+    centre = query.mean(axis=0) if origin is None else np.asarray(origin, dtype=np.float32)
+    qa = stepped_query(query, step, centre) if augmented is None else augmented
+    m, d = qa.shape[0], qa.shape[1] - 2
     # the windows' overlap groups (:func:`window_groups` of the hits' clips): on the axis
     # row + first_row (= 2 first_row + frame) the clips, disjoint row ranges, lie apart by
     # more than one, so no window chains into another clip's, and within a clip the order
@@ -329,7 +355,9 @@ def window_scores(query: np.ndarray, trajectories: np.ndarray, first_row: np.nda
     order, group, opens = _chain(r0 + first_row, r1 + first_row)
     g0 = r0[order[opens]]                                # each stretch's first and last row
     g1 = np.maximum.reduceat(r1[order], opens)
-    counts = (g1 - g0) // step + 1                       # stepped frames of each stretch
+    counts = g1 - g0
+    counts //= step
+    counts += 1                                          # stepped frames of each stretch
     cols = counts + 2                                    # and two padding columns before each
     ends = np.add.accumulate(cols)                       # one past each stretch's last column
     # chunks of whole stretches of at most _MAX_CELLS cells each (one on typical queries)
@@ -352,36 +380,33 @@ def window_scores(query: np.ndarray, trajectories: np.ndarray, first_row: np.nda
             hit_group = group[mine] - lo
         width = int(col0[-1] + counts[hi - 1])
         # column c of stretch k reads row shift_k + step * c (shift_k = g0_k - step * col0_k);
-        # its two padding columns cost infinity
+        # its two padding columns (pad) cost infinity, set after the costs
         shift = g0[lo:hi] - step * col0
-        pad = np.empty(2 * col0.size, np.int64)
-        np.subtract(col0, 2, out=pad[:col0.size])
-        np.subtract(col0, 1, out=pad[col0.size:])
+        pad = (col0[:, None] - _PAD_BEFORE).reshape(-1)
         if table is not None:
             # the stretch's stepped frames are consecutive rows of the table, from row
-            # base_k = phase_start[g0_k % step] + g0_k // step; padding reads table row 0
-            # (zeros, |x|^2 = inf: infinite cost)
-            rows = (table.phase_start.take(g0[lo:hi] % step) + g0[lo:hi] // step - col0).repeat(cols[lo:hi])
+            # row_of[g0_k]; its padding columns read the two rows before (whatever they hold)
+            rows = (table.row_of.take(g0[lo:hi]) - col0).repeat(cols[lo:hi])
             rows += np.arange(width, dtype=np.int64)
-            rows[pad] = 0
-            gathered = table.rows.take(rows, axis=0)
-            local = local_costs(q, gathered[:, :-1], np.float32, gathered[:, -1])
+            frames = table.rows.take(rows, axis=0)       # take: faster than rows[...]
         else:
             rows = shift.repeat(cols[lo:hi])
             rows += np.arange(0, step * width, step, dtype=np.int64)
             np.maximum(rows, 0, out=rows)                # padding before the first row
-            frames = x.take(rows, axis=0).astype(np.float32, copy=False)   # take: faster than x[rows]
+            frames = np.empty((width, d + 2), np.float32)
             if origin is None:
-                frames -= centre
-                norms = np.einsum("ij,ij->i", frames, frames)
+                np.subtract(x.take(rows, axis=0), centre, out=frames[:, :d], casting="unsafe")
+                np.einsum("ij,ij->i", frames[:, :d], frames[:, :d], out=frames[:, d])
             else:
-                norms = np.einsum("ij,ij->i", frames, frames) if squared_norms is None else squared_norms.take(rows)
-            local = local_costs(q, frames, np.float32, norms)
-            # padding costs infinity (set after the fact: a padding column reads some row, which may be NaN)
-            local[:, pad] = np.inf
-        acc = np.empty(width + 1, local.dtype)           # the accumulated costs, then an end sentinel
-        acc[width] = np.inf
-        acc[:width] = dtw_recursion(local, track_start=False)[0]
+                frames[:, :d] = x.take(rows, axis=0)
+                if squared_norms is None:
+                    np.einsum("ij,ij->i", frames[:, :d], frames[:, :d], out=frames[:, d])
+                else:
+                    frames[:, d] = squared_norms.take(rows)
+            frames[:, d + 1] = 1.0
+        local = augmented_costs(qa, frames)
+        local[:, pad] = np.inf
+        acc = accumulated_costs(local, tail=1)           # the accumulated costs, then an end sentinel
         # each hit's end columns, its window's stepped frames: columns a .. b - 1 with
         # a = ceil((r0 - shift) / step), b - 1 = floor((r1 - shift) / step)
         hit_shift = shift.take(hit_group)
@@ -390,11 +415,9 @@ def window_scores(query: np.ndarray, trajectories: np.ndarray, first_row: np.nda
         np.subtract(r1[mine], hit_shift, out=ranges[:, 1])
         ranges //= step
         ranges *= _SIGNS                                 # a = -floor((shift - r0) / step)
-        ranges += _SIGNS > 0                             # b = floor((r1 - shift) / step) + 1
+        ranges += _END_AFTER                             # b = floor((r1 - shift) / step) + 1
         a, b = ranges.T
-        ranges = ranges.reshape(-1)
-        best = np.minimum.reduceat(acc, ranges)[0::2].astype(np.float64)
-        best /= m
+        best = np.divide(np.minimum.reduceat(acc, ranges.reshape(-1))[0::2], m, dtype=np.float64)
         # no stepped frame in the window (b <= a), or NaN (a body without size): ranks last
         best[(b <= a) | ~(best < np.inf)] = np.inf
         scores[mine] = best
