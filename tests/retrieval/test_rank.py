@@ -440,12 +440,14 @@ def test_local_costs_in_column_blocks_are_the_distances(monkeypatch) -> None:
     expected = np.sqrt(((q[:, None, :].astype(np.float64) - x[None, :, :]) ** 2).sum(axis=2))
     whole = dtw.local_costs(q, x, np.float32)
     monkeypatch.setattr(dtw, "_SERIAL_PRODUCT_CELLS", 5 * 4 * 3)   # blocks of 3 columns, the last of 2
+    monkeypatch.setattr(dtw, "_ONE_BLAS_THREAD", False)            # (blocks only when BLAS may use threads)
     blocks = dtw.local_costs(q, x, np.float32)
     assert blocks.shape == (5, 23) and blocks.dtype == np.float32
     np.testing.assert_allclose(blocks, expected, rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(whole, expected, rtol=1e-5, atol=1e-5)
     # the ranking's: the sums inside one product of augmented rows [-2q, 1, |q|^2] . [x, |x|^2, 1]
     rows = np.c_[x, (x * x).sum(axis=1), np.ones(23)].astype(np.float32)
+    monkeypatch.setattr(dtw, "_SERIAL_PRODUCT_CELLS", 5 * 6 * 3)
     aug_blocks = dtw.augmented_costs(dtw.augmented_query(q), rows)
     assert aug_blocks.shape == (5, 23) and aug_blocks.dtype == np.float32
     np.testing.assert_allclose(aug_blocks, expected, rtol=1e-5, atol=1e-5)

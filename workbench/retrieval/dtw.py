@@ -16,6 +16,7 @@ one clip (or one window, for the ranking), never across clips.
 """
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 
 import numpy as np
@@ -105,14 +106,29 @@ def local_costs(query: np.ndarray, frames: np.ndarray, dtype: type = np.float64,
 _SERIAL_PRODUCT_CELLS = 4 * 65536
 
 
+def _one_blas_thread() -> bool:
+    """True when OpenBLAS was told to use one thread (its variables, in the order it reads
+    them) or the machine has one core: then no product goes multithreaded, and splitting it
+    into column blocks only adds calls (each cold call costs ~20 us more)."""
+    for name in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS"):
+        value = os.environ.get(name, "").strip()
+        if value.isdigit() and int(value) > 0:
+            return int(value) == 1
+    return (os.cpu_count() or 1) == 1
+
+
+#: Read once, as OpenBLAS reads its variables once when numpy loads it.
+_ONE_BLAS_THREAD = _one_blas_thread()
+
+
 def _serial_product(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``a @ x.T`` (a (m, k), x (n, k) float32) in column blocks small enough for one BLAS
     thread each (:data:`_SERIAL_PRODUCT_CELLS`), each written in place into the result;
-    one product when it is small already."""
+    one product when it is small already or BLAS runs on one thread anyway."""
     m, k = a.shape
     n = x.shape[0]
     cols = max(_SERIAL_PRODUCT_CELLS // max(m * k, 1), 1)
-    if n <= cols:
+    if n <= cols or _ONE_BLAS_THREAD:
         return a @ x.T
     out = np.empty((m, n), dtype=np.result_type(a, x))
     for lo in range(0, n, cols):                # loop over column blocks: a few
@@ -202,38 +218,45 @@ def dtw_recursion(local: np.ndarray, track_start: bool = True) -> tuple[np.ndarr
 
 
 def _recursion_rows(local: np.ndarray, tail: int = 0) -> np.ndarray:
-    """:func:`dtw_recursion` without start tracking: the same additions and minima in the
-    same order (so the same costs, bit for bit), on views made once. For few, wide rows (the
-    ranking's: ~10 query frames by a few hundred to a few thousand columns) a row's cost is
-    mostly numpy's per-call overhead, and making a slice costs a fifth of a call.
+    """:func:`dtw_recursion` without start tracking, in four vector operations per query
+    frame instead of five, with the same additions and minima on the same operands (so the
+    same costs, bit for bit).
+
+    The diagonal sum ``P_i[j] = D[i-1, j-1] + local[i, j]`` of one row is both of the
+    skipped-cell sums the recursion needs: ``D[i-1, j-2] + local[i, j-1]`` is ``P_i[j-1]``,
+    and the next row's ``D[i-2, j-1] + local[i-1, j]`` is ``P_{i-1}[j]``; so a row is
+    ``P_i``, two minima and ``D[i] = local[i] + min(P_{i-1}[j], P_i[j-1], D[i-1, j-1])``
+    (the baseline's order of the minima). For few, wide rows (the ranking's: ~10 query
+    frames by a few hundred to a few thousand columns) a row's cost is mostly numpy's
+    per-call overhead; the views are made once.
+
     local : (m >= 2, width >= 3). Returns (width + tail,): the accumulated costs, then
     ``tail`` entries of +inf (a sentinel the caller's reductions may read)."""
     m, width = local.shape
     dtype = local.dtype
-    full = (np.empty(width + tail, dtype=dtype), np.empty(width + tail, dtype=dtype),
-            np.empty(width + tail, dtype=dtype))                       # D[i-2], D[i-1], D[i]
-    full[0].fill(np.inf)
-    full[2].fill(np.inf)
-    full[1][width:] = np.inf
-    full[1][:width] = local[0]
-    buffers = [b[:width] for b in full]
-    mid = [b[1:-1] for b in buffers]
-    left = [b[:-2] for b in buffers]
-    right = [b[2:] for b in buffers]
+    full = (np.empty(width + tail, dtype=dtype), np.empty(width + tail, dtype=dtype))   # D[i-1], D[i]
+    full[0][width:] = np.inf
+    full[0][:width] = local[0]                                   # D[0]: open begin
+    full[1].fill(np.inf)                                         # columns 0, 1 stay inf (padding)
+    d = [b[:width] for b in full]
+    d_left = [b[:-1] for b in d]                                 # D[., j-1] for j = 1 .. width-1
+    d_mid = [b[1:-1] for b in d]                                 # D[., j-1] for j = 2 .. width-1
+    d_right = [b[2:] for b in d]
+    p = (np.empty(width - 1, dtype=dtype), np.empty(width - 1, dtype=dtype))   # P_i[j], j = 1 .. width-1
+    p[0].fill(np.inf)                                            # P_0: from D[-1] = inf
+    p_next = [b[1:] for b in p]                                  # P[j] for j = 2 .. width-1
+    p_prev = [b[:-1] for b in p]                                 # P[j-1] for j = 2 .. width-1
+    local_tail = list(local[:, 1:])
     local_right = list(local[:, 2:])
-    local_mid = list(local[:, 1:-1])
-    skip_q = np.empty(width - 2, dtype=dtype)
-    skip_x = np.empty(width - 2, dtype=dtype)
     best = np.empty(width - 2, dtype=dtype)
-    p2, p1, new = 0, 1, 2
+    old, new = 0, 1
     for i in range(1, m):                    # loop over query frames; vector ops over the database
-        np.add(mid[p2], local_right[i - 1], out=skip_q)         # from (i-2, j-1) via (i-1, j)
-        np.add(left[p1], local_mid[i], out=skip_x)              # from (i-1, j-2) via (i, j-1)
-        np.minimum(skip_q, skip_x, out=best)
-        np.minimum(best, mid[p1], out=best)                     # from (i-1, j-1)
-        np.add(local_right[i], best, out=right[new])
-        p2, p1, new = p1, new, p2
-    return full[p1]
+        np.add(d_left[old], local_tail[i], out=p[new])          # P_i: from (i-1, j-1)
+        np.minimum(p_next[old], p_prev[new], out=best)          # via (i-1, j) from (i-2, j-1); via (i, j-1)
+        np.minimum(best, d_mid[old], out=best)                  # from (i-1, j-1)
+        np.add(local_right[i], best, out=d_right[new])
+        old, new = new, old
+    return full[old]
 
 
 def accumulated_costs(local: np.ndarray, tail: int = 0) -> np.ndarray:
