@@ -329,6 +329,39 @@ def test_a_clip_without_body_size_scores_inf_and_leaves_the_others_alone() -> No
     np.testing.assert_array_equal(bad[~in_clip0], good[~in_clip0])
 
 
+def test_a_clip_without_body_size_does_not_spoil_the_next_clips_stretches() -> None:
+    """Stretches lie side by side in one recursion: a clip of NaN rows just before another
+    clip's stretches leaves their scores as they are (its NaN used to spread through the
+    padding columns' minima into them), on both paths."""
+    rng = np.random.default_rng(0)
+    clips = [rng.normal(size=(30, 4)).astype(np.float32) for _ in range(3)]
+    stacked = np.concatenate(clips)
+    starts = np.array([0, 30, 60])
+    spoilt = stacked.copy()
+    spoilt[0:30] = np.nan
+    query = rng.normal(size=(8, 4)).astype(np.float32)
+    hits = [(0, 5, 12), (0, 20, 28), (1, 0, 6), (1, 10, 20), (2, 3, 9)]
+    clip = np.array([h[0] for h in hits])
+    args = (starts[clip], np.full(5, 30), np.array([h[1] for h in hits]), np.array([h[2] for h in hits]))
+    expected = rank_scores(query.astype(np.float64).tolist(), [c.astype(np.float64).tolist() for c in clips],
+                           hits, 0.5, 1)
+    for step in (1, 2):
+        good = dtw_scores(query, stacked, *args, step=step)
+        bad = dtw_scores(query, spoilt, *args, step=step)
+        assert np.all(bad[:2] == np.inf) and np.all(np.isfinite(good))
+        np.testing.assert_array_equal(bad[2:], good[2:])
+        origin = stacked.mean(axis=0)
+        centred = spoilt - origin
+        norms = np.einsum("ij,ij->i", centred, centred)
+        first = starts[clip]
+        r0, r1 = row_windows(first + args[2], first + args[3], first, first + 29, 0.5)
+        tabled = window_scores(query, centred, first, r0, r1, step=step, origin=origin, squared_norms=norms,
+                               table=stepped_rows(centred, norms, step))
+        assert np.all(tabled[:2] == np.inf)
+        np.testing.assert_allclose(tabled[2:], good[2:], rtol=1e-5)
+    np.testing.assert_allclose(dtw_scores(query, spoilt, *args, step=1)[2:], expected[2:], rtol=2e-5, atol=2e-6)
+
+
 # ----------------------------------------------------------------------------------------
 # the fast paths: the stepped table, the recursion without start tracking, table order
 # ----------------------------------------------------------------------------------------
@@ -339,13 +372,18 @@ def test_stepped_rows_lay_out_each_phase_in_consecutive_rows() -> None:
     for step in (1, 3, 4):
         table = stepped_rows(x, norms, step)
         assert table.rows.shape == (12, 6) and table.step == step and table.row_of.shape == (11,)
-        assert table.rows[0].tolist() == [0.0] * 6
+        assert table.rows[0].tolist() == [0.0] * 4 + [float(np.float32(1e30)), 1.0]   # the padding frame
         # phase by phase: rows p, p + step, ... of x, each [x, |x|^2, 1], from table row 1 on
         expected = [r for p in range(step) for r in range(p, 11, step)]
         assert sorted(table.row_of.tolist()) == list(range(1, 12))
         for k, r in enumerate(expected):
             assert table.row_of[r] == 1 + k
             assert table.rows[1 + k].tolist() == x[r].tolist() + [float(norms[r]), 1.0]
+    spoilt = x.copy()
+    spoilt[5] = np.nan                                   # a frame without body size: the padding frame
+    table = stepped_rows(spoilt, norms, 3)
+    assert table.rows[table.row_of[5]].tolist() == table.rows[0].tolist()
+    assert table.rows[table.row_of[4]].tolist() == x[4].tolist() + [float(norms[4]), 1.0]
 
 
 @pytest.mark.parametrize("seed", range(10))

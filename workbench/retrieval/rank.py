@@ -103,6 +103,15 @@ _END_AFTER = np.array([0, 1], dtype=np.int64)
 #: A stretch's padding columns, before its first column col0: col0 - 2 and col0 - 1.
 _PAD_BEFORE = np.array([2, 1], dtype=np.int64)
 
+#: The squared norm of the padding frame (zeros otherwise): its local cost is ~1e15, finite
+#: (an infinity inside the BLAS product raises numpy's invalid-value warning), far above
+#: any real alignment's (femur units: a few per frame), so an alignment through padding --
+#: or through a frame without body size, which :func:`stepped_rows` makes padding too --
+#: never wins over a real one; a least accumulated cost of at least :data:`_NO_FIT` is
+#: "no alignment fits" (inf).
+_PAD_NORM = np.float32(1e30)
+_NO_FIT = np.float32(1e14)
+
 
 def check_rank(rank: str | None) -> str | None:
     """``rank`` if it is None or one of :data:`RANK_METHODS`, else QueryError naming them."""
@@ -231,10 +240,11 @@ def _chain(first: np.ndarray, last: np.ndarray) -> tuple[np.ndarray, np.ndarray,
 class SteppedRows:
     """The rows of centred trajectories regrouped for one temporal step (:func:`stepped_rows`).
 
-    step : the step; rows : (1 + N, d + 2) float32, row 0 zeros (a spare row, never scored),
-    then phase by phase (p = 0 .. step - 1) the rows p, p + step, p + 2 step, ... of the
-    trajectories, each as ``[x, |x|^2, 1]`` (its squared norm and a one beside it: the
-    frames side of :func:`.dtw.augmented_costs`); row_of : (N,) int64, the ``rows`` row of
+    step : the step; rows : (1 + N, d + 2) float32, row 0 the padding frame ``[0, ..., 0,
+    1e30, 1]`` (:data:`_PAD_NORM`), then phase by phase (p = 0 .. step - 1) the rows p,
+    p + step, p + 2 step, ... of the trajectories, each as ``[x, |x|^2, 1]`` (its squared
+    norm and a one beside it: the frames side of :func:`.dtw.augmented_costs`), a row with
+    a NaN (a clip without body size) as the padding frame; row_of : (N,) int64, the ``rows`` row of
     each trajectory row (``1 + (start of phase r % step) + r // step``), so that every
     stretch's stepped frames are the consecutive rows from ``row_of[first frame]``.
     """
@@ -253,14 +263,14 @@ def stepped_rows(trajectories: np.ndarray, squared_norms: np.ndarray, step: int)
     n, d = x.shape
     step = int(step)
     out = np.empty((1 + n, d + 2), np.float32)
-    out[0] = 0.0
-    out[1:, d + 1] = 1.0
+    out[:, d + 1] = 1.0
     sizes = [len(range(p, n, step)) for p in range(step)]
     phase_start = 1 + np.concatenate([[0], np.cumsum(sizes[:-1])]).astype(np.int64)
     for p in range(step):                                 # loop over phases: a few
         part = out[phase_start[p]:phase_start[p] + sizes[p]]
         part[:, :d] = x[p::step]
         part[:, d] = squared_norms[p::step]
+    _as_padding(out, d, slice(0, 1))                     # row 0, and rows without body size
     r = np.arange(n, dtype=np.int64)
     return SteppedRows(step, out, phase_start[r % step] + r // step)
 
@@ -315,6 +325,19 @@ def dtw_scores(
     first_row = np.asarray(first_row, dtype=np.int64)
     return window_scores(q, x, first_row, first_row + w0, first_row + w1, step=step, origin=origin,
                          squared_norms=squared_norms)
+
+
+def _as_padding(frames: np.ndarray, d: int, which: np.ndarray | slice | None = None) -> None:
+    """Rows ``which`` (default: none) of ``frames`` (W, d + 2) float32 ``[x, |x|^2, 1]``, and
+    every row holding a NaN (a frame without body size, whose NaN would spread through the
+    recursion's minima into the next stretch), become the padding frame (:data:`_PAD_NORM`),
+    in place."""
+    bad = np.isnan(frames[:, :d + 1]).any(axis=1)
+    if which is not None:
+        bad[which] = True
+    frames[bad, :d] = 0.0
+    frames[bad, d] = _PAD_NORM
+    frames[bad, d + 1] = 1.0
 
 
 def stepped_query(query: np.ndarray, step: int, centre: np.ndarray) -> np.ndarray:
@@ -380,14 +403,15 @@ def window_scores(query: np.ndarray, trajectories: np.ndarray, first_row: np.nda
             hit_group = group[mine] - lo
         width = int(col0[-1] + counts[hi - 1])
         # column c of stretch k reads row shift_k + step * c (shift_k = g0_k - step * col0_k);
-        # its two padding columns (pad) cost infinity, set after the costs
+        # its two padding columns (pad) read the padding frame
         shift = g0[lo:hi] - step * col0
         pad = (col0[:, None] - _PAD_BEFORE).reshape(-1)
         if table is not None:
             # the stretch's stepped frames are consecutive rows of the table, from row
-            # row_of[g0_k]; its padding columns read the two rows before (whatever they hold)
+            # row_of[g0_k]; padding reads the table's row 0
             rows = (table.row_of.take(g0[lo:hi]) - col0).repeat(cols[lo:hi])
             rows += np.arange(width, dtype=np.int64)
+            rows[pad] = 0
             frames = table.rows.take(rows, axis=0)       # take: faster than rows[...]
         else:
             rows = shift.repeat(cols[lo:hi])
@@ -404,8 +428,8 @@ def window_scores(query: np.ndarray, trajectories: np.ndarray, first_row: np.nda
                 else:
                     frames[:, d] = squared_norms.take(rows)
             frames[:, d + 1] = 1.0
+            _as_padding(frames, d, pad)                  # as the table's rows
         local = augmented_costs(qa, frames)
-        local[:, pad] = np.inf
         acc = accumulated_costs(local, tail=1)           # the accumulated costs, then an end sentinel
         # each hit's end columns, its window's stepped frames: columns a .. b - 1 with
         # a = ceil((r0 - shift) / step), b - 1 = floor((r1 - shift) / step)
@@ -417,8 +441,9 @@ def window_scores(query: np.ndarray, trajectories: np.ndarray, first_row: np.nda
         ranges *= _SIGNS                                 # a = -floor((shift - r0) / step)
         ranges += _END_AFTER                             # b = floor((r1 - shift) / step) + 1
         a, b = ranges.T
-        best = np.divide(np.minimum.reduceat(acc, ranges.reshape(-1))[0::2], m, dtype=np.float64)
-        # no stepped frame in the window (b <= a), or NaN (a body without size): ranks last
-        best[(b <= a) | ~(best < np.inf)] = np.inf
+        least = np.minimum.reduceat(acc, ranges.reshape(-1))[0::2]
+        best = np.divide(least, m, dtype=np.float64)
+        # no stepped frame in the window (b <= a), or only alignments through padding: inf
+        best[(b <= a) | (least >= _NO_FIT)] = np.inf
         scores[mine] = best
     return scores
