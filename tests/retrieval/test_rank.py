@@ -181,25 +181,26 @@ def test_ranked_search_has_the_same_hits_ordered_by_score(gait_db) -> None:
 
 
 def test_hits_tables_by_blocks_directly_equal_the_block_constructor(gait_db) -> None:
-    """The hits tables assembled from pandas' block classes directly (the fast path, taken on
-    this pandas) equal create_dataframe_from_blocks' tables: ranked, merged, grouped, cut."""
+    """The hits tables assembled from pandas' block classes directly, their labels taken in
+    one 2-D gather (the fast paths, taken on this pandas), equal create_dataframe_from_blocks'
+    tables with labels taken column by column: ranked, merged, grouped, cut."""
     q = gait_db.query_from_clip("walk_a", "legs", 10, 80)
     options = [{}, {"rank": "dtw"}, {"rank": "dtw", "overlaps": "merge"}, {"overlaps": "group"},
                {"rank": "dtw", "one_per_clip": True, "max_hits": 2}, {"rank": "dtw", "exclude_clip": True}]
     fast = [gait_db.search(q, **kw) for kw in options]
     mappers = [v for k, v in gait_db.tables.items() if k[0] == "hit_mapper"]
-    assert mappers and all(m._label_blocks is not None for m in mappers)
-    saved = [m._label_blocks for m in mappers]
+    assert mappers and all(m._label_blocks is not None and m._label_matrix is not None for m in mappers)
+    saved = [(m._label_blocks, m._label_matrix) for m in mappers]
     try:
-        for m in mappers:
-            m._label_blocks = None
+        for m in mappers:                                # labels by column, create_dataframe_from_blocks
+            m._label_blocks = m._label_matrix = None
         for kw, got in zip(options, fast):
             expected = gait_db.search(q, **kw)
             assert len(expected)
             pd.testing.assert_frame_equal(got, expected)
     finally:
-        for m, blocks in zip(mappers, saved):
-            m._label_blocks = blocks
+        for m, (blocks, matrix) in zip(mappers, saved):
+            m._label_blocks, m._label_matrix = blocks, matrix
 
 
 def test_ranked_scores_equal_the_oracle_on_the_database(gait_db) -> None:

@@ -36,6 +36,9 @@ from .index import HITS_COLUMNS, InvertedIndex
 if TYPE_CHECKING:  # pragma: no cover
     pass
 
+#: The label columns of a hits table, taken from the clips table by each hit's clip.
+_LABELS = ("clip_id", "action_class", "style", "source")
+
 #: How overlapping (or touching) hits of one clip are shown (``overlaps=`` of ``db.search``).
 OVERLAP_MODES: tuple[str, ...] = ("keep", "merge", "group")
 
@@ -108,6 +111,13 @@ class HitMapper:
         self._int_places = np.array([HITS_COLUMNS.index(c) for c in
                                      ("start_segment", "start_frame", "end_segment", "end_frame")])
         #: the label columns' block classes, for :func:`rows_frame`'s direct path (None: not taken)
+        #: the four label columns' object arrays stacked (4, C), when each is a python-backed
+        #: string array or an object array: a hit's labels are then one 2-D take, each row
+        #: rewrapped as its column was (:func:`rows_frame`)
+        self._label_matrix: np.ndarray | None = None
+        arrays = [self.labels[c] for c in _LABELS]
+        if all(_object_backed(v) for v in arrays):
+            self._label_matrix = np.stack([v if isinstance(v, np.ndarray) else v._ndarray for v in arrays])
         self._label_blocks: list[Any] | None = None
         if _BlockManager is not None and _frame_from_blocks is not None:
             self._label_blocks = _direct_label_blocks(self)
@@ -236,7 +246,12 @@ def rows_frame(a: HitMapper, rows: HitRows, extra: Mapping[str, np.ndarray] | No
     """The hits table of ``rows`` (columns :data:`workbench.index.HITS_COLUMNS`, in the order
     of ``rows``), then the ``extra`` columns (name -> (H,) numpy array), in their order."""
     clip, ints, duration = rows.clip, rows.ints, rows.duration
-    labels = [_take_labels(a.labels[c], clip) for c in ("clip_id", "action_class", "style", "source")]
+    if a._label_matrix is not None:
+        taken = a._label_matrix.take(clip, axis=1)
+        labels = [taken[k] if isinstance(v, np.ndarray) else v._from_backing_data(taken[k])
+                  for k, v in enumerate(a.labels[c] for c in _LABELS)]
+    else:
+        labels = [_take_labels(a.labels[c], clip) for c in _LABELS]
     n = clip.size
     extra = dict(extra or {})
     if _frame_from_blocks is None:  # older pandas
@@ -319,6 +334,15 @@ def _direct_label_blocks(a: HitMapper) -> list[Any] | None:
 def _placement(places: tuple[int, ...]) -> Any:
     """A pandas BlockPlacement of ``places`` (immutable, shared)."""
     return _BlockPlacement(np.array(places, dtype=np.intp))
+
+
+def _object_backed(values: Any) -> bool:
+    """Whether a label column of a :class:`HitMapper` is an object array, or a python-backed
+    string array over one (whose take is a gather of that array, rewrapped)."""
+    if isinstance(values, np.ndarray):
+        return values.dtype == object and values.ndim == 1
+    return isinstance(values, pd.arrays.StringArray) and hasattr(values, "_from_backing_data") \
+        and getattr(values, "_ndarray", None) is not None and values._ndarray.dtype == object
 
 
 def _take_labels(values: Any, clip: np.ndarray) -> Any:
