@@ -245,8 +245,9 @@ def query_rank_trajectory(query: RetrievalQuery, joints: Sequence[str]) -> np.nd
 
 
 def _dtw_scores_of_rows(db: MotionDatabase, query: RetrievalQuery, fs: FeatureSet, mapper: HitMapper,
-                        rows: HitRows, margin: float, step: int) -> np.ndarray:
-    """(H,) ranking score of each hit of ``rows`` (:func:`workbench.retrieval.rank.dtw_scores`)."""
+                        rows: HitRows, margin: float, step: int, length: int | None = None) -> np.ndarray:
+    """(H,) ranking score of each hit of ``rows`` (:func:`workbench.retrieval.rank.dtw_scores`);
+    ``length``: the positions every hit spans, when one (not adaptive hits)."""
     q = query_rank_trajectory(query, fs.joints)
     at = mapper.analysis_rows()
     if at is None:
@@ -261,9 +262,23 @@ def _dtw_scores_of_rows(db: MotionDatabase, query: RetrievalQuery, fs: FeatureSe
     if augmented is None:
         augmented = query.trajectories[key] = stepped_query(q, step, origin)
     # the hits' windows as rows of the stacked trajectories (as dtw_scores cuts them from
-    # the hits' analysis frames; positions from the index need no checks)
-    lo = clip_first.take(rows.first)
-    r0, r1 = row_windows(seg_first.take(rows.first), seg_last.take(rows.last), lo, clip_last.take(rows.first), margin)
+    # the hits' analysis frames; positions from the index need no checks); for hits of one
+    # length, laid out once per first position
+    if length is None:
+        lo = clip_first.take(rows.first)
+        r0, r1 = row_windows(seg_first.take(rows.first), seg_last.take(rows.last), lo, clip_last.take(rows.first),
+                             margin)
+    else:
+        windows = mapper.derived.get(("rank_windows", length, margin))
+        if windows is None:
+            first = np.arange(seg_first.size, dtype=np.int64)
+            last = np.minimum(first + (length - 1), max(seg_first.size - 1, 0))
+            w0, w1 = row_windows(seg_first, seg_last.take(last), clip_first, clip_last, margin)
+            windows = np.stack([clip_first, w0, w1])
+            if len(mapper.derived) >= 64:                    # queries of many lengths: start over
+                mapper.derived.clear()
+            mapper.derived[("rank_windows", length, margin)] = windows
+        lo, r0, r1 = windows.take(rows.first, axis=1)
     return window_scores(q, traj, lo, r0, r1, step=step, origin=origin, squared_norms=norms,
                          table=rank_table(db, fs.joints, step), augmented=augmented)
 
@@ -392,7 +407,8 @@ def search_database(
     score = None
     if rank == "dtw":
         assert isinstance(query, RetrievalQuery)                    # checked above
-        score = _dtw_scores_of_rows(db, query, fs, mapper, rows, rank_margin, rank_step)
+        score = _dtw_scores_of_rows(db, query, fs, mapper, rows, rank_margin, rank_step,
+                                    len(query) if last is None else None)
         # order_by_score's order: the hits come in table order and window_scores gives no
         # NaN (inf instead), so a stable sort by score alone is it
         order = score.argsort(kind="stable")

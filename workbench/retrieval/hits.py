@@ -99,6 +99,9 @@ class HitMapper:
         self.clip_first_row = info["analysis_start"].to_numpy(np.int64) if has_rows else None
         self.clip_analysis_frames = info["analysis_frames"].to_numpy(np.int64) if has_rows else None
         self._analysis_rows: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._by_length: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        #: per-position tables of callers (e.g. the ranking's windows), keyed by what made them
+        self.derived: dict[tuple, Any] = {}
         # rank of each clip id in sorted order: hits sort by clip_id, then start frame
         self.clip_rank = np.argsort(np.argsort(self.clip_ids_str, kind="stable"), kind="stable")
         # when the index lists clips in id order and segments in frame order, ascending
@@ -133,6 +136,26 @@ class HitMapper:
             self._analysis_rows = (clip_first + self.start_analysis, clip_first + self.end_analysis, clip_first,
                                    clip_first + self.clip_analysis_frames[self.seg_clip] - 1)
         return self._analysis_rows
+
+    def fixed_length_rows(self, length: int) -> tuple[np.ndarray, np.ndarray]:
+        """What :func:`hit_rows` gathers for a hit of ``length`` >= 1 positions starting at
+        each index position ``p`` (its last position ``p + length - 1``, clipped to the
+        index): ints (4, P) int64 (start_segment, start_frame, end_segment, end_frame, NATIVE
+        frames) and duration (P,) float64 seconds, computed as :func:`hit_rows` computes them,
+        so that a query's hits are one gather from each (cached per length: a few lengths)."""
+        cached = self._by_length.get(length)
+        if cached is None:
+            pos = np.arange(self.seg_clip.size, dtype=np.int64)
+            last = np.minimum(pos + (length - 1), max(self.seg_clip.size - 1, 0))
+            ints = np.empty((4, pos.size), dtype=np.int64)
+            ints[0] = self.first_seg[pos]
+            ints[1] = self.start_native[pos]
+            ints[2] = self.last_seg[last]
+            ints[3] = self.end_native[last]
+            if len(self._by_length) >= 64:                   # queries of many lengths: start over
+                self._by_length.clear()
+            cached = self._by_length[length] = (ints, (ints[3] - ints[1] + 1) / self.fps[self.seg_clip])
+        return cached
 
     def frame(self, positions: np.ndarray, length: int, exclude: Iterable[str] = (), max_hits: int | None = None,
               min_duration_s: float | None = None, max_duration_s: float | None = None) -> pd.DataFrame:
@@ -218,12 +241,17 @@ def hit_rows(a: HitMapper, positions: np.ndarray, length: int, drop: Iterable[st
             kept = keep.nonzero()[0]
             pos, last, clip = pos[kept], last[kept], clip[kept]
     # rows: start_segment, start_frame, end_segment, end_frame (see _int_places)
-    ints = np.empty((4, pos.size), dtype=np.int64)       # row by row: 1-D gathers are the cheapest
-    ints[0] = a.first_seg[pos]
-    ints[1] = a.start_native[pos]
-    ints[2] = a.last_seg[last]
-    ints[3] = a.end_native[last]
-    duration = (ints[3] - ints[1] + 1) / a.fps[clip]
+    if last_positions is None and length >= 1 and a.seg_clip.size:
+        by_position, durations = a.fixed_length_rows(length)     # the same values, laid out once
+        ints = by_position.take(pos, axis=1)
+        duration = durations.take(pos)
+    else:
+        ints = np.empty((4, pos.size), dtype=np.int64)   # row by row: 1-D gathers are the cheapest
+        ints[0] = a.first_seg[pos]
+        ints[1] = a.start_native[pos]
+        ints[2] = a.last_seg[last]
+        ints[3] = a.end_native[last]
+        duration = (ints[3] - ints[1] + 1) / a.fps[clip]
     sel: np.ndarray | None = None
     if min_duration_s is not None or max_duration_s is not None:
         keep = np.ones(pos.size, dtype=bool)
