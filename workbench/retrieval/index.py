@@ -134,6 +134,8 @@ class InvertedIndex:
         self.seg_no: np.ndarray = (pos - self.clip_offsets[:-1][self.seg_clip]).astype(small)
         self.seg_left: np.ndarray = (self.clip_offsets[1:][self.seg_clip] - 1 - pos).astype(small)
         self.list_counts = counts
+        self.list_count_list: list[int] = counts.tolist()       # per-query sums over a few lists
+        self.list_offset_list: list[int] = self.list_offsets.tolist()
         self._code_rank: np.ndarray | None = None             # made by ranks_of on first use
         self.card_list = self.cardinalities.tolist()           # for a cheap per-query check
 
@@ -774,21 +776,30 @@ def search_positions(index: InvertedIndex, query: Query) -> np.ndarray:
         return np.zeros(0, np.int64)
     codes, set_of = query.flat_codes()
     ranks = index.ranks_of(codes)                            # -1: code absent from the index
-    if ranks.min() < 0:
+    # the per-set bookkeeping on python lists: a query has a few sets of a few codes, and
+    # on so few numbers a numpy call (each its own code path, slow when the caches are
+    # cold) costs more than the loop
+    rank_list = ranks.tolist()
+    if rank_list and min(rank_list) < 0:
         present = ranks >= 0
         ranks, set_of = ranks[present], set_of[present]
-    sizes = np.bincount(set_of, weights=index.list_counts[ranks], minlength=L)
-    d = int(sizes.argmin())                                  # the first of the shortest lists
+        rank_list = ranks.tolist()
+    counts = index.list_count_list
+    sizes = [0] * L
+    for l, u in zip(set_of.tolist(), rank_list):             # loop over the query's codes: a few
+        sizes[l] += counts[u]
+    d = min(range(L), key=sizes.__getitem__)                 # the first of the shortest lists
     if sizes[d] == 0:
         return np.zeros(0, np.int64)
-    if ranks.size == L:                                      # one code per set: rank d is set d's
-        rd = ranks[d:d + 1]
-        u = int(rd[0])
-        cand = index.list_positions[index.list_offsets[u]:index.list_offsets[u + 1]]
+    offsets = index.list_offset_list
+    if len(rank_list) == L:                                  # one code per set: rank d is set d's
+        u = rank_list[d]
+        cand = index.list_positions[offsets[u]:offsets[u + 1]]
+        several = False
     else:
-        rd = ranks[set_of == d]
-        lo, hi = index.list_offsets[rd].tolist(), index.list_offsets[rd + 1].tolist()
-        cand = np.concatenate([index.list_positions[a:b] for a, b in zip(lo, hi)])
+        rd = ranks[set_of == d].tolist()
+        cand = np.concatenate([index.list_positions[offsets[u]:offsets[u + 1]] for u in rd])
+        several = len(rd) > 1
     # keep only candidates whose whole window k .. k+L-1 lies in the candidate's clip
     if d > 0 and d < L - 1:
         cand = cand[(index.seg_no[cand] >= d) & (index.seg_left[cand] >= L - 1 - d)]
@@ -801,9 +812,9 @@ def search_positions(index: InvertedIndex, query: Query) -> np.ndarray:
         seg_rank = index.seg_rank
         # sets in order of increasing list length, each test shrinking the candidates the
         # next one gathers; seg_rank[l:][k] is the rank at k + l without forming k + l
-        order = sizes.argsort(kind="stable")[1:].tolist()
-        if ranks.size == L:                                  # one rank per set: compare
-            wanted = ranks.tolist()
+        order = sorted(range(L), key=sizes.__getitem__)[1:]  # stable: d, the first shortest, leads
+        if len(rank_list) == L:                              # one rank per set: compare
+            wanted = rank_list
             for l in order:
                 k = k[seg_rank[l:][k] == wanted[l]]
                 if k.size == 0:
@@ -815,9 +826,9 @@ def search_positions(index: InvertedIndex, query: Query) -> np.ndarray:
                 k = k[allowed[l][seg_rank[l:][k]]]
                 if k.size == 0:
                     break
-    if rd.size > 1:
+    if several:
         k = np.sort(k)
-    elif np.may_share_memory(k, index.list_positions):     # L == 1: never hand out the index's own list
+    elif L == 1:                                             # never hand out the index's own list
         k = k.copy()
     return k
 
