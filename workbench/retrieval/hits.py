@@ -113,7 +113,6 @@ class HitMapper:
         self._places = [np.array([k]) for k in range(len(HITS_COLUMNS))]
         self._int_places = np.array([HITS_COLUMNS.index(c) for c in
                                      ("start_segment", "start_frame", "end_segment", "end_frame")])
-        #: the label columns' block classes, for :func:`rows_frame`'s direct path (None: not taken)
         #: the four label columns' object arrays stacked (4, C), when each is a python-backed
         #: string array or an object array: a hit's labels are then one 2-D take, each row
         #: rewrapped as its column was (:func:`rows_frame`)
@@ -121,6 +120,7 @@ class HitMapper:
         arrays = [self.labels[c] for c in _LABELS]
         if all(_object_backed(v) for v in arrays):
             self._label_matrix = np.stack([v if isinstance(v, np.ndarray) else v._ndarray for v in arrays])
+        #: the label columns' block classes, for :func:`rows_frame`'s direct path (None: not taken)
         self._label_blocks: list[Any] | None = None
         if _BlockManager is not None and _frame_from_blocks is not None:
             self._label_blocks = _direct_label_blocks(self)
