@@ -12,7 +12,7 @@ from workbench.core.body import ROLE_INDEX
 from workbench.core.geometry import femur_length
 from workbench.errors import QueryError
 from workbench.features.synthetic import synthetic_walk
-from workbench.retrieval.dtw import dtw_recursion, facing_trajectory
+from workbench.retrieval.dtw import accumulated_costs, dtw_recursion, facing_trajectory
 from workbench.retrieval.hits import first_per_clip, merge_groups, order_by_score, overlap_groups
 from workbench.retrieval.query import query_from_motion, query_from_sets
 from workbench.retrieval.rank import (
@@ -180,6 +180,29 @@ def test_ranked_search_has_the_same_hits_ordered_by_score(gait_db) -> None:
     pd.testing.assert_frame_equal(gait_db.search(q, rank="dtw", max_hits=3), ranked.head(3))
 
 
+def test_hits_tables_by_blocks_directly_equal_the_block_constructor(gait_db) -> None:
+    """The hits tables assembled from pandas' block classes directly, their labels taken in
+    one 2-D gather (the fast paths, taken on this pandas), equal create_dataframe_from_blocks'
+    tables with labels taken column by column: ranked, merged, grouped, cut."""
+    q = gait_db.query_from_clip("walk_a", "legs", 10, 80)
+    options = [{}, {"rank": "dtw"}, {"rank": "dtw", "overlaps": "merge"}, {"overlaps": "group"},
+               {"rank": "dtw", "one_per_clip": True, "max_hits": 2}, {"rank": "dtw", "exclude_clip": True}]
+    fast = [gait_db.search(q, **kw) for kw in options]
+    mappers = [v for k, v in gait_db.tables.items() if k[0] == "hit_mapper"]
+    assert mappers and all(m._label_blocks is not None and m._label_matrix is not None for m in mappers)
+    saved = [(m._label_blocks, m._label_matrix) for m in mappers]
+    try:
+        for m in mappers:                                # labels by column, create_dataframe_from_blocks
+            m._label_blocks = m._label_matrix = None
+        for kw, got in zip(options, fast):
+            expected = gait_db.search(q, **kw)
+            assert len(expected)
+            pd.testing.assert_frame_equal(got, expected)
+    finally:
+        for m, (blocks, matrix) in zip(mappers, saved):
+            m._label_blocks, m._label_matrix = blocks, matrix
+
+
 def test_ranked_scores_equal_the_oracle_on_the_database(gait_db) -> None:
     q = gait_db.query_from_clip("walk_a", "legs", 10, 80)
     ranked = gait_db.search(q, rank="dtw", exclude_clip=True)
@@ -307,6 +330,39 @@ def test_a_clip_without_body_size_scores_inf_and_leaves_the_others_alone() -> No
     np.testing.assert_array_equal(bad[~in_clip0], good[~in_clip0])
 
 
+def test_a_clip_without_body_size_does_not_spoil_the_next_clips_stretches() -> None:
+    """Stretches lie side by side in one recursion: a clip of NaN rows just before another
+    clip's stretches leaves their scores as they are (its NaN used to spread through the
+    padding columns' minima into them), on both paths."""
+    rng = np.random.default_rng(0)
+    clips = [rng.normal(size=(30, 4)).astype(np.float32) for _ in range(3)]
+    stacked = np.concatenate(clips)
+    starts = np.array([0, 30, 60])
+    spoilt = stacked.copy()
+    spoilt[0:30] = np.nan
+    query = rng.normal(size=(8, 4)).astype(np.float32)
+    hits = [(0, 5, 12), (0, 20, 28), (1, 0, 6), (1, 10, 20), (2, 3, 9)]
+    clip = np.array([h[0] for h in hits])
+    args = (starts[clip], np.full(5, 30), np.array([h[1] for h in hits]), np.array([h[2] for h in hits]))
+    expected = rank_scores(query.astype(np.float64).tolist(), [c.astype(np.float64).tolist() for c in clips],
+                           hits, 0.5, 1)
+    for step in (1, 2):
+        good = dtw_scores(query, stacked, *args, step=step)
+        bad = dtw_scores(query, spoilt, *args, step=step)
+        assert np.all(bad[:2] == np.inf) and np.all(np.isfinite(good))
+        np.testing.assert_array_equal(bad[2:], good[2:])
+        origin = stacked.mean(axis=0)
+        centred = spoilt - origin
+        norms = np.einsum("ij,ij->i", centred, centred)
+        first = starts[clip]
+        r0, r1 = row_windows(first + args[2], first + args[3], first, first + 29, 0.5)
+        tabled = window_scores(query, centred, first, r0, r1, step=step, origin=origin, squared_norms=norms,
+                               table=stepped_rows(centred, norms, step))
+        assert np.all(tabled[:2] == np.inf)
+        np.testing.assert_allclose(tabled[2:], good[2:], rtol=1e-5)
+    np.testing.assert_allclose(dtw_scores(query, spoilt, *args, step=1)[2:], expected[2:], rtol=2e-5, atol=2e-6)
+
+
 # ----------------------------------------------------------------------------------------
 # the fast paths: the stepped table, the recursion without start tracking, table order
 # ----------------------------------------------------------------------------------------
@@ -316,11 +372,19 @@ def test_stepped_rows_lay_out_each_phase_in_consecutive_rows() -> None:
     norms = rng.random(11).astype(np.float32)
     for step in (1, 3, 4):
         table = stepped_rows(x, norms, step)
-        assert table.rows.shape == (12, 5) and table.step == step
-        assert table.rows[0, :4].tolist() == [0.0] * 4 and table.rows[0, 4] == np.inf
-        for r in range(11):                              # row r of x sits at phase_start[r % step] + r // step
-            k = table.phase_start[r % step] + r // step
-            assert table.rows[k, :4].tolist() == x[r].tolist() and table.rows[k, 4] == norms[r]
+        assert table.rows.shape == (12, 6) and table.step == step and table.row_of.shape == (11,)
+        assert table.rows[0].tolist() == [0.0] * 4 + [float(np.float32(1e30)), 1.0]   # the padding frame
+        # phase by phase: rows p, p + step, ... of x, each [x, |x|^2, 1], from table row 1 on
+        expected = [r for p in range(step) for r in range(p, 11, step)]
+        assert sorted(table.row_of.tolist()) == list(range(1, 12))
+        for k, r in enumerate(expected):
+            assert table.row_of[r] == 1 + k
+            assert table.rows[1 + k].tolist() == x[r].tolist() + [float(norms[r]), 1.0]
+    spoilt = x.copy()
+    spoilt[5] = np.nan                                   # a frame without body size: the padding frame
+    table = stepped_rows(spoilt, norms, 3)
+    assert table.rows[table.row_of[5]].tolist() == table.rows[0].tolist()
+    assert table.rows[table.row_of[4]].tolist() == x[4].tolist() + [float(norms[4]), 1.0]
 
 
 @pytest.mark.parametrize("seed", range(10))
@@ -387,6 +451,9 @@ def test_recursion_without_start_tracking_is_the_tracked_one(m: int, width: int)
     tracked, _ = dtw_recursion(local, track_start=True)
     assert none is None
     np.testing.assert_array_equal(plain, tracked)
+    with_tail = accumulated_costs(local, tail=2)                    # the ranking's: an inf sentinel after
+    np.testing.assert_array_equal(with_tail, np.r_[tracked, np.inf, np.inf].astype(np.float32))
+    np.testing.assert_array_equal(accumulated_costs(local[:1], tail=1), np.r_[local[0], np.inf].astype(np.float32))
 
 
 def test_order_by_score_in_table_order_is_the_lexsort() -> None:
@@ -412,7 +479,16 @@ def test_local_costs_in_column_blocks_are_the_distances(monkeypatch) -> None:
     expected = np.sqrt(((q[:, None, :].astype(np.float64) - x[None, :, :]) ** 2).sum(axis=2))
     whole = dtw.local_costs(q, x, np.float32)
     monkeypatch.setattr(dtw, "_SERIAL_PRODUCT_CELLS", 5 * 4 * 3)   # blocks of 3 columns, the last of 2
+    monkeypatch.setattr(dtw, "_ONE_BLAS_THREAD", False)            # (blocks only when BLAS may use threads)
     blocks = dtw.local_costs(q, x, np.float32)
     assert blocks.shape == (5, 23) and blocks.dtype == np.float32
     np.testing.assert_allclose(blocks, expected, rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(whole, expected, rtol=1e-5, atol=1e-5)
+    # the ranking's: the sums inside one product of augmented rows [-2q, 1, |q|^2] . [x, |x|^2, 1]
+    rows = np.c_[x, (x * x).sum(axis=1), np.ones(23)].astype(np.float32)
+    monkeypatch.setattr(dtw, "_SERIAL_PRODUCT_CELLS", 5 * 6 * 3)
+    aug_blocks = dtw.augmented_costs(dtw.augmented_query(q), rows)
+    assert aug_blocks.shape == (5, 23) and aug_blocks.dtype == np.float32
+    np.testing.assert_allclose(aug_blocks, expected, rtol=1e-5, atol=1e-5)
+    monkeypatch.undo()
+    np.testing.assert_allclose(dtw.augmented_costs(dtw.augmented_query(q), rows), expected, rtol=1e-5, atol=1e-5)

@@ -24,11 +24,20 @@ try:  # pandas >= 3: a DataFrame from ready-made column blocks, without per-colu
     from pandas.api.internals import create_dataframe_from_blocks as _frame_from_blocks
 except ImportError:  # pragma: no cover - older pandas: the plain constructor
     _frame_from_blocks = None
+try:  # the blocks and block manager themselves (pandas internals): a third of the cost again
+    from pandas._libs.internals import BlockPlacement as _BlockPlacement
+    from pandas.core.internals.blocks import get_block_type as _get_block_type
+    from pandas.core.internals.managers import BlockManager as _BlockManager
+except ImportError:  # pragma: no cover - another pandas: create_dataframe_from_blocks
+    _BlockManager = None
 
 from .index import HITS_COLUMNS, InvertedIndex
 
 if TYPE_CHECKING:  # pragma: no cover
     pass
+
+#: The label columns of a hits table, taken from the clips table by each hit's clip.
+_LABELS = ("clip_id", "action_class", "style", "source")
 
 #: How overlapping (or touching) hits of one clip are shown (``overlaps=`` of ``db.search``).
 OVERLAP_MODES: tuple[str, ...] = ("keep", "merge", "group")
@@ -90,6 +99,9 @@ class HitMapper:
         self.clip_first_row = info["analysis_start"].to_numpy(np.int64) if has_rows else None
         self.clip_analysis_frames = info["analysis_frames"].to_numpy(np.int64) if has_rows else None
         self._analysis_rows: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._by_length: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        #: per-position tables of callers (e.g. the ranking's windows), keyed by what made them
+        self.derived: dict[tuple, Any] = {}
         # rank of each clip id in sorted order: hits sort by clip_id, then start frame
         self.clip_rank = np.argsort(np.argsort(self.clip_ids_str, kind="stable"), kind="stable")
         # when the index lists clips in id order and segments in frame order, ascending
@@ -101,6 +113,17 @@ class HitMapper:
         self._places = [np.array([k]) for k in range(len(HITS_COLUMNS))]
         self._int_places = np.array([HITS_COLUMNS.index(c) for c in
                                      ("start_segment", "start_frame", "end_segment", "end_frame")])
+        #: the four label columns' object arrays stacked (4, C), when each is a python-backed
+        #: string array or an object array: a hit's labels are then one 2-D take, each row
+        #: rewrapped as its column was (:func:`rows_frame`)
+        self._label_matrix: np.ndarray | None = None
+        arrays = [self.labels[c] for c in _LABELS]
+        if all(_object_backed(v) for v in arrays):
+            self._label_matrix = np.stack([v if isinstance(v, np.ndarray) else v._ndarray for v in arrays])
+        #: the label columns' block classes, for :func:`rows_frame`'s direct path (None: not taken)
+        self._label_blocks: list[Any] | None = None
+        if _BlockManager is not None and _frame_from_blocks is not None:
+            self._label_blocks = _direct_label_blocks(self)
 
     def analysis_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
         """Per index position (P,) int64, as rows of the stacked canonical array (the clip's
@@ -114,6 +137,26 @@ class HitMapper:
                                    clip_first + self.clip_analysis_frames[self.seg_clip] - 1)
         return self._analysis_rows
 
+    def fixed_length_rows(self, length: int) -> tuple[np.ndarray, np.ndarray]:
+        """What :func:`hit_rows` gathers for a hit of ``length`` >= 1 positions starting at
+        each index position ``p`` (its last position ``p + length - 1``, clipped to the
+        index): ints (4, P) int64 (start_segment, start_frame, end_segment, end_frame, NATIVE
+        frames) and duration (P,) float64 seconds, computed as :func:`hit_rows` computes them,
+        so that a query's hits are one gather from each (cached per length: a few lengths)."""
+        cached = self._by_length.get(length)
+        if cached is None:
+            pos = np.arange(self.seg_clip.size, dtype=np.int64)
+            last = np.minimum(pos + (length - 1), max(self.seg_clip.size - 1, 0))
+            ints = np.empty((4, pos.size), dtype=np.int64)
+            ints[0] = self.first_seg[pos]
+            ints[1] = self.start_native[pos]
+            ints[2] = self.last_seg[last]
+            ints[3] = self.end_native[last]
+            if len(self._by_length) >= 64:                   # queries of many lengths: start over
+                self._by_length.clear()
+            cached = self._by_length[length] = (ints, (ints[3] - ints[1] + 1) / self.fps[self.seg_clip])
+        return cached
+
     def frame(self, positions: np.ndarray, length: int, exclude: Iterable[str] = (), max_hits: int | None = None,
               min_duration_s: float | None = None, max_duration_s: float | None = None) -> pd.DataFrame:
         """Hits table (columns of :data:`workbench.index.HITS_COLUMNS`; NATIVE frames,
@@ -121,6 +164,10 @@ class HitMapper:
         of a query of ``length`` sets; clips in ``exclude`` dropped, then the duration
         bounds, then the first ``max_hits``."""
         return hits_frame(self, positions, length, set(exclude), max_hits, min_duration_s, max_duration_s)
+
+
+#: The block class of int64 and float64 columns (pandas internals; None without them).
+_NUMPY_BLOCK: Any = _get_block_type(np.dtype(np.float64)) if _BlockManager is not None else None
 
 
 @functools.lru_cache(maxsize=1024)
@@ -194,12 +241,17 @@ def hit_rows(a: HitMapper, positions: np.ndarray, length: int, drop: Iterable[st
             kept = keep.nonzero()[0]
             pos, last, clip = pos[kept], last[kept], clip[kept]
     # rows: start_segment, start_frame, end_segment, end_frame (see _int_places)
-    ints = np.empty((4, pos.size), dtype=np.int64)       # row by row: 1-D gathers are the cheapest
-    ints[0] = a.first_seg[pos]
-    ints[1] = a.start_native[pos]
-    ints[2] = a.last_seg[last]
-    ints[3] = a.end_native[last]
-    duration = (ints[3] - ints[1] + 1) / a.fps[clip]
+    if last_positions is None and length >= 1 and a.seg_clip.size:
+        by_position, durations = a.fixed_length_rows(length)     # the same values, laid out once
+        ints = by_position.take(pos, axis=1)
+        duration = durations.take(pos)
+    else:
+        ints = np.empty((4, pos.size), dtype=np.int64)   # row by row: 1-D gathers are the cheapest
+        ints[0] = a.first_seg[pos]
+        ints[1] = a.start_native[pos]
+        ints[2] = a.last_seg[last]
+        ints[3] = a.end_native[last]
+        duration = (ints[3] - ints[1] + 1) / a.fps[clip]
     sel: np.ndarray | None = None
     if min_duration_s is not None or max_duration_s is not None:
         keep = np.ones(pos.size, dtype=bool)
@@ -222,7 +274,12 @@ def rows_frame(a: HitMapper, rows: HitRows, extra: Mapping[str, np.ndarray] | No
     """The hits table of ``rows`` (columns :data:`workbench.index.HITS_COLUMNS`, in the order
     of ``rows``), then the ``extra`` columns (name -> (H,) numpy array), in their order."""
     clip, ints, duration = rows.clip, rows.ints, rows.duration
-    labels = [_take_labels(a.labels[c], clip) for c in ("clip_id", "action_class", "style", "source")]
+    if a._label_matrix is not None:
+        taken = a._label_matrix.take(clip, axis=1)
+        labels = [taken[k] if isinstance(v, np.ndarray) else v._from_backing_data(taken[k])
+                  for k, v in enumerate(a.labels[c] for c in _LABELS)]
+    else:
+        labels = [_take_labels(a.labels[c], clip) for c in _LABELS]
     n = clip.size
     extra = dict(extra or {})
     if _frame_from_blocks is None:  # older pandas
@@ -231,6 +288,8 @@ def rows_frame(a: HitMapper, rows: HitRows, extra: Mapping[str, np.ndarray] | No
                      "duration_s": duration})
         data.update(extra)
         return pd.DataFrame(data)
+    if a._label_blocks is not None:
+        return _direct_frame(a, labels, ints, duration, extra)
     blocks = [(col if not isinstance(col, np.ndarray) else col.reshape(1, -1), a._places[k])
               for k, col in enumerate(labels)]
     blocks += [(ints, a._int_places), (duration.reshape(1, -1), a._places[8])]
@@ -239,6 +298,79 @@ def rows_frame(a: HitMapper, rows: HitRows, extra: Mapping[str, np.ndarray] | No
     base = len(HITS_COLUMNS)
     blocks += [(np.asarray(v).reshape(1, -1), np.array([base + k])) for k, v in enumerate(extra.values())]
     return _frame_from_blocks(blocks, index=_row_index(n), columns=_columns(tuple(extra)))
+
+
+def _direct_frame(a: HitMapper, labels: list[Any], ints: np.ndarray, duration: np.ndarray,
+                  extra: dict[str, np.ndarray]) -> pd.DataFrame:
+    """:func:`rows_frame` by pandas' block classes and block manager directly (what
+    ``create_dataframe_from_blocks`` does, without its per-block checks, which
+    :func:`_direct_label_blocks` made once): the float64 extra columns share one block
+    with duration_s, the others get a block each."""
+    assert a._label_blocks is not None
+    n = duration.size
+    blocks = [klass(col.reshape(1, -1) if two_d else col, ndim=2, placement=place)
+              for (klass, place, two_d), col in zip(a._label_blocks, labels)]
+    blocks.append(_NUMPY_BLOCK(ints, ndim=2, placement=_placement(tuple(a._int_places.tolist()))))
+    base = len(HITS_COLUMNS)
+    floats = [k for k, v in enumerate(extra.values()) if v.dtype == np.float64]
+    values = np.empty((1 + len(floats), n))
+    values[0] = duration
+    for row, v in enumerate(v for v in extra.values() if v.dtype == np.float64):    # the extras: a few
+        values[1 + row] = v
+    blocks.append(_NUMPY_BLOCK(values, ndim=2, placement=_placement((base - 1, *(base + k for k in floats)))))
+    for k, v in enumerate(extra.values()):                                           # the extras: a few
+        if v.dtype != np.float64:
+            v = np.asarray(v)
+            blocks.append(_get_block_type(v.dtype)(v.reshape(1, -1), ndim=2, placement=_placement((base + k,))))
+    columns = a.columns if not extra else _columns(tuple(extra))
+    axes = [columns, _row_index(n)]
+    return pd.DataFrame._from_mgr(_BlockManager(blocks, axes, verify_integrity=False), axes)
+
+
+def _direct_label_blocks(a: HitMapper) -> list[Any] | None:
+    """Per label column of ``a`` (clip_id, action_class, style, source): its block class,
+    placement and whether its values need a 2-D shape (numpy arrays), when every class takes
+    a one-row block as it is (no datetimes, no 2-D extension arrays) and a small table made
+    this way equals ``create_dataframe_from_blocks``'; else None (that function is used)."""
+    out = []
+    for k, c in enumerate(("clip_id", "action_class", "style", "source")):        # four columns
+        values = a.labels[c]
+        dtype = values.dtype
+        if isinstance(values, np.ndarray):
+            if dtype.kind in "mM":
+                return None
+        elif getattr(dtype, "_supports_2d", False) or dtype.kind in "mM":
+            return None
+        out.append((_get_block_type(dtype), _placement((k,)), isinstance(values, np.ndarray)))
+    try:                                             # one check per mapper, on its first clips
+        clip = np.arange(min(3, len(a.clip_ids_str)), dtype=np.int64)
+        ints = np.arange(4 * clip.size, dtype=np.int64).reshape(4, -1)
+        rows = HitRows(clip, clip, clip, ints, clip * 0.5)
+        labels = [_take_labels(a.labels[c], clip) for c in ("clip_id", "action_class", "style", "source")]
+        saved, a._label_blocks = a._label_blocks, None
+        expected = rows_frame(a, rows, {"score": clip * 0.25, "group": clip})
+        a._label_blocks = out
+        got = _direct_frame(a, labels, ints, rows.duration, {"score": clip * 0.25, "group": clip})
+        a._label_blocks = saved
+        pd.testing.assert_frame_equal(got, expected)
+    except Exception:                               # noqa: BLE001 - any difference: the public path
+        return None
+    return out
+
+
+@functools.lru_cache(maxsize=256)
+def _placement(places: tuple[int, ...]) -> Any:
+    """A pandas BlockPlacement of ``places`` (immutable, shared)."""
+    return _BlockPlacement(np.array(places, dtype=np.intp))
+
+
+def _object_backed(values: Any) -> bool:
+    """Whether a label column of a :class:`HitMapper` is an object array, or a python-backed
+    string array over one (whose take is a gather of that array, rewrapped)."""
+    if isinstance(values, np.ndarray):
+        return values.dtype == object and values.ndim == 1
+    return isinstance(values, pd.arrays.StringArray) and hasattr(values, "_from_backing_data") \
+        and getattr(values, "_ndarray", None) is not None and values._ndarray.dtype == object
 
 
 def _take_labels(values: Any, clip: np.ndarray) -> Any:
