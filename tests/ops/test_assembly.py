@@ -73,7 +73,8 @@ def test_a_compressed_border_steps_at_the_donors_own_speed(base_fps: float, dono
     assert pos[base].tolist() == donor.tolist()            # knots still map to knots
     assert np.all(np.diff(pos) > 0)
     for k in (1, 2, 3):                                     # each side of a faster segment
-        left, right = (donor[k] - donor[k - 1]) / (base[k] - base[k - 1]), (donor[k + 1] - donor[k]) / (base[k + 1] - base[k])
+        left = (donor[k] - donor[k - 1]) / (base[k] - base[k - 1])
+        right = (donor[k + 1] - donor[k]) / (base[k + 1] - base[k])
         if left > rate:
             assert pos[base[k] - 1] == pytest.approx(donor[k] - rate, abs=1e-9)
         if right > rate:
