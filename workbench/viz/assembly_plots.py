@@ -16,15 +16,23 @@ def plot_critical_joint(base: Motion, donor_aligned: Motion, result: Motion, joi
                         borders: Sequence[int] = ()) -> Figure:
     """Fig. 20: the critical joint's Euler angles (unwrapped, degrees; one panel per axis, in
     the joint's own order) over the result's frames for the base, the aligned donor and the
-    result. ``base`` and ``donor_aligned`` have the result's frames."""
+    result. ``base`` and ``donor_aligned`` have the result's frames.
+
+    An angle is only defined up to whole turns, and each motion's unwrapped curve starts
+    wherever its first frame's Euler split puts it, so the donor's and the result's curves
+    are shifted per axis by the whole turns that bring their mean nearest the base's: the
+    same rotations, drawn where they can be compared with the base.
+    """
     j = result.skeleton.index(joint) if isinstance(joint, str) else int(joint)
     order = result.skeleton.rotation_order(j)
     fig = Figure(figsize=(10, 7))
     axes = fig.subplots(3, 1, sharex=True)
     t = np.arange(result.n_frames) / result.fps
+    base_mean = np.unwrap(base.euler_angles(j), period=360, axis=0).mean(axis=0)
     for m, label, style in ((base, "base (Q)", "-"), (donor_aligned, "aligned donor (R)", "--"),
                             (result, "result (S)", "-")):
         e = np.unwrap(m.euler_angles(j), period=360, axis=0)
+        e = e + 360.0 * np.round((base_mean - e.mean(axis=0)) / 360.0)
         for k, ax in enumerate(axes):
             ax.plot(t, e[:, k], style, label=label, lw=1.5 if label.startswith("result") else 1.0)
     for k, ax in enumerate(axes):
