@@ -12,6 +12,7 @@ import copy
 import csv
 import functools
 import hashlib
+import json
 import os
 import re
 import shutil
@@ -30,8 +31,9 @@ from _mocap import MOCAP
 import workbench as wb
 from workbench.core.body import ANALYSIS_FPS, ROLE_INDEX, ROLES
 from workbench.core.motion import resample_times
-from workbench.database import open_database
+from workbench.database import open_database, store
 from workbench.database.build import build_database
+from workbench.database.store import ENTRY_SUFFIX
 from workbench.errors import BuildError, DatabaseError
 
 REPO = Path(__file__).resolve().parents[2]
@@ -134,7 +136,7 @@ def _figure_size(positions: np.ndarray, parents: np.ndarray) -> float:
 
 
 def _cache_keys(db_dir: Path) -> set[str]:
-    return {p.stem for p in (db_dir / "cache").glob("*.npz")}
+    return {p.stem for p in (db_dir / "cache").glob(f"*{ENTRY_SUFFIX}")}
 
 
 def _assert_same_database(db_dir: Path, clips: pd.DataFrame, canonical: np.ndarray) -> None:
@@ -346,6 +348,68 @@ def test_changed_bytes_reread_exactly_that_file(subset):
     unchanged = after.clips["clip_id"] != "cmu_bfa_m21/content_walk"
     pd.testing.assert_frame_equal(after.clips[unchanged].drop(columns="analysis_start"),
                                   before.clips[unchanged].drop(columns="analysis_start"))
+
+
+def test_torn_or_corrupt_cache_entries_are_parsed_again_not_trusted(subset):
+    """Cache entries are written without an fsync each (the build fsyncs its batch before a
+    generation uses them), so a power cut can leave one torn or zero-filled: such an entry
+    fails its length, magic or crc check, its file is parsed again, and the database is
+    the same as before. ``motion()`` of a damaged entry says so instead of returning garbage."""
+    data, db_dir = subset
+    before = open_database(db_dir)
+    clips, canonical = before.clips.copy(), np.array(before.canonical_all)
+    key = dict(zip(clips["clip_id"], clips["cache_key"]))
+    torn, flipped, zeroed = SUBSET_IDS[:3]
+    entry = {cid: db_dir / "cache" / f"{key[cid]}{ENTRY_SUFFIX}" for cid in (torn, flipped, zeroed)}
+    whole = entry[torn].read_bytes()
+    entry[torn].write_bytes(whole[: len(whole) - 100])
+    damaged = bytearray(entry[flipped].read_bytes())
+    damaged[len(damaged) * 3 // 4] ^= 0x10          # one bit inside the arrays
+    entry[flipped].write_bytes(bytes(damaged))
+    entry[zeroed].write_bytes(bytes(entry[zeroed].stat().st_size))
+    for cid in (torn, flipped, zeroed):
+        with pytest.raises(DatabaseError, match="torn or corrupt"):
+            before.motion(cid)
+    report = build_database(data, db_dir, progress=False)
+    assert report.built == [torn, flipped, zeroed] and report.skipped == []
+    assert report.reused == SUBSET_IDS[3:]
+    _assert_same_database(db_dir, clips, canonical)
+
+
+def _as_npz_entry(entry: Path) -> Path:
+    """Rewrite an entry in the layout builds used before ``.entry`` files (an ``.npz`` of
+    skeleton and meta JSON, euler, pos_joints, translations, canonical), removing it."""
+    header, arrays = store._read_entry(entry)
+    fields = {"skeleton": np.array(json.dumps(header["skeleton"])), "meta": np.array(json.dumps(header["meta"])),
+              **arrays}
+    legacy = entry.with_suffix(".npz")
+    np.savez(legacy, **fields)
+    entry.unlink()
+    return legacy
+
+
+def test_npz_entries_of_an_earlier_build_are_read_not_parsed_again(subset):
+    data, db_dir = subset
+    before = open_database(db_dir)
+    clips, canonical = before.clips.copy(), np.array(before.canonical_all)
+    old = {cid: before.motion(cid) for cid in SUBSET_IDS}
+    for path in sorted((db_dir / "cache").glob(f"*{ENTRY_SUFFIX}")):
+        _as_npz_entry(path)
+    assert not list((db_dir / "cache").glob(f"*{ENTRY_SUFFIX}"))
+    for cid in SUBSET_IDS:      # the live generation opens its motions from them
+        np.testing.assert_array_equal(before.motion(cid).global_positions(), old[cid].global_positions())
+    report = build_database(data, db_dir, progress=False)
+    assert report.built == [] and report.reused == SUBSET_IDS
+    _assert_same_database(db_dir, clips, canonical)
+    # a file that changed is written in the new layout; its old entry goes with its generation
+    changed = "cmu_bfa_m21/content_walk"
+    _edit_first_frame_value(data / f"{changed}.bvh", "123.5")
+    _write_manifest(data, SUBSET)
+    assert build_database(data, db_dir, progress=False).built == [changed]
+    build_database(data, db_dir, progress=False)        # the generation using the old entry is pruned
+    new_key = open_database(db_dir).clip(changed)["cache_key"]
+    assert (db_dir / "cache" / f"{new_key}{ENTRY_SUFFIX}").exists()
+    assert not (db_dir / "cache" / f"{clips.set_index('clip_id').loc[changed, 'cache_key']}.npz").exists()
 
 
 def test_changed_asf_rereads_its_amc(subset):

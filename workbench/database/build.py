@@ -11,7 +11,7 @@ import json
 import os
 import shutil
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from os import PathLike
@@ -32,8 +32,8 @@ from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry
 from ..io.manifest import Manifest, default_manifest_path, load_manifest
 from .cluster import Scheduler, describe_scheduler, run_partitions
 from .files import CASE_FOLDED_LABELS, MOTION_SUFFIXES, clip_id_for, clip_labels, scan_motion_files
-from .partition import PARTITION_BYTES, PartitionContext, PartitionResult, merge_partitions, plan_partitions
-from .store import DB_FORMAT, current_generation
+from .partition import PARTITION_BYTES, PartitionContext, PartitionMerger, PartitionResult, plan_partitions
+from .store import DB_FORMAT, ENTRY_SUFFIX, LEGACY_SUFFIX, current_generation
 
 __all__ = ["CASE_FOLDED_LABELS", "LOCK_FILE", "MOTION_SUFFIXES", "BuildReport", "build_database",
            "clip_id_for", "clip_labels"]
@@ -191,22 +191,29 @@ def build_database(
         try:
             specs = plan_partitions(data_dir, present, partition_bytes)
             report.partitions = len(specs)
+            in_process = scheduler is None
             context = PartitionContext(
                 data_dir=str(data_dir.resolve()), cache_dir=str((db_dir / "cache").resolve()),
                 parts_dir=str((tmp / "parts").resolve()), manifest=man, analysis_fps=float(analysis_fps),
-                registry=None if registry is DEFAULT_REGISTRY else registry)
-            results = _run(specs, context, scheduler, progress, len(present))
-            for r in results:
-                report.built += r.built
-                report.reused += r.reused
-                report.skipped += r.skipped
-                if r.feature_cache:
-                    report.feature_caches.append(r.feature_cache)
-            if not any(r.part_dir for r in results):
-                first = report.skipped[0]
-                raise BuildError(f"none of the {len(present)} motion files in {data_dir} could be read "
-                                 f"(first: {first['reason']})", report)
-            clips, report.analysis_frames = merge_partitions(tmp, results)
+                registry=None if registry is DEFAULT_REGISTRY else registry, in_memory=in_process)
+            with PartitionMerger(tmp) as merger:
+                # in this process the tasks finish in clips-table order: merge each at once
+                results = _run(specs, context, scheduler, progress, len(present),
+                               on_result=merger.add if in_process else None)
+                for r in results:
+                    report.built += r.built
+                    report.reused += r.reused
+                    report.skipped += r.skipped
+                    if r.feature_cache:
+                        report.feature_caches.append(r.feature_cache)
+                if not any(r.part_dir for r in results):
+                    first = report.skipped[0]
+                    raise BuildError(f"none of the {len(present)} motion files in {data_dir} could be read "
+                                     f"(first: {first['reason']})", report)
+                if not in_process:
+                    for r in results:
+                        merger.add(r)
+                clips, report.analysis_frames = merger.finish()
             report.clips = len(clips)
             _commit_generation(db_dir, tmp, report, analysis_fps, man, data_dir, t0)
         finally:
@@ -217,14 +224,19 @@ def build_database(
 
 
 def _run(specs: list, context: PartitionContext, scheduler: Scheduler, progress: bool,
-         n_files: int) -> list[PartitionResult]:
-    """The partitions' results, with a progress bar over files when ``progress``."""
+         n_files: int, on_result: Callable[[PartitionResult], None] | None = None) -> list[PartitionResult]:
+    """The partitions' results, with a progress bar over files when ``progress``;
+    ``on_result`` is called with each result as it arrives."""
+    take = on_result or (lambda r: None)
     if not progress:
-        return run_partitions(specs, context, scheduler)
+        return run_partitions(specs, context, scheduler, on_done=take)
     from tqdm.auto import tqdm
 
     with tqdm(total=n_files, desc="build", unit="file", disable=None) as bar:  # quiet when not a terminal
-        return run_partitions(specs, context, scheduler, on_done=lambda r: bar.update(len(r.spec.files)))
+        def done(r: PartitionResult) -> None:
+            take(r)
+            bar.update(len(r.spec.files))
+        return run_partitions(specs, context, scheduler, on_done=done)
 
 
 def _commit_generation(db_dir: Path, tmp: Path, report: BuildReport, analysis_fps: float, man: Manifest,
@@ -273,9 +285,12 @@ def _prune(db_dir: Path, keep: list[str]) -> None:
             return
         used |= keys
         features |= _feature_caches_of(db_dir / name)
-    for p in (db_dir / "cache").glob("*.npz"):
-        if p.stem not in used:
-            p.unlink(missing_ok=True)
+    for p in (db_dir / "cache").glob("*"):
+        if p.suffix == ENTRY_SUFFIX or p.suffix == LEGACY_SUFFIX:
+            # an .npz of the earlier layout goes too once the same key's entry replaced it
+            superseded = p.suffix == LEGACY_SUFFIX and p.with_suffix(ENTRY_SUFFIX).exists()
+            if p.stem not in used or superseded:
+                p.unlink(missing_ok=True)
     for p in (db_dir / "cache" / "features").glob("*"):
         if p.name in features:
             continue

@@ -2,7 +2,7 @@
 
 The unit of work of a build (:mod:`.build`) and of a build partition (:mod:`.partition`):
 :func:`read_clip_file` checks the file against the manifest (sha256, ASF skeleton), reads it
-or takes it from the per-file cache (``cache/<sha256>-<recipe>.npz``, see :mod:`.store`),
+or takes it from the per-file cache (``cache/<sha256>-<recipe>.entry``, see :mod:`.store`),
 and returns its clips-table row. Every failure is a :class:`~workbench.errors.MotionFileError`
 (or ``ValueError``/``KeyError``/``OSError``) naming the file, which a build reports as a
 skipped file.
@@ -22,7 +22,7 @@ from ..durable import sha256_file
 from ..errors import MotionFileError
 from ..io import load_motion
 from ..io.manifest import FileEntry, Manifest, SourceSpec
-from .store import CACHE_FORMAT, read_cache_entry, write_cache_entry
+from .store import CACHE_FORMAT, cache_entry_path, find_cache_entry, read_cache_entry, write_cache_entry
 
 MOTION_SUFFIXES = (".bvh", ".amc")
 
@@ -128,10 +128,11 @@ def read_clip_file(data_dir: Path, rel: str, man: Manifest, cache_dir: Path,
     recipe, asf = _recipe(data_dir, rel, entry, man, spec, analysis_fps)
     digest = hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest()[:16]
     cache_key = f"{sha}-{digest}"
-    cache_path = cache_dir / f"{cache_key}.npz"
-    cached = read_cache_entry(cache_path) if cache_path.exists() else None
+    found = find_cache_entry(cache_dir, cache_key)
+    cached = read_cache_entry(found) if found is not None else None     # None: torn, corrupt or stale
     was_cached = cached is not None
-    meta, canonical = cached if cached is not None else _read_and_cache(path, rel, recipe, asf, spec, sha, cache_path)
+    meta, canonical = cached if cached is not None else _read_and_cache(
+        path, rel, recipe, asf, spec, sha, cache_entry_path(cache_dir, cache_key))
     labels = clip_labels(entry.labels) if entry is not None else {}
     row = {
         "clip_id": clip_id_for(rel),

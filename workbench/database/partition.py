@@ -4,7 +4,7 @@ A build (:func:`workbench.database.build_database`) cuts the data folder's motio
 clips-table order, into partitions of about :data:`PARTITION_BYTES` of file each
 (:func:`plan_partitions`). One partition is one task, :func:`build_partition`: it reads its
 files (:func:`.files.read_clip_file`, through the per-file cache), computes their features,
-segments and inverted lists (:func:`workbench.retrieval.tables.build_retrieval_tables`) and
+segments and inverted lists (:func:`workbench.retrieval.tables.retrieval_tables`) and
 writes them into its own folder inside the generation being built::
 
     .gen-NNNNNN.tmpPID/parts/part-00012/
@@ -12,14 +12,17 @@ writes them into its own folder inside the generation being built::
         segments/<set>.parquet, index/<set>.npz, retrieval.json     as in a generation
 
 and returns a small :class:`PartitionResult` (its clips-table rows, skipped files, counts).
-The build then merges the pieces (:func:`merge_partitions`) into the generation's usual
-layout (:mod:`.store`): the clips table, ``canonical.npy`` copied partition by partition
-through a fixed buffer, each feature set's segments table written partition by partition as
-parquet row groups, and the inverted lists concatenated
-(:meth:`workbench.retrieval.index.InvertedIndex.concatenate`). So the generation is the same
-however the files were partitioned or wherever the tasks ran, and no process holds more than
-one partition's frames: a task holds its own files, the build process the clips table and
-one feature set's segments at a time.
+The build then merges the pieces (:class:`PartitionMerger`, :func:`merge_partitions`) into
+the generation's usual layout (:mod:`.store`): the clips table, ``canonical.npy`` copied
+partition by partition through a fixed buffer, each feature set's segments table written
+partition by partition as parquet row groups, and the inverted lists concatenated
+(:meth:`workbench.retrieval.index.InvertedIndex.concatenate`). A build in one process
+skips the round trip through files for the retrieval tables: each task hands them over in
+its result and the build appends them to the generation's files as soon as the task
+returns (tasks run there in clips-table order). So the generation is the same however the
+files were partitioned or wherever the tasks ran, and no process holds more than one
+partition's frames: a task holds its own files, the build process the clips table, one
+partition's segments and the inverted lists.
 
 Features, body units, velocity windows and hysteresis belong to one clip, so a clip's values
 do not depend on which partition computed them (see :mod:`workbench.retrieval.tables`).
@@ -43,13 +46,14 @@ from ..durable import fsync_files
 from ..errors import DatabaseError, OutOfRangeError
 from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry
 from ..io.manifest import Manifest
-from ..retrieval.tables import build_retrieval_tables, merge_retrieval_tables
+from ..retrieval.tables import RetrievalMerger, RetrievalTables, retrieval_tables
 from .files import read_clip_file, skip_reason
-from .store import CLIP_COLUMNS
+from .store import CLIP_COLUMNS, cache_entry_path
 
 __all__ = [
     "PARTITION_BYTES",
     "PartitionContext",
+    "PartitionMerger",
     "PartitionResult",
     "PartitionSpec",
     "build_partition",
@@ -92,7 +96,9 @@ class PartitionContext:
     ``cache_dir``: the database's ``cache/``; ``registry``: None for the default feature
     registry (every worker has its own copy), else the registry itself (pickled with its
     feature functions, so features defined in a notebook reach the workers);
-    ``feature_sets``: set names (None: every registered set).
+    ``feature_sets``: set names (None: every registered set); ``in_memory``: the tasks run
+    in the build's own process, so each hands its retrieval tables over in its result
+    rather than writing them into its folder for the merge to read back.
     """
 
     data_dir: str
@@ -102,6 +108,7 @@ class PartitionContext:
     analysis_fps: float
     registry: FeatureRegistry | None = None
     feature_sets: tuple[str, ...] | None = None
+    in_memory: bool = False
 
 
 @dataclass
@@ -109,7 +116,8 @@ class PartitionResult:
     """What a task returns: its clips-table rows (``clips``, :func:`clips_frame`, in file
     order, ``analysis_start`` counted within the partition), the files it skipped
     (``{"file", "reason"}``), clip ids read now / taken from the cache, the folder of its
-    pieces (None when none of its files could be read) and the feature-cache folder it used."""
+    pieces (None when none of its files could be read) and the feature-cache folder it used;
+    ``tables``: its retrieval tables, when they stay in memory (``PartitionContext.in_memory``)."""
 
     spec: PartitionSpec
     clips: pd.DataFrame
@@ -118,6 +126,7 @@ class PartitionResult:
     reused: list[str] = field(default_factory=list)
     part_dir: str | None = None
     feature_cache: str | None = None
+    tables: RetrievalTables | None = None
 
 
 def plan_partitions(data_dir: Path, files: list[str], partition_bytes: int = PARTITION_BYTES) -> list[PartitionSpec]:
@@ -166,7 +175,9 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
 
     A file that cannot be used is listed in ``skipped`` with its reason (as a build lists
     it); anything else that fails raises, and the build retries the partition file by file.
-    New per-file cache entries are fsynced before this returns.
+    New per-file cache entries are fsynced before this returns. With ``context.in_memory``
+    the retrieval tables stay in the result (``tables``) instead of being written into the
+    partition's folder.
     """
     data_dir, cache_dir = Path(context.data_dir), Path(context.cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
@@ -182,7 +193,7 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
             continue
         (result.reused if was_cached else result.built).append(row["clip_id"])
         if not was_cached:
-            written.append(cache_dir / f"{row['cache_key']}.npz")
+            written.append(cache_entry_path(cache_dir, row["cache_key"]))
         rows.append(row)
         if canon is not None:
             canonicals.append(canon)
@@ -198,9 +209,12 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
     part_dir.mkdir(parents=True)
     np.save(part_dir / "canonical.npy", canonical)
     digest = hashlib.sha256(json.dumps([spec.name, clips["cache_key"].tolist()]).encode()).hexdigest()[:16]
-    feature_cache = cache_dir / "features" / digest
-    build_retrieval_tables(part_dir, clips, canonical, context.analysis_fps, feature_sets=context.feature_sets,
-                           cache_dir=feature_cache, registry=context.registry or DEFAULT_REGISTRY)
+    tables = retrieval_tables(clips, canonical, context.analysis_fps, feature_sets=context.feature_sets,
+                              cache_dir=cache_dir / "features" / digest, registry=context.registry or DEFAULT_REGISTRY)
+    if context.in_memory:
+        result.tables = tables
+    else:
+        tables.write(part_dir)
     result.clips = clips
     result.part_dir, result.feature_cache = str(part_dir), digest
     return result
@@ -223,25 +237,70 @@ def _copy_npy_rows(dst, src: Path) -> tuple[int, ...]:
     return tuple(shape)
 
 
+class PartitionMerger:
+    """Merges the partitions' pieces into the generation ``gen_dir`` as they are added
+    (:meth:`add`, in clips-table order), then :meth:`finish` writes ``clips.parquet`` and
+    ``canonical.npy`` (:mod:`.store`) and removes ``parts/``.
+
+    A partition's retrieval tables come from its result when it ran in this process
+    (``tables``, dropped once merged) or else from its folder; either way each set's
+    segments are appended to the generation's file right away
+    (:class:`~workbench.retrieval.tables.RetrievalMerger`). A context manager: leaving it on
+    an error closes the half-written files (inside the generation being built, which the
+    build removes).
+    """
+
+    def __init__(self, gen_dir: Path):
+        self.gen = gen_dir
+        self.parts: list[PartitionResult] = []
+        self._retrieval = RetrievalMerger(gen_dir)
+
+    def __enter__(self) -> PartitionMerger:
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        self._retrieval.close()
+
+    def add(self, result: PartitionResult) -> None:
+        """Merge one partition's result (the next in clips-table order)."""
+        if result.part_dir is None:          # none of its files could be read
+            return
+        part = Path(result.part_dir)
+        tables = result.tables if result.tables is not None else RetrievalTables.load(part)
+        self._retrieval.add(tables, source=part)
+        result.tables = None
+        self.parts.append(result)
+
+    def finish(self) -> tuple[pd.DataFrame, int]:
+        """Write the clips table, the canonical positions, the indexes and ``retrieval.json``;
+        (the clips table, the analysis frame count)."""
+        gen_dir = self.gen
+        parts = self.parts
+        clips = with_analysis_starts(pd.concat([r.clips for r in parts], ignore_index=True))
+        frames = int(clips["analysis_frames"].sum())
+        clips.to_parquet(gen_dir / "clips.parquet", index=False)
+        with open(gen_dir / "canonical.npy", "wb") as out:
+            np.lib.format.write_array_header_1_0(out, {"descr": np.lib.format.dtype_to_descr(np.dtype(np.float32)),
+                                                       "fortran_order": False, "shape": (frames, len(ROLES), 3)})
+            copied = 0
+            for r in parts:          # loop over partitions: one file copied at a time
+                copied += int(_copy_npy_rows(out, Path(str(r.part_dir)) / "canonical.npy")[0])
+        if copied != frames:
+            raise DatabaseError(f"{gen_dir}: partitions hold {copied} analysis frames, their clips {frames}")
+        self._retrieval.finish(clips["clip_id"].astype(str).tolist())
+        shutil.rmtree(gen_dir / "parts", ignore_errors=True)
+        return clips, frames
+
+
 def merge_partitions(gen_dir: Path, results: list[PartitionResult]) -> tuple[pd.DataFrame, int]:
     """Merge the partitions' pieces into the generation ``gen_dir``: ``clips.parquet``,
     ``canonical.npy``, ``segments/``, ``index/``, ``retrieval.json`` (:mod:`.store`).
 
     ``results`` in clips-table order. Returns the clips table and the analysis frame count.
-    The ``parts/`` folder is removed afterwards.
+    The ``parts/`` folder is removed afterwards. (:class:`PartitionMerger` does the same
+    with results handed over one at a time, as an in-process build produces them.)
     """
-    parts = [r for r in results if r.part_dir is not None]
-    clips = with_analysis_starts(pd.concat([r.clips for r in parts], ignore_index=True))
-    frames = int(clips["analysis_frames"].sum())
-    clips.to_parquet(gen_dir / "clips.parquet", index=False)
-    with open(gen_dir / "canonical.npy", "wb") as out:
-        np.lib.format.write_array_header_1_0(out, {"descr": np.lib.format.dtype_to_descr(np.dtype(np.float32)),
-                                                   "fortran_order": False, "shape": (frames, len(ROLES), 3)})
-        copied = 0
-        for r in parts:          # loop over partitions: one file copied at a time
-            copied += int(_copy_npy_rows(out, Path(str(r.part_dir)) / "canonical.npy")[0])
-    if copied != frames:
-        raise DatabaseError(f"{gen_dir}: partitions hold {copied} analysis frames, their clips {frames}")
-    merge_retrieval_tables(gen_dir, [Path(str(r.part_dir)) for r in parts], clips["clip_id"].astype(str).tolist())
-    shutil.rmtree(gen_dir / "parts", ignore_errors=True)
-    return clips, frames
+    with PartitionMerger(gen_dir) as merger:
+        for r in results:
+            merger.add(r)
+        return merger.finish()

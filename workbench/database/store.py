@@ -5,13 +5,15 @@ Layout of a database folder::
     CURRENT                  name of the live generation (replaced atomically)
     .build.lock              held (``flock``) by a running build: a second build into the
                              same folder fails at once instead of racing it
-    cache/<sha256>-<recipe>.npz   one per source file and reading recipe: the motion
-                             (float32) and its canonical positions. ``recipe`` digests
+    cache/<sha256>-<recipe>.entry  one per source file and reading recipe: the motion
+                             (float32) and its canonical positions, one blob ending in a
+                             crc32 (:func:`write_cache_entry`). ``recipe`` digests
                              everything besides the file's bytes that the entry depends on
                              (frame-rate override, ASF skeleton bytes, body map, analysis
                              rate, cache format), so a manifest change re-reads exactly the
                              files it affects. Shared by generations: a rebuild re-reads
-                             only files whose bytes (or recipe) changed.
+                             only files whose bytes (or recipe) changed. (Entries an
+                             earlier version wrote as ``<key>.npz`` are read as well.)
     cache/features/<digest>/ one per build partition: its per-frame feature columns
                              (:mod:`workbench.retrieval.tables`); ``digest`` names the
                              partition and its files' cache keys (:mod:`.partition`)
@@ -36,6 +38,8 @@ from __future__ import annotations
 
 import json
 import re
+import struct
+import zlib
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -67,50 +71,128 @@ CLIP_COLUMNS = [
 # ----------------------------------------------------------------------------------------
 # per-file cache: motion arrays (float32) + canonical positions
 # ----------------------------------------------------------------------------------------
-def _skeleton_to_json(sk: Skeleton) -> str:
-    return json.dumps({
+#: Suffix of a cache entry: one blob (:func:`write_cache_entry`). Entries of the earlier
+#: layout, an ``.npz`` per entry under the same key, are still read (:func:`find_cache_entry`).
+ENTRY_SUFFIX = ".entry"
+LEGACY_SUFFIX = ".npz"
+_MAGIC = b"MWENTRY1"             # first 8 bytes of an entry
+_TRAILER = struct.Struct("<I4s")   # crc32 of everything before it, then b"END."
+_HEADER_LEN = struct.Struct("<Q")
+
+
+def _skeleton_dict(sk: Skeleton) -> dict[str, Any]:
+    return {
         "joint_names": list(sk.joint_names),
         "parents": sk.parents.tolist(),
         "offsets": sk.offsets.tolist(),
         "channels": [list(c) for c in sk.channels],
         "end_sites": {str(k): v.tolist() for k, v in sk.end_sites.items()},
-    })
+    }
 
 
-def _skeleton_from_json(text: str) -> Skeleton:
-    d = json.loads(text)
+def _skeleton_from_dict(d: dict[str, Any]) -> Skeleton:
     return Skeleton(tuple(d["joint_names"]), np.array(d["parents"], dtype=np.int64),
                     np.array(d["offsets"], dtype=np.float64), tuple(tuple(c) for c in d["channels"]),
                     {int(k): np.array(v) for k, v in d["end_sites"].items()})
 
 
+def cache_entry_path(cache_dir: Path, key: str) -> Path:
+    """Where a build writes the cache entry of ``key`` (``cache/<key>.entry``)."""
+    return cache_dir / f"{key}{ENTRY_SUFFIX}"
+
+
+def find_cache_entry(cache_dir: Path, key: str) -> Path | None:
+    """The cache entry of ``key`` on disk (this layout first, else an ``.npz`` of the
+    earlier one), or None."""
+    for path in (cache_entry_path(cache_dir, key), cache_dir / f"{key}{LEGACY_SUFFIX}"):
+        if path.exists():
+            return path
+    return None
+
+
 def write_cache_entry(path: Path, motion: Motion, canonical: np.ndarray | None, meta: dict) -> None:
+    """Write one file's cache entry: a JSON header (meta, skeleton, array layout) and the
+    arrays' bytes, ending in a crc32 of all of it.
+
+    Layout: ``MWENTRY1``, the header's length (uint64 LE), the header, the arrays back to
+    back (C order: ``euler`` float32 (F, J, 3) degrees, ``translations`` float32 (F, P, 3)
+    of the ``pos_joints`` (P,) int64 that carry a position channel, ``canonical`` float32
+    (A, len(ROLES), 3) if the clip has a body map), then the crc32 (uint32 LE) and ``END.``.
+    One write instead of a zip of six members: a build writes ~600 of them. Not fsynced
+    here: the build fsyncs every new entry once, before a generation uses it; an entry torn
+    or lost anyway (a power cut before that) fails its length or crc check when read and is
+    built again (:func:`read_cache_entry`).
+    """
     sk = motion.skeleton
     pos_joints = np.array([j for j in range(sk.n_joints) if sk.has_position(j)], dtype=np.int64)
     arrays = {
-        "skeleton": np.array(_skeleton_to_json(sk)),
-        "meta": np.array(json.dumps(meta)),
         "euler": motion.euler_angles().astype(np.float32),
         "pos_joints": pos_joints,
         "translations": motion.translations[:, pos_joints].astype(np.float32),
     }
     if canonical is not None:
         arrays["canonical"] = canonical.astype(np.float32)
-    # not fsynced here: the build fsyncs every new entry once, before a generation uses it
+    layout, offset, chunks = {}, 0, []
+    for name, a in arrays.items():
+        a = np.ascontiguousarray(a)
+        layout[name] = [a.dtype.str, list(a.shape), offset]
+        chunks.append(a.tobytes())
+        offset += a.nbytes
+    header = json.dumps({"meta": meta, "skeleton": _skeleton_dict(sk), "arrays": layout}).encode()
+    body = b"".join([_MAGIC, _HEADER_LEN.pack(len(header)), header, *chunks])
     with atomic_open(path, durable=False) as f:
-        np.savez(f, **arrays)
+        f.write(body)
+        f.write(_TRAILER.pack(zlib.crc32(body), b"END."))
+
+
+def _read_entry(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]] | None:
+    """(header, arrays) of an entry written by :func:`write_cache_entry`; None if it is torn,
+    corrupt or not one."""
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    n = len(data) - _TRAILER.size
+    if n < len(_MAGIC) + _HEADER_LEN.size or data[:len(_MAGIC)] != _MAGIC:
+        return None
+    crc, end = _TRAILER.unpack_from(data, n)
+    if end != b"END." or crc != zlib.crc32(memoryview(data)[:n]):
+        return None
+    start = len(_MAGIC) + _HEADER_LEN.size
+    (h_len,) = _HEADER_LEN.unpack_from(data, len(_MAGIC))
+    try:
+        header = json.loads(data[start:start + h_len])
+        if not isinstance(header.get("meta"), dict) or not isinstance(header.get("skeleton"), dict):
+            return None
+        base = start + h_len
+        arrays = {}
+        for name, (dtype, shape, offset) in header["arrays"].items():
+            count = int(np.prod(shape, dtype=np.int64))
+            arrays[name] = np.frombuffer(data, dtype=np.dtype(dtype), count=count,
+                                         offset=base + offset).reshape(shape)
+    except (ValueError, KeyError, TypeError, AttributeError):
+        return None
+    return header, arrays
 
 
 def read_cache_entry(path: Path) -> tuple[dict, np.ndarray | None] | None:
     """(meta, canonical or None) of a cache entry; None if it is unreadable or stale."""
-    try:
-        with np.load(path) as z:
-            meta = json.loads(str(z["meta"]))
-            if meta.get("cache_format") != CACHE_FORMAT:
-                return None
-            canonical = z["canonical"] if "canonical" in z.files else None
-    except Exception:
-        return None                 # unreadable (e.g. a crash before the data hit disk): rebuild it
+    if path.suffix == ENTRY_SUFFIX:
+        entry = _read_entry(path)
+        if entry is None:
+            return None              # torn or corrupt (e.g. a crash before the data hit disk): rebuild it
+        header, arrays = entry
+        meta = header["meta"]
+        canonical = arrays.get("canonical")
+    else:
+        try:
+            with np.load(path) as z:
+                meta = json.loads(str(z["meta"]))
+                canonical = z["canonical"] if "canonical" in z.files else None
+        except Exception:
+            return None                 # unreadable (e.g. a crash before the data hit disk): rebuild it
+    if meta.get("cache_format") != CACHE_FORMAT:
+        return None
     if canonical is None and meta.get("analysis_frames"):
         return None
     return meta, canonical
@@ -118,13 +200,24 @@ def read_cache_entry(path: Path) -> tuple[dict, np.ndarray | None] | None:
 
 def _read_cache_motion(path: Path, source: str | None = None) -> Motion:
     """The cached motion; ``source`` names the clip's file (identical files share an entry)."""
-    with np.load(path) as z:
-        sk = _skeleton_from_json(str(z["skeleton"]))
-        meta = json.loads(str(z["meta"]))
-        euler = z["euler"].astype(np.float64)
-        translations = np.empty(euler.shape)
-        translations[:] = sk.offsets
-        translations[:, z["pos_joints"]] = z["translations"]
+    if path.suffix == ENTRY_SUFFIX:
+        entry = _read_entry(path)
+        if entry is None:
+            raise DatabaseError(f"{path}: cache entry is torn or corrupt; run `workbench build` again")
+        header, arrays = entry
+        sk = _skeleton_from_dict(header["skeleton"])
+        meta = header["meta"]
+        euler = arrays["euler"].astype(np.float64)
+        pos_joints, stored = arrays["pos_joints"], arrays["translations"]
+    else:
+        with np.load(path) as z:
+            sk = _skeleton_from_dict(json.loads(str(z["skeleton"])))
+            meta = json.loads(str(z["meta"]))
+            euler = z["euler"].astype(np.float64)
+            pos_joints, stored = z["pos_joints"], z["translations"]
+    translations = np.empty(euler.shape)
+    translations[:] = sk.offsets
+    translations[:, pos_joints] = stored
     return Motion.from_euler(sk, euler, translations, meta["fps"], source=source or meta.get("path"))
 
 
@@ -194,9 +287,10 @@ class MotionStore:
         """The clip's motion (native skeleton, rotations, frame rate; float32-stored)."""
         row = self.clip(clip_id)
         key = row["cache_key"] if "cache_key" in row.index else row["sha256"]   # format 1 databases
-        path = self.root / "cache" / f"{key}.npz"
-        if not path.exists():
-            raise DatabaseError(f"{path}: cache entry of {clip_id!r} is missing; run `workbench build` again")
+        path = find_cache_entry(self.root / "cache", key)
+        if path is None:
+            raise DatabaseError(f"{cache_entry_path(self.root / 'cache', key)}: cache entry of {clip_id!r} is "
+                                f"missing; run `workbench build` again")
         return _read_cache_motion(path, source=row["path"])
 
     def canonical(self, clip_id: str) -> np.ndarray:

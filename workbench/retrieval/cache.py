@@ -15,7 +15,7 @@ import inspect
 import json
 import os
 import weakref
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -139,13 +139,16 @@ def feature_digest(name: str, registry: FeatureRegistry = DEFAULT_REGISTRY) -> s
     return hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
 
 
-def feature_set_digest(fs: FeatureSet, registry: FeatureRegistry = DEFAULT_REGISTRY) -> str | None:
+def feature_set_digest(fs: FeatureSet, registry: FeatureRegistry = DEFAULT_REGISTRY,
+                       known: Mapping[str, str | None] | None = None) -> str | None:
     """Digest of a feature set's definition: its features (in order) and their digests.
 
     None when any of its features cannot be pinned down (:func:`feature_digest`): such a
     set's tables are never taken from disk, since an equal marker could hide a changed
-    function."""
-    digests = [feature_digest(n, registry) for n in fs.features]
+    function. ``known``: the features' :func:`feature_digest` values when the caller has
+    them already (a build digests each feature once, not once per set holding it)."""
+    digests = [known[n] if known is not None and n in known else feature_digest(n, registry)
+               for n in fs.features]
     if any(d is None for d in digests):
         return None
     parts = [fs.name, list(fs.features), list(fs.cardinalities), digests]
@@ -214,7 +217,12 @@ def read_feature_cache(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] 
 
 
 def write_feature_cache(path: Path, keys: np.ndarray, offsets: np.ndarray, values: np.ndarray) -> None:
-    with atomic_open(path) as f:
+    """Write one feature's column (atomically, not fsynced).
+
+    Not fsynced: the file is a cache no generation depends on, and a column lost or torn by
+    a power cut is caught when read (the zip's CRC, the keys and offsets must match; see
+    :func:`read_feature_cache`) and computed again."""
+    with atomic_open(path, durable=False) as f:
         np.savez(f, format=np.array(FEATURE_CACHE_FORMAT), keys=keys, offsets=offsets, values=values)
 
 

@@ -333,8 +333,11 @@ class InvertedIndex:
 
     # ---- persistence ----------------------------------------------------------------
 
-    def save(self, path: str | os.PathLike) -> Path:
-        """Write the index to ``path`` (npz, no pickles) atomically (:func:`workbench.durable.atomic_open`)."""
+    def save(self, path: str | os.PathLike, durable: bool = True) -> Path:
+        """Write the index to ``path`` (npz, no pickles) atomically (:func:`workbench.durable.atomic_open`).
+
+        ``durable=False`` skips the fsync, for a file inside a folder that is fsynced as a
+        whole later (a database generation being built)."""
         path = Path(path)
         arrays: dict[str, Any] = {
             "format_version": np.array(INDEX_FORMAT_VERSION, dtype=np.int64),
@@ -348,7 +351,7 @@ class InvertedIndex:
             "list_offsets": self.list_offsets,
             "list_positions": self.list_positions,
         }
-        with atomic_open(path) as f:
+        with atomic_open(path, durable=durable) as f:
             np.savez(f, **arrays)
         return path
 

@@ -49,9 +49,10 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from ..core.body import ROLES
-from ..durable import atomic_open
 from ..errors import FeatureError
 from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry, FeatureSet
 from .cache import (
@@ -220,12 +221,15 @@ def clip_features(
     feature_names: Sequence[str],
     cache_dir: str | os.PathLike[str] | None = None,
     registry: FeatureRegistry = DEFAULT_REGISTRY,
+    known_digests: dict[str, str | None] | None = None,
 ) -> ClipFeatures:
     """Per-frame features of every clip with ``has_body``, through the per-feature cache.
 
     clips : clips table (clip_id, analysis_start, analysis_frames, has_body).
     canonical : (N, len(ROLES), 3) float32, the generation's canonical array.
     cache_dir : folder of the feature cache (created); None: compute everything, cache nothing.
+    known_digests : the features' :func:`~workbench.retrieval.cache.feature_digest` values when
+        the caller has them already (default: computed here).
     """
     body = clips_with_body(clips)
     ids = body["clip_id"].astype(str).to_numpy()
@@ -235,7 +239,7 @@ def clip_features(
     names = tuple(dict.fromkeys(feature_names))
     values = np.empty((int(offsets[-1]), len(names)), dtype=np.int8)
     missing = np.ones((ids.size, len(names)), dtype=bool)      # clip x feature still to compute
-    digests = [feature_digest(n, registry) for n in names]
+    digests = [known_digests[n] if known_digests is not None else feature_digest(n, registry) for n in names]
     cache = Path(cache_dir) if cache_dir is not None else None
     keys = np.zeros(0, dtype=str)
     if cache is not None and ids.size:
@@ -296,12 +300,21 @@ def segments_for_set(
 
     Columns :data:`workbench.segments.SEGMENT_COLUMNS` plus one int8 column per feature;
     frames inclusive, at the analysis rate and (``*_native``) at the clip's own rate."""
+    return _segments(fs, features, analysis_fps, *_native_rates(features, clips))
+
+
+def _native_rates(features: ClipFeatures, clips: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """(C,) float64 native frame rate and (C,) int64 native frame count of the clips of
+    ``features``, from the clips table (looked up once for all of a build's sets)."""
     info = clips.drop_duplicates("clip_id").set_index(clips.drop_duplicates("clip_id")["clip_id"].astype(str))
     ids = features.clip_ids
-    native_fps = info["fps"].reindex(ids).to_numpy(np.float64)
-    native_frames = info["frames"].reindex(ids).to_numpy(np.int64)
+    return info["fps"].reindex(ids).to_numpy(np.float64), info["frames"].reindex(ids).to_numpy(np.int64)
+
+
+def _segments(fs: FeatureSet, features: ClipFeatures, analysis_fps: float, native_fps: np.ndarray,
+              native_frames: np.ndarray) -> pd.DataFrame:
     per_clip = features.split(features.columns(fs.features))
-    return segments_from_clips(ids, fs.name, per_clip, fs.cardinalities, fs.features,
+    return segments_from_clips(features.clip_ids, fs.name, per_clip, fs.cardinalities, fs.features,
                                analysis_fps, native_fps, native_frames)
 
 
@@ -313,10 +326,99 @@ def index_for_set(fs: FeatureSet, segments: pd.DataFrame, clip_ids: Sequence[str
                                        feature_names=fs.features, clip_ids=sorted(str(c) for c in clip_ids))
 
 
-def _atomic_parquet(df: pd.DataFrame, path: Path) -> None:
-    # Not fsynced here: the build fsyncs the whole generation once before it commits it.
-    with atomic_open(path, durable=False) as f:
-        df.to_parquet(f, index=False)
+def _write_parquet(table: pa.Table, path: Path) -> None:
+    """Write ``table`` as ``df.to_parquet(path, index=False)`` would (same schema, snappy).
+
+    Written in place, not through a temp name: every caller writes into a folder that is
+    itself a temporary (a generation being built, or a partition's pieces), renamed or
+    merged only when complete; the build fsyncs the generation once before it commits it."""
+    pq.write_table(table, path)
+
+
+def _arrow(segments: pd.DataFrame) -> pa.Table:
+    """A segments table as the arrow table its parquet file holds (pandas metadata included)."""
+    return pa.Table.from_pandas(segments, preserve_index=False)
+
+
+class RetrievalTables:
+    """The retrieval tables of some clips, in memory: what :func:`build_retrieval_tables`
+    writes into a folder (and a build partition hands to the merge).
+
+    segments : {set name: arrow table}, the set's segments table as its parquet file holds it.
+    indexes : {set name: InvertedIndex} over the clips, in sorted clip-id order.
+    report : what ``retrieval.json`` holds (see :func:`build_retrieval_tables`).
+    """
+
+    def __init__(self, segments: dict[str, pa.Table], indexes: dict[str, InvertedIndex],
+                 report: dict[str, Any]):
+        self.segments = segments
+        self.indexes = indexes
+        self.report = report
+
+    def write(self, folder: str | os.PathLike[str]) -> None:
+        """Write ``segments/<set>.parquet``, ``index/<set>.npz`` and ``retrieval.json``
+        into ``folder`` (not fsynced: see :func:`_write_parquet`)."""
+        gen = Path(folder)
+        (gen / "segments").mkdir(parents=True, exist_ok=True)
+        (gen / "index").mkdir(parents=True, exist_ok=True)
+        for name in self.report["sets"]:
+            _write_parquet(self.segments[name], gen / "segments" / f"{name}.parquet")
+            self.indexes[name].save(gen / "index" / f"{name}.npz", durable=False)
+        (gen / "retrieval.json").write_text(json.dumps(self.report, indent=1))
+
+    @classmethod
+    def load(cls, folder: str | os.PathLike[str]) -> RetrievalTables:
+        """Read back what :meth:`write` wrote into ``folder``."""
+        gen = Path(folder)
+        report = json.loads((gen / "retrieval.json").read_text())
+        names = list(report["sets"])
+        return cls({n: pq.read_table(gen / "segments" / f"{n}.parquet") for n in names},
+                   {n: InvertedIndex.load(gen / "index" / f"{n}.npz") for n in names}, report)
+
+
+def retrieval_tables(
+    clips: pd.DataFrame,
+    canonical: np.ndarray,
+    analysis_fps: float,
+    feature_sets: Sequence[str] | None = None,
+    cache_dir: str | os.PathLike[str] | None = None,
+    registry: FeatureRegistry = DEFAULT_REGISTRY,
+) -> RetrievalTables:
+    """Features, segments and inverted lists of every registered set over ``clips``, in memory.
+
+    Parameters as :func:`build_retrieval_tables` (``cache_dir`` a folder or None).
+    """
+    t0 = time.perf_counter()
+    names = list(feature_sets) if feature_sets is not None else registry.feature_sets()
+    sets = [registry.feature_set(n) for n in names]
+    union = list(dict.fromkeys(f for fs in sets for f in fs.features))
+    # one digest per feature per call: each costs a walk over its function's code and values
+    digests = {n: feature_digest(n, registry) for n in union}
+    feats = clip_features(clips, canonical, analysis_fps, union, cache_dir, registry, known_digests=digests)
+    t_feat = time.perf_counter()
+    clip_ids = clips["clip_id"].astype(str).tolist()
+    native_fps, native_frames = _native_rates(feats, clips)
+    segments: dict[str, pa.Table] = {}
+    indexes: dict[str, InvertedIndex] = {}
+    report_sets: dict[str, Any] = {}
+    for fs in sets:   # loop over feature sets: a handful
+        seg = _segments(fs, feats, analysis_fps, native_fps, native_frames)
+        segments[fs.name] = _arrow(seg)
+        indexes[fs.name] = index_for_set(fs, seg, clip_ids)
+        report_sets[fs.name] = {"features": list(fs.features), "cardinalities": list(fs.cardinalities),
+                                "digest": feature_set_digest(fs, registry, known=digests),
+                                "segments": int(len(seg))}
+    report = {
+        "format": RETRIEVAL_FORMAT,
+        "analysis_fps": float(analysis_fps),
+        "sets": report_sets,
+        "frames": int(feats.offsets[-1]),
+        "feature_columns_computed": feats.computed,
+        "feature_columns_reused": feats.reused,
+        "seconds_features": round(t_feat - t0, 4),
+        "seconds_total": round(time.perf_counter() - t0, 4),
+    }
+    return RetrievalTables(segments, indexes, report)
 
 
 def build_retrieval_tables(
@@ -349,8 +451,6 @@ def build_retrieval_tables(
     """
     t0 = time.perf_counter()
     gen = Path(gen_dir)
-    names = list(feature_sets) if feature_sets is not None else registry.feature_sets()
-    sets = [registry.feature_set(n) for n in names]
     if cache_dir is True:
         parent_cache = gen.parent / "cache"
         cache = parent_cache / "features" if parent_cache.is_dir() else None
@@ -358,31 +458,109 @@ def build_retrieval_tables(
         cache = None
     else:
         cache = Path(cache_dir)
-    union = list(dict.fromkeys(f for fs in sets for f in fs.features))
-    feats = clip_features(clips, canonical, analysis_fps, union, cache, registry)
-    t_feat = time.perf_counter()
-    (gen / "segments").mkdir(parents=True, exist_ok=True)
-    (gen / "index").mkdir(parents=True, exist_ok=True)
-    clip_ids = clips["clip_id"].astype(str).tolist()
-    report_sets: dict[str, Any] = {}
-    for fs in sets:   # loop over feature sets: a handful
-        seg = segments_for_set(fs, feats, clips, analysis_fps)
-        _atomic_parquet(seg, gen / "segments" / f"{fs.name}.parquet")
-        index_for_set(fs, seg, clip_ids).save(gen / "index" / f"{fs.name}.npz")
-        report_sets[fs.name] = {"features": list(fs.features), "cardinalities": list(fs.cardinalities),
-                                "digest": feature_set_digest(fs, registry), "segments": int(len(seg))}
-    report = {
-        "format": RETRIEVAL_FORMAT,
-        "analysis_fps": float(analysis_fps),
-        "sets": report_sets,
-        "frames": int(feats.offsets[-1]),
-        "feature_columns_computed": feats.computed,
-        "feature_columns_reused": feats.reused,
-        "seconds_features": round(t_feat - t0, 4),
-        "seconds_total": round(time.perf_counter() - t0, 4),
-    }
-    (gen / "retrieval.json").write_text(json.dumps(report, indent=1))
-    return report
+    tables = retrieval_tables(clips, canonical, analysis_fps, feature_sets, cache, registry)
+    tables.report["seconds_total"] = round(time.perf_counter() - t0, 4)    # with the writes
+    tables.write(gen)
+    return tables.report
+
+
+class RetrievalMerger:
+    """Merges the retrieval tables of a build's partitions, handed over one at a time in
+    clips-table order, into one generation (see :func:`merge_retrieval_tables`).
+
+    Each set's segments go straight into its parquet file as one row group per partition,
+    so no partition's segments stay in memory once added; the inverted lists are kept
+    (they are what the merged index is made of) and concatenated by :meth:`finish`.
+    Use it as a context manager: on an error its files are closed half-written, inside the
+    generation being built, which the build then removes.
+    """
+
+    def __init__(self, gen_dir: str | os.PathLike[str]):
+        self.gen = Path(gen_dir)
+        self._files: dict[str, Any] = {}
+        self._writers: dict[str, pq.ParquetWriter] = {}
+        self._empty: dict[str, pa.Table] = {}
+        self._indexes: dict[str, list[InvertedIndex]] = {}
+        self._reports: list[dict[str, Any]] = []
+        self._first: str | os.PathLike[str] = ""
+
+    def __enter__(self) -> RetrievalMerger:
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        for w in self._writers.values():
+            w.close()
+        for f in self._files.values():
+            f.close()
+        self._writers, self._files = {}, {}
+
+    def add(self, tables: RetrievalTables, source: str | os.PathLike[str] = "") -> None:
+        """Append one partition's tables (``source`` names it in errors).
+
+        Raises
+        ------
+        FeatureError
+            Its feature-set definitions (digests) differ from the first partition's, e.g.
+            workers running different versions of a feature.
+        """
+        rep = tables.report
+        if self._reports:
+            ours = {k: v["digest"] for k, v in self._reports[0]["sets"].items()}
+            theirs = {k: v["digest"] for k, v in rep["sets"].items()}
+            if theirs != ours:
+                raise FeatureError(f"{source}: built with feature sets {theirs}, {self._first} with {ours} "
+                                   f"(workers with different feature definitions?)")
+        else:
+            self._first = source
+            (self.gen / "segments").mkdir(parents=True, exist_ok=True)
+            (self.gen / "index").mkdir(parents=True, exist_ok=True)
+        self._reports.append(rep)
+        for name in rep["sets"]:   # loop over feature sets: a handful
+            table = tables.segments[name]
+            self._indexes.setdefault(name, []).append(tables.indexes[name])
+            if table.num_rows == 0:        # no segments (no clip with a body): no row group
+                self._empty.setdefault(name, table)
+                continue
+            writer = self._writers.get(name)
+            if writer is None:
+                self._files[name] = open(self.gen / "segments" / f"{name}.parquet", "wb")
+                writer = self._writers[name] = pq.ParquetWriter(self._files[name], table.schema)
+            elif table.schema != writer.schema:   # e.g. pandas metadata of another partition
+                table = table.cast(writer.schema)
+            writer.write_table(table)
+
+    def finish(self, clip_ids: Sequence[str]) -> dict[str, Any]:
+        """Close the segments files, write the concatenated indexes and ``retrieval.json``;
+        the merged report. ``clip_ids``: the generation's clips (every partition's, in order)."""
+        if not self._reports:
+            raise FeatureError(f"{self.gen}: no partition to merge")
+        sets = self._reports[0]["sets"]
+        for name in sets:
+            if name not in self._writers:          # no partition had a segment
+                path = self.gen / "segments" / f"{name}.parquet"
+                _write_parquet(self._empty[name], path)
+        self.close()
+        ordered_ids = sorted(str(c) for c in clip_ids)
+        merged_sets: dict[str, Any] = {}
+        for name, info in sets.items():   # loop over feature sets: a handful
+            InvertedIndex.concatenate(self._indexes.pop(name), clip_ids=ordered_ids).save(
+                self.gen / "index" / f"{name}.npz", durable=False)
+            merged_sets[name] = dict(info, segments=int(sum(rep["sets"][name]["segments"] for rep in self._reports)))
+        report = {
+            "format": RETRIEVAL_FORMAT,
+            "analysis_fps": self._reports[0]["analysis_fps"],
+            "sets": merged_sets,
+            "partitions": len(self._reports),
+        }
+        for key in ("frames", "feature_columns_computed", "feature_columns_reused"):
+            report[key] = int(sum(rep[key] for rep in self._reports))
+        for key in ("seconds_features", "seconds_total"):
+            report[key] = round(float(sum(rep[key] for rep in self._reports)), 4)
+        (self.gen / "retrieval.json").write_text(json.dumps(report, indent=1))
+        return report
 
 
 def merge_retrieval_tables(
@@ -404,7 +582,8 @@ def merge_retrieval_tables(
     ``index/<set>.npz`` (:meth:`~workbench.retrieval.index.InvertedIndex.concatenate`, clips
     in sorted clip-id order as :func:`index_for_set` lays them out) and ``retrieval.json``
     (the partitions' counts summed, plus ``partitions``). The result equals
-    :func:`build_retrieval_tables` over all clips at once.
+    :func:`build_retrieval_tables` over all clips at once. A build run in one process hands
+    its partitions' tables over in memory instead (:class:`RetrievalMerger`), the same merge.
 
     Raises
     ------
@@ -412,56 +591,7 @@ def merge_retrieval_tables(
         Two partitions were built with different feature-set definitions (digests), e.g. by
         workers running different versions of a feature.
     """
-    import pyarrow.parquet as pq
-
-    gen = Path(gen_dir)
-    parts = [Path(p) for p in part_dirs]
-    reports = [json.loads((p / "retrieval.json").read_text()) for p in parts]
-    if not reports:
-        raise FeatureError(f"{gen}: no partition to merge")
-    sets = reports[0]["sets"]
-    for p, rep in zip(parts[1:], reports[1:]):
-        theirs = {k: v["digest"] for k, v in rep["sets"].items()}
-        ours = {k: v["digest"] for k, v in sets.items()}
-        if theirs != ours:
-            raise FeatureError(f"{p}: built with feature sets {theirs}, {parts[0]} with {ours} "
-                               f"(workers with different feature definitions?)")
-    (gen / "segments").mkdir(parents=True, exist_ok=True)
-    (gen / "index").mkdir(parents=True, exist_ok=True)
-    ordered_ids = sorted(str(c) for c in clip_ids)
-    merged_sets: dict[str, Any] = {}
-    for name, info in sets.items():   # loop over feature sets: a handful
-        path = gen / "segments" / f"{name}.parquet"
-        with atomic_open(path, durable=False) as f:
-            writer = None
-            empty = None
-            for p in parts:            # loop over partitions, one in memory at a time
-                table = pq.read_table(p / "segments" / f"{name}.parquet")
-                if table.num_rows == 0:        # no segments (no clip with a body): no row group
-                    empty = table if empty is None else empty
-                    continue
-                if writer is None:
-                    writer = pq.ParquetWriter(f, table.schema)
-                elif table.schema != writer.schema:   # e.g. pandas metadata of another partition
-                    table = table.cast(writer.schema)
-                writer.write_table(table)
-            if writer is None:
-                assert empty is not None
-                writer = pq.ParquetWriter(f, empty.schema)
-                writer.write_table(empty)
-            writer.close()
-        pieces = [InvertedIndex.load(p / "index" / f"{name}.npz") for p in parts]
-        InvertedIndex.concatenate(pieces, clip_ids=ordered_ids).save(gen / "index" / f"{name}.npz")
-        merged_sets[name] = dict(info, segments=int(sum(rep["sets"][name]["segments"] for rep in reports)))
-    report = {
-        "format": RETRIEVAL_FORMAT,
-        "analysis_fps": reports[0]["analysis_fps"],
-        "sets": merged_sets,
-        "partitions": len(parts),
-    }
-    for key in ("frames", "feature_columns_computed", "feature_columns_reused"):
-        report[key] = int(sum(rep[key] for rep in reports))
-    for key in ("seconds_features", "seconds_total"):
-        report[key] = round(float(sum(rep[key] for rep in reports)), 4)
-    (gen / "retrieval.json").write_text(json.dumps(report, indent=1))
-    return report
+    with RetrievalMerger(gen_dir) as merger:
+        for p in part_dirs:            # loop over partitions, one in memory at a time
+            merger.add(RetrievalTables.load(p), source=p)
+        return merger.finish(clip_ids)
