@@ -9,7 +9,7 @@ build reports) goes through this module, and no other module calls ``os.fsync`` 
   folder. A crash or Ctrl-C at any point leaves either the old file or the new one, never a mix.
 * :func:`append_line`: append one line to a log (flush + fsync before it returns), after
   cutting off a torn last line a crash left mid-write (:func:`cut_torn_tail`).
-* For batches written with ``durable=False`` (a build's cache entries and generation files):
+* For batches written with ``durable=False`` (e.g. a build's generation files):
   :func:`fsync_files` or :func:`fsync_tree` once before anything refers to them, then
   :func:`durable_replace` to move a finished file or folder onto its final name.
 

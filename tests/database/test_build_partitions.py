@@ -170,6 +170,33 @@ def test_unchanged_rebuild_reuses_every_feature_column_and_prunes_old_ones(tmp_p
     assert set(first.feature_caches) - set(third.feature_caches)
 
 
+@pytest.mark.realdata
+def test_unchanged_partitions_take_their_tables_from_the_live_generation(tmp_path) -> None:
+    """An in-process rebuild whose every partition has the key the live generation recorded
+    (same clips, cache keys, feature-set definitions and segmenting code) links that
+    generation's tables; once one partition differs, every partition's tables are computed
+    again and equal a fresh build's, wherever in the corpus the change is."""
+    files = motion_paths("bandai_ds1")[:12]
+    data = _subset(tmp_path, files)
+    db_dir = tmp_path / "db"
+    build = {"progress": False, "partition_bytes": 300_000}
+    assert build_database(data, db_dir, **build).partitions >= 3
+    first = open_database(db_dir)
+    build_database(data, db_dir, **build)
+    again = open_database(db_dir)
+    info = json.loads((again.generation / "retrieval.json").read_text())
+    assert info["tables_from"] == first.generation.name and info["feature_columns_computed"] == 0
+    _assert_same_database(first, again)
+    for victim in (files[-1], files[0]):       # the last partition changes, then the first
+        (data / victim).unlink()
+        build_database(data, db_dir, **build)
+        fresh = tmp_path / f"fresh-{victim.replace('/', '_')}"
+        build_database(data, fresh, **build)
+        changed = open_database(db_dir)
+        assert "tables_from" not in json.loads((changed.generation / "retrieval.json").read_text())
+        _assert_same_database(changed, open_database(fresh))
+
+
 def _poisoned_registry(poison_frames: int, kill: bool):
     """The default features plus one that fails on clips of ``poison_frames`` analysis frames:
     raises, or (``kill``) ends its process as a crashing extension would."""

@@ -351,10 +351,10 @@ def test_changed_bytes_reread_exactly_that_file(subset):
 
 
 def test_torn_or_corrupt_cache_entries_are_parsed_again_not_trusted(subset):
-    """Cache entries are written without an fsync each (the build fsyncs its batch before a
-    generation uses them), so a power cut can leave one torn or zero-filled: such an entry
-    fails its length, magic or crc check, its file is parsed again, and the database is
-    the same as before. ``motion()`` of a damaged entry says so instead of returning garbage."""
+    """Cache entries are not fsynced (a cache, not the database), so a power cut can leave
+    one torn or zero-filled: such an entry fails its length, magic or crc check, its file is
+    parsed again, and the database is the same as before. ``motion()`` of a damaged entry
+    says so instead of returning garbage."""
     data, db_dir = subset
     before = open_database(db_dir)
     clips, canonical = before.clips.copy(), np.array(before.canonical_all)

@@ -184,8 +184,10 @@ def body_problem(canonical: np.ndarray) -> str | None:
         return "no frames at the analysis rate"
     if not np.isfinite(canonical).all():
         return "non-finite joint positions"
-    for name, (a, b) in _UNIT_BONES.items():
-        length = float(np.median(np.linalg.norm(canonical[:, ROLE_INDEX[a]] - canonical[:, ROLE_INDEX[b]], axis=-1)))
+    # every bone's median length in one call (a build checks ~600 clips)
+    ends = np.array([[ROLE_INDEX[a], ROLE_INDEX[b]] for a, b in _UNIT_BONES.values()])
+    lengths = np.median(np.linalg.norm(canonical[:, ends[:, 0]] - canonical[:, ends[:, 1]], axis=-1), axis=0)
+    for name, length in zip(_UNIT_BONES, lengths.tolist()):
         if length < MIN_BODY_LENGTH_M:
             return f"{name} is {length * 100:.2g} cm: mapped joints coincide or the unit is wrong"
     return None

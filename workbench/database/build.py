@@ -192,11 +192,16 @@ def build_database(
             specs = plan_partitions(data_dir, present, partition_bytes)
             report.partitions = len(specs)
             in_process = scheduler is None
+            # in this process, partitions the live generation holds unchanged skip their
+            # retrieval tables (on a cluster the merge would have to compute them all here)
+            live = db_dir / previous if in_process and previous else None
+            before = _pieces_of(live) if live is not None else []
             context = PartitionContext(
                 data_dir=str(data_dir.resolve()), cache_dir=str((db_dir / "cache").resolve()),
                 parts_dir=str((tmp / "parts").resolve()), manifest=man, analysis_fps=float(analysis_fps),
-                registry=None if registry is DEFAULT_REGISTRY else registry, in_memory=in_process)
-            with PartitionMerger(tmp) as merger:
+                registry=None if registry is DEFAULT_REGISTRY else registry, in_memory=in_process,
+                reuse_tables=frozenset(before))
+            with PartitionMerger(tmp, context, live if before else None) as merger:
                 # in this process the tasks finish in clips-table order: merge each at once
                 results = _run(specs, context, scheduler, progress, len(present),
                                on_result=merger.add if in_process else None)
@@ -237,6 +242,16 @@ def _run(specs: list, context: PartitionContext, scheduler: Scheduler, progress:
             take(r)
             bar.update(len(r.spec.files))
         return run_partitions(specs, context, scheduler, on_done=done)
+
+
+def _pieces_of(gen_dir: Path) -> list[tuple[str, str]]:
+    """(partition name, tables key) pairs a generation's ``retrieval.json`` recorded (none
+    for a generation built before they were)."""
+    try:
+        pieces = json.loads((gen_dir / "retrieval.json").read_text()).get("pieces") or []
+        return [(str(name), str(key)) for name, key in pieces]
+    except (OSError, ValueError, TypeError):
+        return []
 
 
 def _commit_generation(db_dir: Path, tmp: Path, report: BuildReport, analysis_fps: float, man: Manifest,

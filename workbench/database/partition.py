@@ -42,13 +42,18 @@ import numpy as np
 import pandas as pd
 
 from ..core.body import ROLES
-from ..durable import fsync_files
 from ..errors import DatabaseError, OutOfRangeError
 from ..features.registry import DEFAULT_REGISTRY, FeatureRegistry
 from ..io.manifest import Manifest
-from ..retrieval.tables import RetrievalMerger, RetrievalTables, retrieval_tables
+from ..retrieval.tables import (
+    RetrievalMerger,
+    RetrievalTables,
+    retrieval_tables,
+    reuse_retrieval_tables,
+    tables_key,
+)
 from .files import read_clip_file, skip_reason
-from .store import CLIP_COLUMNS, cache_entry_path
+from .store import CLIP_COLUMNS
 
 __all__ = [
     "PARTITION_BYTES",
@@ -98,7 +103,10 @@ class PartitionContext:
     feature functions, so features defined in a notebook reach the workers);
     ``feature_sets``: set names (None: every registered set); ``in_memory``: the tasks run
     in the build's own process, so each hands its retrieval tables over in its result
-    rather than writing them into its folder for the merge to read back.
+    rather than writing them into its folder for the merge to read back; ``reuse_tables``:
+    (partition name, :func:`~workbench.retrieval.tables.tables_key`) pairs the live
+    generation recorded; a task whose own pair is among them skips its tables (see
+    :class:`PartitionMerger`).
     """
 
     data_dir: str
@@ -109,6 +117,7 @@ class PartitionContext:
     registry: FeatureRegistry | None = None
     feature_sets: tuple[str, ...] | None = None
     in_memory: bool = False
+    reuse_tables: frozenset[tuple[str, str]] = frozenset()
 
 
 @dataclass
@@ -117,7 +126,9 @@ class PartitionResult:
     order, ``analysis_start`` counted within the partition), the files it skipped
     (``{"file", "reason"}``), clip ids read now / taken from the cache, the folder of its
     pieces (None when none of its files could be read) and the feature-cache folder it used;
-    ``tables``: its retrieval tables, when they stay in memory (``PartitionContext.in_memory``)."""
+    ``tables``: its retrieval tables, when they stay in memory (``PartitionContext.in_memory``);
+    ``tables_key``: what they depend on (:func:`~workbench.retrieval.tables.tables_key`);
+    ``tables_skipped``: not computed, as the live generation recorded the same key."""
 
     spec: PartitionSpec
     clips: pd.DataFrame
@@ -127,6 +138,8 @@ class PartitionResult:
     part_dir: str | None = None
     feature_cache: str | None = None
     tables: RetrievalTables | None = None
+    tables_key: str | None = None
+    tables_skipped: bool = False
 
 
 def plan_partitions(data_dir: Path, files: list[str], partition_bytes: int = PARTITION_BYTES) -> list[PartitionSpec]:
@@ -175,16 +188,15 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
 
     A file that cannot be used is listed in ``skipped`` with its reason (as a build lists
     it); anything else that fails raises, and the build retries the partition file by file.
-    New per-file cache entries are fsynced before this returns. With ``context.in_memory``
-    the retrieval tables stay in the result (``tables``) instead of being written into the
-    partition's folder.
+    New per-file cache entries are not fsynced (see :func:`.store.write_cache_entry`). With
+    ``context.in_memory`` the retrieval tables stay in the result (``tables``) instead of
+    being written into the partition's folder.
     """
     data_dir, cache_dir = Path(context.data_dir), Path(context.cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     canonicals: list[np.ndarray] = []
     result = PartitionResult(spec, clips_frame([]))
-    written: list[Path] = []
     for rel in spec.files:
         try:
             row, canon, was_cached = read_clip_file(data_dir, rel, context.manifest, cache_dir, context.analysis_fps)
@@ -192,12 +204,9 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
             result.skipped.append({"file": rel, "reason": skip_reason(exc)})
             continue
         (result.reused if was_cached else result.built).append(row["clip_id"])
-        if not was_cached:
-            written.append(cache_entry_path(cache_dir, row["cache_key"]))
         rows.append(row)
         if canon is not None:
             canonicals.append(canon)
-    fsync_files(written)   # before any generation can refer to them
     if not rows:
         return result
     clips = clips_frame(rows)
@@ -209,15 +218,28 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
     part_dir.mkdir(parents=True)
     np.save(part_dir / "canonical.npy", canonical)
     digest = hashlib.sha256(json.dumps([spec.name, clips["cache_key"].tolist()]).encode()).hexdigest()[:16]
-    tables = retrieval_tables(clips, canonical, context.analysis_fps, feature_sets=context.feature_sets,
-                              cache_dir=cache_dir / "features" / digest, registry=context.registry or DEFAULT_REGISTRY)
+    result.clips = clips
+    result.part_dir, result.feature_cache = str(part_dir), digest
+    result.tables_key = tables_key(clips, context.analysis_fps, context.feature_sets,
+                                   context.registry or DEFAULT_REGISTRY)
+    if result.tables_key is not None and (spec.name, result.tables_key) in context.reuse_tables:
+        result.tables_skipped = True    # the previous generation holds them; the merge decides
+        return result
+    tables = partition_tables(clips, canonical, context, digest)
     if context.in_memory:
         result.tables = tables
     else:
         tables.write(part_dir)
-    result.clips = clips
-    result.part_dir, result.feature_cache = str(part_dir), digest
     return result
+
+
+def partition_tables(clips: pd.DataFrame, canonical: np.ndarray, context: PartitionContext,
+                     feature_cache: str) -> RetrievalTables:
+    """The retrieval tables of one partition's clips (feature columns through its cache folder
+    ``cache/features/<feature_cache>/``)."""
+    return retrieval_tables(clips, canonical, context.analysis_fps, feature_sets=context.feature_sets,
+                            cache_dir=Path(context.cache_dir) / "features" / feature_cache,
+                            registry=context.registry or DEFAULT_REGISTRY)
 
 
 def _copy_npy_rows(dst, src: Path) -> tuple[int, ...]:
@@ -245,15 +267,26 @@ class PartitionMerger:
     A partition's retrieval tables come from its result when it ran in this process
     (``tables``, dropped once merged) or else from its folder; either way each set's
     segments are appended to the generation's file right away
-    (:class:`~workbench.retrieval.tables.RetrievalMerger`). A context manager: leaving it on
-    an error closes the half-written files (inside the generation being built, which the
-    build removes).
+    (:class:`~workbench.retrieval.tables.RetrievalMerger`).
+
+    ``previous``: the live generation's folder, when the tasks were told to skip the tables
+    of partitions whose :func:`~workbench.retrieval.tables.tables_key` it recorded
+    (``PartitionContext.reuse_tables``). Such partitions are held back; if every partition
+    was skipped, in the same order, the generation takes the previous one's tables
+    (:func:`~workbench.retrieval.tables.reuse_retrieval_tables`), else the held ones'
+    tables are computed here (``context``) as soon as one partition differs.
+
+    A context manager: leaving it on an error closes the half-written files (inside the
+    generation being built, which the build removes).
     """
 
-    def __init__(self, gen_dir: Path):
+    def __init__(self, gen_dir: Path, context: PartitionContext | None = None, previous: Path | None = None):
         self.gen = gen_dir
         self.parts: list[PartitionResult] = []
         self._retrieval = RetrievalMerger(gen_dir)
+        self._context = context
+        self._previous = previous
+        self._held: list[PartitionResult] | None = [] if previous is not None else None
 
     def __enter__(self) -> PartitionMerger:
         return self
@@ -265,11 +298,33 @@ class PartitionMerger:
         """Merge one partition's result (the next in clips-table order)."""
         if result.part_dir is None:          # none of its files could be read
             return
-        part = Path(result.part_dir)
-        tables = result.tables if result.tables is not None else RetrievalTables.load(part)
+        self.parts.append(result)
+        if result.tables_skipped and self._held is not None:
+            self._held.append(result)        # maybe every partition is unchanged: wait and see
+            return
+        self._compute_held()
+        self._merge_tables(result)
+
+    def _compute_held(self) -> None:
+        """Stop waiting: merge the held partitions (computing their tables)."""
+        held, self._held = self._held or [], None
+        for r in held:
+            self._merge_tables(r)
+
+    def _merge_tables(self, result: PartitionResult) -> None:
+        part = Path(str(result.part_dir))
+        if result.tables is not None:
+            tables = result.tables
+        elif result.tables_skipped:          # skipped by its task, but the generation changed
+            if self._context is None or result.feature_cache is None:
+                raise DatabaseError(f"{part}: its task skipped the retrieval tables, and there is no "
+                                    f"build context to compute them")
+            canonical = np.load(part / "canonical.npy")
+            tables = partition_tables(result.clips, canonical, self._context, result.feature_cache)
+        else:
+            tables = RetrievalTables.load(part)
         self._retrieval.add(tables, source=part)
         result.tables = None
-        self.parts.append(result)
 
     def finish(self) -> tuple[pd.DataFrame, int]:
         """Write the clips table, the canonical positions, the indexes and ``retrieval.json``;
@@ -287,7 +342,15 @@ class PartitionMerger:
                 copied += int(_copy_npy_rows(out, Path(str(r.part_dir)) / "canonical.npy")[0])
         if copied != frames:
             raise DatabaseError(f"{gen_dir}: partitions hold {copied} analysis frames, their clips {frames}")
-        self._retrieval.finish(clips["clip_id"].astype(str).tolist())
+        keys = [r.tables_key for r in parts]
+        pieces = [[r.spec.name, k] for r, k in zip(parts, keys) if k is not None] if None not in keys else None
+        reused = None
+        if self._held is not None and self._previous is not None and pieces is not None:
+            # every partition skipped its tables: the previous generation's are these
+            reused = reuse_retrieval_tables(gen_dir, self._previous, pieces)
+        if reused is None:
+            self._compute_held()
+            self._retrieval.finish(clips["clip_id"].astype(str).tolist(), pieces=pieces)
         shutil.rmtree(gen_dir / "parts", ignore_errors=True)
         return clips, frames
 

@@ -7,7 +7,8 @@ Layout of a database folder::
                              same folder fails at once instead of racing it
     cache/<sha256>-<recipe>.entry  one per source file and reading recipe: the motion
                              (float32) and its canonical positions, one blob ending in a
-                             crc32 (:func:`write_cache_entry`). ``recipe`` digests
+                             crc32, checked when read, not fsynced (:func:`write_cache_entry`).
+                             ``recipe`` digests
                              everything besides the file's bytes that the entry depends on
                              (frame-rate override, ASF skeleton bytes, body map, analysis
                              rate, cache format), so a manifest change re-reads exactly the
@@ -30,9 +31,12 @@ built, and the build merges them into the tables above and removes ``parts/``.
 A build writes a new generation under a temporary name, fsyncs it, renames it, and only then
 points ``CURRENT`` at it (write + fsync + ``os.replace``). A crash, SIGKILL or Ctrl-C at any
 moment therefore leaves the previous generation live and intact; the next build removes the
-temporaries a killed build left behind. After a build the live generation and the one it
-replaced are kept (so a notebook that opened the database before the rebuild keeps
-working), older ones and cache entries neither of them uses are removed.
+temporaries a killed build left behind. (Cache entries are a cache, checked when read and
+not fsynced: after a power cut, :meth:`MotionStore.motion` of a clip whose entry was lost
+asks for a rebuild, which parses that file again; see :func:`write_cache_entry`.) After a
+build the live generation and the one it replaced are kept (so a notebook that opened the
+database before the rebuild keeps working), older ones and cache entries neither of them
+uses are removed.
 """
 from __future__ import annotations
 
@@ -118,10 +122,16 @@ def write_cache_entry(path: Path, motion: Motion, canonical: np.ndarray | None, 
     back (C order: ``euler`` float32 (F, J, 3) degrees, ``translations`` float32 (F, P, 3)
     of the ``pos_joints`` (P,) int64 that carry a position channel, ``canonical`` float32
     (A, len(ROLES), 3) if the clip has a body map), then the crc32 (uint32 LE) and ``END.``.
-    One write instead of a zip of six members: a build writes ~600 of them. Not fsynced
-    here: the build fsyncs every new entry once, before a generation uses it; an entry torn
-    or lost anyway (a power cut before that) fails its length or crc check when read and is
-    built again (:func:`read_cache_entry`).
+    One write instead of a zip of six members: a build writes ~600 of them.
+
+    Written atomically (temp name, rename) but not fsynced: an entry is a cache, keyed by
+    what made it and checked when read, not the database. A kill or Ctrl-C cannot tear it
+    (the kernel still holds the bytes); a power cut within the kernel's writeback delay
+    (~30 s) can leave it torn, zero-filled or missing, which the length, magic and crc
+    checks catch (:func:`read_cache_entry`): the next build parses that file again, and
+    until then :meth:`MotionStore.motion` of its clip says so. The generation itself (clips
+    table, canonical positions, segments, indexes) is fsynced before it is committed, so
+    search never depends on an entry. An fsync per entry cost a cold build 0.5-1.5 s.
     """
     sk = motion.skeleton
     pos_joints = np.array([j for j in range(sk.n_joints) if sk.has_position(j)], dtype=np.int64)

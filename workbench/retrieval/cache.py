@@ -43,6 +43,12 @@ def _digest_of_file(path: str) -> str:
     return _file_digest(path, st.st_mtime_ns, st.st_size)
 
 
+def source_digest(path: str | os.PathLike[str]) -> str:
+    """Digest (32 hex characters) of a source file's bytes, memoised by its mtime and size:
+    what pins code a cached table was made by."""
+    return _digest_of_file(str(path))
+
+
 def _package_digest() -> str:
     """Digest of the feature package's source files (context, hysteresis, catalogue, ...)."""
     pkg = Path(__file__).resolve().parent / "features"

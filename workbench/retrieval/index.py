@@ -258,7 +258,9 @@ class InvertedIndex:
         if "feature_set" in seg.columns:
             sets = pd.unique(seg["feature_set"])
             if feature_set is not None:
-                seg = seg[seg["feature_set"] == feature_set]
+                mine = (seg["feature_set"] == feature_set).to_numpy()
+                if not mine.all():          # (a build's tables hold one set: no copy)
+                    seg = seg[mine]
             elif len(sets) > 1:
                 raise TableError(f"segments: holds feature sets {list(sets)}; pass feature_set=")
             elif len(sets) == 1:

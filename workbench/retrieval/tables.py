@@ -40,8 +40,10 @@ expensive user features.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import shutil
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -62,6 +64,7 @@ from .cache import (
     feature_set_digest,
     prune_feature_cache,
     read_feature_cache,
+    source_digest,
     write_feature_cache,
 )
 from .index import InvertedIndex
@@ -464,6 +467,68 @@ def build_retrieval_tables(
     return tables.report
 
 
+#: Columns of a clips table that the retrieval tables of its clips depend on, besides the
+#: feature-set definitions (``cache_key`` pins the canonical positions: file bytes and recipe).
+TABLES_INPUT_COLUMNS = ["clip_id", "cache_key", "fps", "frames", "analysis_frames", "has_body"]
+
+# the modules whose code makes segments and inverted lists out of feature values
+_TABLES_CODE = ("tables.py", "segments.py", "index.py")
+
+
+def tables_key(clips: pd.DataFrame, analysis_fps: float, feature_sets: Sequence[str] | None = None,
+               registry: FeatureRegistry = DEFAULT_REGISTRY) -> str | None:
+    """Digest (32 hex characters) of everything :func:`retrieval_tables` of ``clips`` depends
+    on: :data:`TABLES_INPUT_COLUMNS` of each clip in order, the analysis rate, each set's
+    name and :func:`~workbench.retrieval.cache.feature_set_digest`, and the source of the
+    modules that segment and index (:data:`RETRIEVAL_FORMAT` too). Equal keys give equal
+    tables, so a build may take them from the generation that recorded the key. None when
+    a set cannot be pinned down (a feature typed into a notebook): never reused."""
+    names = list(feature_sets) if feature_sets is not None else registry.feature_sets()
+    sets = [registry.feature_set(n) for n in names]
+    known = {n: feature_digest(n, registry) for n in dict.fromkeys(f for fs in sets for f in fs.features)}
+    digests = [feature_set_digest(fs, registry, known=known) for fs in sets]
+    if any(d is None for d in digests):
+        return None
+    here = Path(__file__).resolve().parent
+    code = [source_digest(here / name) for name in _TABLES_CODE]
+    rows = [clips[c].tolist() for c in TABLES_INPUT_COLUMNS]
+    text = json.dumps([RETRIEVAL_FORMAT, float(analysis_fps), names, digests, code, rows])
+    return hashlib.blake2b(text.encode(), digest_size=16).hexdigest()
+
+
+def reuse_retrieval_tables(gen_dir: str | os.PathLike[str], previous: str | os.PathLike[str],
+                           pieces: list[list[str]]) -> dict[str, Any] | None:
+    """Give the generation ``gen_dir`` the retrieval tables of the generation ``previous``
+    when ``pieces`` (each partition's name and :func:`tables_key`, in order) equals what
+    ``previous`` recorded: its ``segments/`` and ``index/`` files are hard-linked (copied
+    where links are not possible; generations are never modified) and ``retrieval.json``
+    written with nothing computed. Returns the report, or None (nothing written) when the
+    pieces differ or a file is missing.
+    """
+    gen, prev = Path(gen_dir), Path(previous)
+    try:
+        before = json.loads((prev / "retrieval.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if before.get("pieces") != pieces:
+        return None
+    files = [Path(kind) / f"{name}.{ext}" for name in before["sets"]
+             for kind, ext in (("segments", "parquet"), ("index", "npz"))]
+    if not all((prev / f).is_file() for f in files):
+        return None
+    for f in files:
+        (gen / f).parent.mkdir(parents=True, exist_ok=True)
+        try:
+            os.link(prev / f, gen / f)
+        except OSError:                 # no hard links here (or another filesystem)
+            shutil.copyfile(prev / f, gen / f)
+    columns = int(before["feature_columns_computed"]) + int(before["feature_columns_reused"])
+    report = dict(before, feature_columns_computed=0, feature_columns_reused=columns, seconds_features=0.0,
+                  seconds_total=0.0, tables_from=prev.name)
+    (gen / "retrieval.json").write_text(json.dumps(report, indent=1))
+    return report
+
+
 class RetrievalMerger:
     """Merges the retrieval tables of a build's partitions, handed over one at a time in
     clips-table order, into one generation (see :func:`merge_retrieval_tables`).
@@ -532,9 +597,11 @@ class RetrievalMerger:
                 table = table.cast(writer.schema)
             writer.write_table(table)
 
-    def finish(self, clip_ids: Sequence[str]) -> dict[str, Any]:
+    def finish(self, clip_ids: Sequence[str], pieces: list[list[str]] | None = None) -> dict[str, Any]:
         """Close the segments files, write the concatenated indexes and ``retrieval.json``;
-        the merged report. ``clip_ids``: the generation's clips (every partition's, in order)."""
+        the merged report. ``clip_ids``: the generation's clips (every partition's, in order);
+        ``pieces``: each partition's name and :func:`tables_key` (recorded in the report, for
+        :func:`reuse_retrieval_tables`)."""
         if not self._reports:
             raise FeatureError(f"{self.gen}: no partition to merge")
         sets = self._reports[0]["sets"]
@@ -555,6 +622,8 @@ class RetrievalMerger:
             "sets": merged_sets,
             "partitions": len(self._reports),
         }
+        if pieces is not None:
+            report["pieces"] = pieces
         for key in ("frames", "feature_columns_computed", "feature_columns_reused"):
             report[key] = int(sum(rep[key] for rep in self._reports))
         for key in ("seconds_features", "seconds_total"):
