@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pytest
 from _retrieval_reference import as_rows, reference_hits
 
@@ -29,7 +30,14 @@ from workbench.retrieval.query import (
     smooth_segments,
 )
 from workbench.retrieval.segments import segments_from_clips
-from workbench.retrieval.tables import build_retrieval_tables, compute_clip_features
+from workbench.retrieval.tables import (
+    build_retrieval_tables,
+    clip_features,
+    compute_clip_features,
+    index_for_set,
+    retrieval_tables,
+    segments_for_set,
+)
 
 
 # ----------------------------------------------------------------------------------------
@@ -227,6 +235,32 @@ def test_build_writes_every_set_and_matches_direct_computation(tmp_path) -> None
     assert report["frames"] == 160
     assert db.index("legs").n_segments == len(db.segments("legs"))
     assert db.features("w1", "legs").tolist() == compute_features(walks[1], 30.0, "legs").tolist()
+
+
+def test_build_tables_equal_each_sets_segments_table_and_index(tmp_path) -> None:
+    """A build makes each set's arrow table and inverted lists from the segment columns
+    directly; they equal the route through the segments DataFrame (its arrow table, as
+    written to parquet, and index_for_set) that sets defined after a build take. Clip ids
+    out of sorted order and a clip without frames check the index's clip order."""
+    specs = [("zz_walk", "walk", synthetic_walk(60), 30.0), ("b_empty", "none", np.zeros((0, 19, 3)), 30.0),
+             ("a_walk", "walk", synthetic_walk(50, stride_hz=0.7), 25.0), ("m_stand", "stand", standing(40), 120.0)]
+    _, _, clips, canonical = make_database(tmp_path / "db", specs, cache=False)
+    tables = retrieval_tables(clips, canonical, 30.0)
+    sets = [DEFAULT_REGISTRY.feature_set(s) for s in DEFAULT_REGISTRY.feature_sets()]
+    union = list(dict.fromkeys(f for fs in sets for f in fs.features))
+    feats = clip_features(clips, canonical, 30.0, union)
+    assert sorted(tables.segments) == sorted(DEFAULT_REGISTRY.feature_sets())
+    for name in DEFAULT_REGISTRY.feature_sets():
+        fs = DEFAULT_REGISTRY.feature_set(name)
+        seg = segments_for_set(fs, feats, clips, 30.0)
+        expected = pa.Table.from_pandas(seg, preserve_index=False)
+        assert tables.segments[name].equals(expected, check_metadata=True), name
+        assert tables.report["sets"][name]["segments"] == len(seg)
+        theirs = index_for_set(fs, seg, clips["clip_id"])
+        ours = tables.indexes[name]
+        assert (ours.feature_set, ours.feature_names) == (theirs.feature_set, theirs.feature_names)
+        for field in ("clip_ids", "clip_offsets", "seg_code", "list_codes", "list_offsets", "list_positions"):
+            np.testing.assert_array_equal(getattr(ours, field), getattr(theirs, field), err_msg=f"{name} {field}")
 
 
 def test_feature_cache_reuses_and_recomputes_only_what_changed(tmp_path) -> None:

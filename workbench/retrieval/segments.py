@@ -33,6 +33,7 @@ __all__ = [
     "decode_codes",
     "encode_vectors",
     "run_lengths",
+    "segment_columns",
     "segments_from_clips",
     "segments_table",
 ]
@@ -162,7 +163,7 @@ def _feature_names(feature_names: Sequence[str], n: int) -> list[str]:
     return names
 
 
-def _table(
+def _columns(
     clip_ids: np.ndarray,
     feature_set: str,
     seg_no: np.ndarray,
@@ -173,8 +174,8 @@ def _table(
     codes: np.ndarray,
     vectors: np.ndarray,
     names: list[str],
-) -> pd.DataFrame:
-    columns: dict[str, object] = {
+) -> dict[str, np.ndarray]:
+    columns: dict[str, np.ndarray] = {
         "clip_id": clip_ids,
         "feature_set": np.full(codes.size, feature_set, dtype=object),
         "seg_no": seg_no.astype(np.int64),
@@ -186,7 +187,7 @@ def _table(
     }
     for j, name in enumerate(names):
         columns[name] = vectors[:, j].astype(np.int8)
-    return pd.DataFrame(columns)
+    return columns
 
 
 def segments_table(
@@ -252,16 +253,45 @@ def segments_from_clips(
     Segments table (see :func:`segments_table`), clips in the given order, ``seg_no``
     ascending within each clip.
     """
+    columns, _ = segment_columns(clip_ids, feature_set, values, cardinalities, feature_names, analysis_fps,
+                                 native_fps, native_frames)
+    return pd.DataFrame(columns)
+
+
+def segment_columns(
+    clip_ids: Sequence[str] | np.ndarray,
+    feature_set: str,
+    values: Sequence[np.ndarray] | np.ndarray,
+    cardinalities: Sequence[int] | np.ndarray,
+    feature_names: Sequence[str],
+    analysis_fps: float,
+    native_fps: float | Sequence[float] | np.ndarray,
+    native_frames: Sequence[int] | np.ndarray | None = None,
+    lengths: np.ndarray | None = None,
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The columns of :func:`segments_from_clips`'s table as arrays (the table is
+    ``pd.DataFrame(columns)``), and (S,) int64 each segment's clip as an index into
+    ``clip_ids``. Parameters as :func:`segments_from_clips`; with ``lengths`` ((C,) frames
+    per clip), ``values`` is one ``(sum(lengths), n)`` matrix of the clips back to back."""
     card = validate_cardinalities(cardinalities)
     names = _feature_names(feature_names, card.size)
     ids = np.asarray([str(c) for c in clip_ids], dtype=object)
-    if len(values) != ids.size:
-        raise TableError(f"values: {len(values)} feature matrices for {ids.size} clip ids")
-    for c, v in zip(ids, values):
-        shape = np.shape(v)
-        if len(shape) != 2 or shape[1] != card.size:
-            raise TableError(f"values for clip {c!r}: expected shape (frames, {card.size}), got {shape}")
-    lengths = np.array([np.shape(v)[0] for v in values], dtype=np.int64)
+    if lengths is not None:
+        lengths = np.asarray(lengths, dtype=np.int64).reshape(-1)
+        shape = np.shape(values)
+        if lengths.size != ids.size or len(shape) != 2 or shape[1] != card.size or shape[0] != lengths.sum():
+            raise TableError(f"values: expected shape ({int(lengths.sum())}, {card.size}) for {lengths.size} "
+                             f"clips of {ids.size} ids, got {shape}")
+        stacked = np.asarray(values)
+    else:
+        if len(values) != ids.size:
+            raise TableError(f"values: {len(values)} feature matrices for {ids.size} clip ids")
+        for c, v in zip(ids, values):
+            shape = np.shape(v)
+            if len(shape) != 2 or shape[1] != card.size:
+                raise TableError(f"values for clip {c!r}: expected shape (frames, {card.size}), got {shape}")
+        lengths = np.array([np.shape(v)[0] for v in values], dtype=np.int64)
+        stacked = None
     nfps = np.broadcast_to(np.asarray(native_fps, dtype=np.float64), ids.shape)
     nframes = None
     if native_frames is not None:
@@ -270,10 +300,10 @@ def segments_from_clips(
             raise TableError(f"native_frames: {nframes.size} counts for {ids.size} clips")
     if ids.size == 0 or lengths.sum() == 0:
         empty = np.zeros(0, dtype=np.int64)
-        return _table(np.zeros(0, dtype=object), feature_set, empty, empty, empty, empty, empty,
-                      empty, np.zeros((0, card.size), np.int8), names)
+        return _columns(np.zeros(0, dtype=object), feature_set, empty, empty, empty, empty, empty,
+                        empty, np.zeros((0, card.size), np.int8), names), empty
 
-    frames = np.concatenate([np.asarray(v) for v in values], axis=0)
+    frames = stacked if stacked is not None else np.concatenate([np.asarray(v) for v in values], axis=0)
     codes = encode_vectors(frames, card)
     offsets = np.concatenate([[0], np.cumsum(lengths)])
     starts, ends = run_lengths(codes, breaks=offsets[:-1])
@@ -286,5 +316,5 @@ def segments_from_clips(
     s_nat, e_nat = analysis_to_native(
         local_start, local_end, analysis_fps, nfps[seg_clip],
         None if nframes is None else nframes[seg_clip])
-    return _table(ids[seg_clip], feature_set, seg_no, local_start, local_end, s_nat, e_nat,
-                  codes[starts], frames[starts].astype(np.int8), names)
+    return _columns(ids[seg_clip], feature_set, seg_no, local_start, local_end, s_nat, e_nat,
+                    codes[starts], frames[starts].astype(np.int8), names), seg_clip.astype(np.int64)

@@ -68,7 +68,7 @@ from .cache import (
     write_feature_cache,
 )
 from .index import InvertedIndex
-from .segments import segments_from_clips
+from .segments import segment_columns, segments_from_clips
 
 __all__ = [
     "BATCH_FRAMES",
@@ -321,6 +321,52 @@ def _segments(fs: FeatureSet, features: ClipFeatures, analysis_fps: float, nativ
                                analysis_fps, native_fps, native_frames)
 
 
+def _set_tables(fs: FeatureSet, features: ClipFeatures, analysis_fps: float, native_fps: np.ndarray,
+                native_frames: np.ndarray, sorted_ids: list[str],
+                rank: np.ndarray) -> tuple[pa.Table, InvertedIndex]:
+    """One set's segments (as the arrow table :func:`segments_for_set`'s DataFrame converts
+    to) and its inverted lists (as :func:`index_for_set` builds them), from the segment
+    columns directly: a build makes ~70 of these, and the DataFrame in between cost more
+    than the segmentation. ``sorted_ids``: every clip id of the table, sorted; ``rank``:
+    (C,) position in it of each of ``features.clip_ids``."""
+    columns, seg_clip = segment_columns(features.clip_ids, fs.name, features.columns(fs.features), fs.cardinalities,
+                                        fs.features, analysis_fps, native_fps, native_frames,
+                                        lengths=np.diff(features.offsets))
+    table = _arrow_columns(columns, strings={"clip_id": (features.clip_ids, seg_clip),
+                                             "feature_set": (np.array([fs.name], dtype=object),
+                                                             np.zeros(seg_clip.size, dtype=np.int64))})
+    index = InvertedIndex.from_arrays(columns["code"], rank[seg_clip], columns["seg_no"], sorted_ids,
+                                      fs.cardinalities, feature_set=fs.name, feature_names=fs.features)
+    return table, index
+
+
+_SCHEMAS: dict[tuple[tuple[str, str], ...], pa.Schema] = {}
+
+
+def _arrow_columns(columns: dict[str, np.ndarray],
+                   strings: dict[str, tuple[np.ndarray, np.ndarray]] | None = None) -> pa.Table:
+    """``_arrow(pd.DataFrame(columns))`` without the DataFrame: the arrow schema (types and
+    pandas metadata) is the one pandas gives a table of these columns and dtypes, taken from
+    a one-row table once per layout; the columns go to arrow directly. ``strings``: string
+    columns given as (distinct values, (S,) index of each row's value), made by a take
+    instead of converting S Python strings."""
+    n = len(next(iter(columns.values())))
+    if n == 0:                      # an empty object column has no string dtype to infer
+        return _arrow(pd.DataFrame(columns))
+    layout = tuple((name, a.dtype.str) for name, a in columns.items())
+    schema = _SCHEMAS.get(layout)
+    if schema is None:
+        schema = _SCHEMAS[layout] = _arrow(pd.DataFrame({k: a[:1] for k, a in columns.items()})).schema
+    arrays = []
+    for f in schema:
+        if strings is not None and f.name in strings:
+            values, rows = strings[f.name]
+            arrays.append(pa.array(values, type=f.type).take(pa.array(rows)))
+        else:
+            arrays.append(pa.array(columns[f.name], type=f.type))
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
 def index_for_set(fs: FeatureSet, segments: pd.DataFrame, clip_ids: Sequence[str]) -> InvertedIndex:
     """Inverted lists of a set's segments table over the clips ``clip_ids`` (clips without
     segments hold no positions), laid out in sorted clip-id order: ascending positions
@@ -399,18 +445,18 @@ def retrieval_tables(
     digests = {n: feature_digest(n, registry) for n in union}
     feats = clip_features(clips, canonical, analysis_fps, union, cache_dir, registry, known_digests=digests)
     t_feat = time.perf_counter()
-    clip_ids = clips["clip_id"].astype(str).tolist()
+    sorted_ids = sorted(clips["clip_id"].astype(str).tolist())      # index_for_set's clip order
+    rank = pd.Index(sorted_ids).get_indexer(pd.Index(feats.clip_ids.astype(str))).astype(np.int64)
     native_fps, native_frames = _native_rates(feats, clips)
     segments: dict[str, pa.Table] = {}
     indexes: dict[str, InvertedIndex] = {}
     report_sets: dict[str, Any] = {}
     for fs in sets:   # loop over feature sets: a handful
-        seg = _segments(fs, feats, analysis_fps, native_fps, native_frames)
-        segments[fs.name] = _arrow(seg)
-        indexes[fs.name] = index_for_set(fs, seg, clip_ids)
+        segments[fs.name], indexes[fs.name] = _set_tables(fs, feats, analysis_fps, native_fps, native_frames,
+                                                          sorted_ids, rank)
         report_sets[fs.name] = {"features": list(fs.features), "cardinalities": list(fs.cardinalities),
                                 "digest": feature_set_digest(fs, registry, known=digests),
-                                "segments": int(len(seg))}
+                                "segments": int(segments[fs.name].num_rows)}
     report = {
         "format": RETRIEVAL_FORMAT,
         "analysis_fps": float(analysis_fps),
