@@ -48,6 +48,7 @@ from ..io.manifest import Manifest
 from ..retrieval.tables import (
     RetrievalMerger,
     RetrievalTables,
+    feature_digests,
     retrieval_tables,
     reuse_retrieval_tables,
     tables_key,
@@ -220,12 +221,13 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
     digest = hashlib.sha256(json.dumps([spec.name, clips["cache_key"].tolist()]).encode()).hexdigest()[:16]
     result.clips = clips
     result.part_dir, result.feature_cache = str(part_dir), digest
+    known = feature_digests(context.feature_sets, context.registry or DEFAULT_REGISTRY)
     result.tables_key = tables_key(clips, context.analysis_fps, context.feature_sets,
-                                   context.registry or DEFAULT_REGISTRY)
+                                   context.registry or DEFAULT_REGISTRY, known=known)
     if result.tables_key is not None and (spec.name, result.tables_key) in context.reuse_tables:
         result.tables_skipped = True    # the previous generation holds them; the merge decides
         return result
-    tables = partition_tables(clips, canonical, context, digest)
+    tables = partition_tables(clips, canonical, context, digest, known=known)
     if context.in_memory:
         result.tables = tables
     else:
@@ -234,12 +236,12 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
 
 
 def partition_tables(clips: pd.DataFrame, canonical: np.ndarray, context: PartitionContext,
-                     feature_cache: str) -> RetrievalTables:
+                     feature_cache: str, known: dict[str, str | None] | None = None) -> RetrievalTables:
     """The retrieval tables of one partition's clips (feature columns through its cache folder
-    ``cache/features/<feature_cache>/``)."""
+    ``cache/features/<feature_cache>/``; ``known``: the features' digests, if computed)."""
     return retrieval_tables(clips, canonical, context.analysis_fps, feature_sets=context.feature_sets,
                             cache_dir=Path(context.cache_dir) / "features" / feature_cache,
-                            registry=context.registry or DEFAULT_REGISTRY)
+                            registry=context.registry or DEFAULT_REGISTRY, known=known)
 
 
 def _copy_npy_rows(dst, src: Path) -> tuple[int, ...]:

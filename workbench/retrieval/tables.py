@@ -432,17 +432,19 @@ def retrieval_tables(
     feature_sets: Sequence[str] | None = None,
     cache_dir: str | os.PathLike[str] | None = None,
     registry: FeatureRegistry = DEFAULT_REGISTRY,
+    known: dict[str, str | None] | None = None,
 ) -> RetrievalTables:
     """Features, segments and inverted lists of every registered set over ``clips``, in memory.
 
-    Parameters as :func:`build_retrieval_tables` (``cache_dir`` a folder or None).
+    Parameters as :func:`build_retrieval_tables` (``cache_dir`` a folder or None);
+    ``known``: :func:`feature_digests` of the sets, when the caller has them.
     """
     t0 = time.perf_counter()
     names = list(feature_sets) if feature_sets is not None else registry.feature_sets()
     sets = [registry.feature_set(n) for n in names]
     union = list(dict.fromkeys(f for fs in sets for f in fs.features))
     # one digest per feature per call: each costs a walk over its function's code and values
-    digests = {n: feature_digest(n, registry) for n in union}
+    digests = known if known is not None else feature_digests(names, registry)
     feats = clip_features(clips, canonical, analysis_fps, union, cache_dir, registry, known_digests=digests)
     t_feat = time.perf_counter()
     sorted_ids = sorted(clips["clip_id"].astype(str).tolist())      # index_for_set's clip order
@@ -521,17 +523,28 @@ TABLES_INPUT_COLUMNS = ["clip_id", "cache_key", "fps", "frames", "analysis_frame
 _TABLES_CODE = ("tables.py", "segments.py", "index.py")
 
 
+def feature_digests(feature_sets: Sequence[str] | None = None,
+                    registry: FeatureRegistry = DEFAULT_REGISTRY) -> dict[str, str | None]:
+    """:func:`~workbench.retrieval.cache.feature_digest` of every feature of the sets (default:
+    every registered set), each computed once."""
+    names = list(feature_sets) if feature_sets is not None else registry.feature_sets()
+    union = dict.fromkeys(f for n in names for f in registry.feature_set(n).features)
+    return {f: feature_digest(f, registry) for f in union}
+
+
 def tables_key(clips: pd.DataFrame, analysis_fps: float, feature_sets: Sequence[str] | None = None,
-               registry: FeatureRegistry = DEFAULT_REGISTRY) -> str | None:
+               registry: FeatureRegistry = DEFAULT_REGISTRY,
+               known: dict[str, str | None] | None = None) -> str | None:
     """Digest (32 hex characters) of everything :func:`retrieval_tables` of ``clips`` depends
     on: :data:`TABLES_INPUT_COLUMNS` of each clip in order, the analysis rate, each set's
     name and :func:`~workbench.retrieval.cache.feature_set_digest`, and the source of the
     modules that segment and index (:data:`RETRIEVAL_FORMAT` too). Equal keys give equal
     tables, so a build may take them from the generation that recorded the key. None when
-    a set cannot be pinned down (a feature typed into a notebook): never reused."""
+    a set cannot be pinned down (a feature typed into a notebook): never reused. ``known``:
+    :func:`feature_digests` of the sets, when the caller has them."""
     names = list(feature_sets) if feature_sets is not None else registry.feature_sets()
     sets = [registry.feature_set(n) for n in names]
-    known = {n: feature_digest(n, registry) for n in dict.fromkeys(f for fs in sets for f in fs.features)}
+    known = known if known is not None else feature_digests(names, registry)
     digests = [feature_set_digest(fs, registry, known=known) for fs in sets]
     if any(d is None for d in digests):
         return None
