@@ -9,11 +9,11 @@ are fine; ``Frame Time: 0`` needs ``fps=``.
 The MOTION block is read by vectorised calls over the whole text. A large block (over
 ``SMALL_BLOCK_BYTES``) goes to pyarrow's multithreaded CSV reader first. A small one, or a
 large one whose layout is irregular (tab and space separators mixed, as in the CMU files),
-takes the token path (:func:`float_tokens`): one ``bytes.translate`` checks that only number
-characters and ASCII white space are present, numpy finds every token's boundaries in the
-bytes, and those boundaries serve directly as the offsets of a pyarrow string array that
-one string -> float64 cast converts (no split, no copy); the line breaks' positions among
-the boundaries give the per-line value counts, checked exactly. Only when a check fails
+takes the token path (:func:`float_tokens`): numpy checks that every byte up to 0x20 is
+ASCII white space and finds every token's boundaries in the bytes, and those boundaries
+serve directly as the offsets of a pyarrow string array that one string -> float64 cast
+converts (no split, no copy; it refuses any token that is not a number); the line breaks
+then give the per-line value counts, checked exactly. Only when a check fails
 does a slow per-line pass run, to name the offending line; it applies the strict rules
 (decimal numbers only, finite, one per channel on every line).
 
@@ -86,7 +86,11 @@ def read_bvh(path: str | PathLike[str], fps: float | None = None) -> Motion:
     """
     path = str(path)
     try:
-        data = Path(path).read_bytes()
+        # Unbuffered: one read of the whole file into the bytes object, without the
+        # BufferedReader (and Path object) that Path.read_bytes sets up around it, which
+        # cost about 40 us a file, 0.04 s over the corpus's 606 files.
+        with open(path, "rb", buffering=0) as f:
+            data = f.readall()
     except OSError as exc:
         raise MotionFileError(path, None, f"cannot read file: {exc.strerror or exc}") from None
     return parse_bvh(data, path=path, fps=fps)
@@ -571,23 +575,27 @@ def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: st
     # reject gets in. Small blocks skip it: its set-up costs more than their numbers.
     if n_body > SMALL_BLOCK_BYTES and _parse_frames_arrow(data, start, frames, n_channels, sink):
         return sink
-    body = data[start:]
+    # A view, not a copy: the token path only reads the block (numpy and pyarrow take the
+    # buffer as it is), and a copy of a 160 kB block costs 20-40 us with its page faults.
+    body = memoryview(data)[start:]
     values = _parse_frames_tokens(body, frames, n_channels)
     if values is not None:
         sink.fill(values)
         return sink
-    _diagnose_frames(body, head, n_channels, path)
+    _diagnose_frames(data[start:], head, n_channels, path)
     raise MotionFileError(path, body_line, "frame data could not be read")  # pragma: no cover
 
 
-# The bytes a frame block may hold under the strict rules: the characters of a decimal
-# number (_NUMBER_RE) and the ASCII white space bytes.split() splits at. All of the white
-# space bytes are <= 0x20 and all of the others above it.
-_FRAME_BYTES = b"0123456789.+-eE \t\n\r\x0b\x0c"
+# The bytes a frame block may hold under the strict rules are the characters of a decimal
+# number (_NUMBER_RE) and the ASCII white space bytes.split() splits at (\t \n \x0b \x0c
+# \r and space): all of the white space bytes are <= 0x20 and all of the others above it.
+# The token path checks only the bytes <= 0x20 itself (_has_control_bytes); any other byte
+# is left to the string -> float64 cast, which refuses every token that is not a decimal
+# number or a spelling of nan / inf / infinity, and those are refused as not finite.
 _EVERY_OTHER = b"\x55" * (1 << 15)        # validity bitmap 1, 0, 1, 0, ... (LSB first)
 
 
-def _parse_frames_tokens(body: bytes, frames: int, n_channels: int) -> np.ndarray | None:
+def _parse_frames_tokens(body: bytes | memoryview, frames: int, n_channels: int) -> np.ndarray | None:
     """The frame rows ``(frames, n_channels)`` of a block, or None if anything is off.
 
     Any layout: values separated by any run of ASCII white space (:func:`float_tokens`).
@@ -599,14 +607,19 @@ def _parse_frames_tokens(body: bytes, frames: int, n_channels: int) -> np.ndarra
     if tokens is None:
         return None
     values, bounds, raw = tokens
-    # Tokens starting before each line break (a boundary index below it, rounded up to a start).
-    before = (np.searchsorted(bounds, np.flatnonzero(raw == 10)) + 1) // 2
-    n_breaks = len(before)
-    # The common layout, one line break after each frame line (the last one optional), is
-    # recognised by one comparison; any other (blank lines, breaks before the first frame)
-    # by the count of tokens on each non-empty line.
-    if not ((n_breaks == frames or n_breaks == frames - 1)
-            and np.array_equal(before, np.arange(n_channels, n_channels * (n_breaks + 1), n_channels))):
+    # The common layout, one line break between consecutive frame lines and none inside
+    # one, is recognised without locating the breaks: the byte before the first token of
+    # each frame after the first is a line break (so each of those frames - 1 separators
+    # holds at least one), and the block holds exactly frames - 1 breaks besides those
+    # before the first token and after the last (so each holds exactly one, and no other
+    # separator any). Any other layout (blank lines, indented lines) takes the general
+    # check, the count of tokens on each non-empty line.
+    step = 2 * n_channels
+    n_breaks = int(np.count_nonzero(raw == 10))
+    outer = int(np.count_nonzero(raw[:bounds[0]] == 10)) + int(np.count_nonzero(raw[bounds[-1]:] == 10))
+    if not (n_breaks == frames - 1 + outer and (raw[bounds[step::step] - 1] == 10).all()):
+        # Tokens starting before each line break (a boundary index below it, rounded up to a start).
+        before = (np.searchsorted(bounds, np.flatnonzero(raw == 10)) + 1) // 2
         counts = np.diff(before, prepend=0, append=len(values))
         counts = counts[counts > 0]
         if len(counts) != frames or np.any(counts != n_channels):
@@ -615,15 +628,30 @@ def _parse_frames_tokens(body: bytes, frames: int, n_channels: int) -> np.ndarra
     return values if np.isfinite(values).all() else None
 
 
-def float_tokens(text: bytes, expected: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def _has_control_bytes(raw: np.ndarray) -> bool:
+    """Whether ``raw`` (uint8) holds a byte below 0x21 other than the separators
+    (0x09-0x0d and 0x20): one of 0x00-0x08 or 0x0e-0x1f.
+
+    Two compares of the array (with an unsigned wrap-around for the second range) instead
+    of ``bytes.translate``, which cost 2-3x more on a corpus file (0.8 vs 0.35 ns a byte).
+    """
+    if np.count_nonzero(raw < 0x09):
+        return True
+    shifted = raw - np.uint8(0x0E)            # 0x0e-0x1f -> 0-17; 0x00-0x0d wrap to >= 242
+    return bool(np.count_nonzero(shifted < 0x12))
+
+
+def float_tokens(text: bytes | memoryview, expected: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The numbers of ASCII-white-space separated text, or None if a token is not one.
 
-    The text must hold only number characters and white space (one ``bytes.translate``);
-    numpy then finds every token's start and end in the bytes (where "above 0x20"
-    changes), and those boundaries are, as they stand, the offsets of a pyarrow string
-    array whose elements alternate token, separator, token, ...: with the separators
-    marked null, one string -> float64 cast (the number grammar of pyarrow's CSV reader)
-    converts every token in place, with no split and no copy of the text.
+    The bytes up to 0x20 must all be white space (:func:`_has_control_bytes`); numpy then
+    finds every token's start and end in the bytes (where "above 0x20" changes), and those
+    boundaries are, as they stand, the offsets of a pyarrow string array whose elements
+    alternate token, separator, token, ...: with the separators marked null, one string ->
+    float64 cast (the number grammar of pyarrow's CSV reader) converts every token in
+    place, with no split and no copy of the text, and refuses any token that is not a
+    number (letters, other bytes above 0x20), except nan / inf, left to the caller's
+    finiteness check.
 
     Args:
         text: the bytes.
@@ -635,9 +663,9 @@ def float_tokens(text: bytes, expected: int | None = None) -> tuple[np.ndarray, 
         (a strided view; not checked for finiteness), token ``k`` spanning
         ``text[bounds[2k]:bounds[2k + 1]]``, and the text as bytes; or None.
     """
-    if text.translate(None, _FRAME_BYTES):
-        return None                       # a byte no number or separator holds (n, x, ...)
     raw = np.frombuffer(text, dtype=np.uint8)
+    if _has_control_bytes(raw):
+        return None                       # a byte below 0x21 that is no separator (NUL, ESC, ...)
     solid = np.zeros(len(raw) + 2, dtype=bool)
     np.greater(raw, 0x20, out=solid[1:-1])
     # bounds[2k], bounds[2k + 1]: start and end (exclusive) of token k
