@@ -229,3 +229,15 @@ def test_hierarchy_cache_shares_skeletons_and_keeps_errors(tmp_path, monkeypatch
         parse_bvh(header.replace("Spine", f"Spine{k}") + motion)
     assert len(bvh_module._SKELETON_CACHE) == 2
     assert header.encode() not in bvh_module._SKELETON_CACHE
+
+
+def test_control_byte_check_matches_bytes_split():
+    """The token path's byte check (a numpy compare, not bytes.translate) refuses exactly
+    the bytes below 0x21 that bytes.split() does not split at, checked on every byte value."""
+    from workbench.io.bvh import _has_control_bytes
+
+    for b in range(256):
+        splits = len((b"1" + bytes([b]) + b"2").split()) == 2
+        expected = b <= 0x20 and not splits
+        got = _has_control_bytes(np.frombuffer(b"12 3\n" + bytes([b]) + b" 4", dtype=np.uint8))
+        assert got == expected, f"byte 0x{b:02x}"

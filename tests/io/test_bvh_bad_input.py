@@ -145,6 +145,17 @@ BROKEN: dict[str, tuple[bytes, int | None, tuple[str, ...]]] = {
     # An ASCII control byte is no white space to bytes.split() (nor to the strict rules):
     # "6\x1c7" is one token, not two values.
     "control_byte_separator": (text(base(l19="1 2 3 10 20 30 5 6\x1c7")), 19, ("value 8", "is not a number")),
+    # A control byte beside a line break or at a line's start leaves the count of values
+    # right (the fast path must refuse it by the byte itself): the edges of both ranges
+    # bytes.split() does not split at, 0x00-0x08 and 0x0e-0x1f.
+    "control_byte_line_end_x08": (text(base(l19="1 2 3 10 20 30 5 6 7\x08")), 19, ("value 9", "is not a number")),
+    "control_byte_line_end_x1f": (text(base(l20="4 5 6 40 50 60 8 9 10\x1f")), 20, ("value 9", "is not a number")),
+    "control_byte_line_start_x0e": (text(base(l20="\x0e4 5 6 40 50 60 8 9 10")), 20,
+                                    ("value 1", "is not a number")),
+    "control_byte_line_end_x01": (text(base(l19="1 2 3 10 20 30 5 6 7\x01")), 19, ("value 9", "is not a number")),
+    # The right number of line breaks overall is not enough: here frame 0 is split over two
+    # lines (the break before frame 1's first value is there, one break too many).
+    "frame_split_over_two_lines": (text(base(l19="1 2 3 10 20\n30 5 6 7")), 19, ("frame 0 has 5 values",)),
     "comma_decimal": (text(base(l20="4 5 6 40 50 60,5 8 9 10")), 20, ("'60,5' is not a number",)),
     # The same kinds of bad values in a block with mixed tab/space separators, which the
     # reader's token path handles even above SMALL_BLOCK_BYTES (pyarrow's CSV reader refuses it).

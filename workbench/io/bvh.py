@@ -641,7 +641,8 @@ def _has_control_bytes(raw: np.ndarray) -> bool:
     return bool(np.count_nonzero(shifted < 0x12))
 
 
-def float_tokens(text: bytes | memoryview, expected: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def float_tokens(text: bytes | memoryview,
+                 expected: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The numbers of ASCII-white-space separated text, or None if a token is not one.
 
     The bytes up to 0x20 must all be white space (:func:`_has_control_bytes`); numpy then
