@@ -577,8 +577,8 @@ def _parse_frames(data: bytes, head: _MotionHeader, skeleton: Skeleton, path: st
         return sink
     # A view, not a copy: the token path only reads the block (numpy and pyarrow take the
     # buffer as it is), and a copy of a 160 kB block costs 20-40 us with its page faults.
-    body = memoryview(data)[start:]
-    values = _parse_frames_tokens(body, frames, n_channels)
+    block = memoryview(data)[start:]
+    values = _parse_frames_tokens(block, frames, n_channels)
     if values is not None:
         sink.fill(values)
         return sink
