@@ -241,3 +241,30 @@ def test_control_byte_check_matches_bytes_split():
         expected = b <= 0x20 and not splits
         got = _has_control_bytes(np.frombuffer(b"12 3\n" + bytes([b]) + b" 4", dtype=np.uint8))
         assert got == expected, f"byte 0x{b:02x}"
+
+
+@pytest.mark.parametrize("motion_head", [
+    b"MOTION\nFrames: 2\nFrame Time: 0.04\n",
+    b"MOTION\r\nFrames:\t2\r\nFrame Time:\t0.04\r\n",
+    b"MOTION \n  Frames :  2 \t\n\tFrame  Time:0.04  \n\n \n",
+    b"MOTION\nFrames: 0002\nFrame Time: 4e-2\n\r\n\t",
+    b"MOTION\nFrames: 2\nFrame Time: -0\n",
+    b"MOTION\nFrames: 2\nFrame Time: 0.04\n",          # followed by no frame data at all
+    # not the common layout: the line loop reads these
+    b"MOTION\n\nFrames: 2\nFrame Time: 0.04\n",
+    b"MOTION\nFrame Time: 0.04\nFrames: 2\n",
+    b"MOTION\nframes: 2\nFrame Time: 0.04\n",
+])
+def test_motion_header_fast_match_equals_line_loop(motion_head: bytes):
+    """The one-regex read of the lines after MOTION gives the line loop's fields exactly
+    (frame count and time, the text, every line number, where the frame block starts)."""
+    from workbench.io import bvh
+
+    data = b"HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 1 Xrotation\n}\n" + motion_head + b"1\n2\n"
+    match = bvh._find_motion_line(data)
+    assert match is not None
+    pos, motion_line = match.end(), data.count(b"\n", 0, match.start()) + 1
+    fast = bvh._parse_motion_header(data, pos, motion_line, "x.bvh")
+    slow = bvh._parse_motion_header_lines(data, pos, motion_line, "x.bvh")
+    assert {k: getattr(fast, k) for k in fast.__slots__} == {k: getattr(slow, k) for k in slow.__slots__}
+    assert fast.frames == 2 and parse_bvh(data, fps=25).n_frames == 2

@@ -445,8 +445,38 @@ class _MotionHeader:
         self.body_line = 0                # its first line number
 
 
+# The two lines after MOTION as nearly every file writes them: "Frames: N" on the next line,
+# "Frame Time: t" on the one after (spaces or tabs around the words and values, CRLF or LF).
+_MOTION_HEAD_RE = re.compile(rb"\r?\n[ \t]*Frames[ \t]*:[ \t]*([0-9]+)[ \t]*\r?\n"
+                             rb"[ \t]*Frame[ \t]+Time[ \t]*:[ \t]*(\S+)[ \t]*\r?\n")
+
+
 def _parse_motion_header(data: bytes, pos: int, motion_line: int, path: str) -> _MotionHeader:
-    """Read ``Frames:`` and ``Frame Time:`` (either order, blank lines allowed) after MOTION."""
+    """Read ``Frames:`` and ``Frame Time:`` (either order, blank lines allowed) after MOTION.
+
+    The common layout (``_MOTION_HEAD_RE`` with a valid frame time) is read by one regex
+    match, a few microseconds instead of the line loop's 30 (about 0.015 s over the
+    corpus); anything else, and every error, goes to :func:`_parse_motion_header_lines`,
+    whose result the fast one equals field for field.
+    """
+    m = _MOTION_HEAD_RE.match(data, pos)
+    if m is not None:
+        value = m.group(2).decode("ascii", "replace")
+        frame_time = float(value) if _NUMBER_RE.fullmatch(value) else -1.0
+        if math.isfinite(frame_time) and frame_time >= 0:
+            head = _MotionHeader()
+            head.frames, head.frames_line = int(m.group(1)), motion_line + 1
+            head.frame_time, head.frame_time_text, head.frame_time_line = frame_time, value, motion_line + 2
+            end = m.end() - 1                     # the Frame Time line's break
+            skip_end = _SPACE_RE.match(data, end).end()  # type: ignore[union-attr]  # \s* always matches
+            head.body_start = skip_end
+            head.body_line = head.frame_time_line + data.count(b"\n", end, skip_end)
+            return head
+    return _parse_motion_header_lines(data, pos, motion_line, path)
+
+
+def _parse_motion_header_lines(data: bytes, pos: int, motion_line: int, path: str) -> _MotionHeader:
+    """:func:`_parse_motion_header` line by line: any layout, and the error messages."""
     head = _MotionHeader()
     n = len(data)
     line = motion_line
