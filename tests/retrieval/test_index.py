@@ -16,6 +16,7 @@ from workbench.retrieval.index import (
     counts_by_class,
     hits_table,
     search,
+    search_positions,
     search_reference,
 )
 from workbench.retrieval.segments import encode_vectors, segments_from_clips
@@ -339,3 +340,46 @@ def test_excerpt_positions_and_errors(thesis_db: tuple[pd.DataFrame, InvertedInd
         Query.from_index(index, 6, 3)
     with pytest.raises(KeyError, match="'run' is not in the index"):
         index.position("run", 0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([[2, 2], [3, 2], [2, 2, 2, 2], [3] * 12]), st.integers(1, 12),
+       st.integers(2, 6))
+def test_run_code_lists_give_the_set_by_set_search(seed: int, card: list[int], n_clips: int, length: int) -> None:
+    """Queries of one vector per set are answered from the lists of runs of L segments
+    (GramLists): the same positions as the set-by-set test with the lists switched off, and
+    as the literal intersection; with the codes kept as lists or as an array alike."""
+    import workbench.retrieval.index as index_module
+
+    rng = np.random.default_rng(seed)
+    index = random_database(rng, n_clips, 30, card)
+    queries = []
+    for _ in range(6):                                   # excerpts of the database: one vector per set
+        if index.n_segments:
+            start = int(rng.integers(index.n_segments))
+            n = int(min(length, index.seg_left[start] + 1))
+            queries.append(Query.from_index(index, start, n))
+    size = int(np.prod(card))
+    vecs = [int(c) for c in rng.integers(0, size, length)]
+    if all(a != b for a, b in zip(vecs, vecs[1:])):
+        queries.append(Query([[c] for c in vecs], card))   # random codes, maybe absent from the index
+    got = [search_positions(index, q) for q in queries]
+    saved = index_module._GRAM_LIST_CODES, index_module._MAX_GRAM_POSITIONS
+    try:
+        index_module._GRAM_LIST_CODES = 0                # the codes as an array: searchsorted
+        with_arrays = random_database(np.random.default_rng(seed), n_clips, 30, card)
+        arrays = [search_positions(with_arrays, q) for q in queries]
+        index_module._MAX_GRAM_POSITIONS = 0             # no run lists: the set-by-set test
+        plain = random_database(np.random.default_rng(seed), n_clips, 30, card)
+        expected = [search_positions(plain, q) for q in queries]
+        assert all(plain.gram_lists(len(q)) is None for q in queries)
+    finally:
+        index_module._GRAM_LIST_CODES, index_module._MAX_GRAM_POSITIONS = saved
+    assert any(index.gram_lists(len(q)) is not None for q in queries if len(q) > 1) or not queries
+    for q, fast, by_array, slow in zip(queries, got, arrays, expected):
+        assert fast.dtype == np.int64 and np.array_equal(fast, slow) and np.array_equal(by_array, slow)
+        assert np.array_equal(fast, search_reference(index, q).positions)
+    if got and got[0].size:                              # a fresh array: the index's lists stay as they are
+        again = got[0].copy()
+        got[0][:] = -1
+        assert np.array_equal(search_positions(index, queries[0]), again)

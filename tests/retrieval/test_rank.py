@@ -20,8 +20,11 @@ from workbench.retrieval.rank import (
     body_trajectory,
     dtw_scores,
     hit_windows,
+    packed_window_scores,
+    packed_windows,
     row_windows,
     stacked_body_trajectories,
+    stepped_query,
     stepped_rows,
     window_groups,
     window_scores,
@@ -492,3 +495,35 @@ def test_local_costs_in_column_blocks_are_the_distances(monkeypatch) -> None:
     np.testing.assert_allclose(aug_blocks, expected, rtol=1e-5, atol=1e-5)
     monkeypatch.undo()
     np.testing.assert_allclose(dtw.augmented_costs(dtw.augmented_query(q), rows), expected, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("step", [1, 3, 4])
+def test_packed_window_scores_in_any_hit_order_and_across_touching_clips(seed: int, step: int) -> None:
+    """packed_window_scores (the database's path) on hits given in a random order, with
+    windows that touch across the border of two clips stacked back to back (they must not
+    chain), equals the brute-force oracle hit by hit."""
+    rng = np.random.default_rng(100 + seed)
+    lengths = [int(rng.integers(8, 40)) for _ in range(3)]
+    clips = [rng.normal(size=(n, 4)).astype(np.float32) for n in lengths]
+    query = rng.normal(size=(int(rng.integers(2, 10)), 4)).astype(np.float32)
+    hits = [(0, lengths[0] - 3, lengths[0] - 1), (1, 0, 2), (1, 1, 4), (2, 0, lengths[2] - 1)]   # 0|1 touch
+    for _ in range(int(rng.integers(2, 8))):
+        c = int(rng.integers(0, 3))
+        s = int(rng.integers(0, lengths[c]))
+        hits.append((c, s, int(rng.integers(s, min(lengths[c], s + 12)))))
+    hits = [hits[k] for k in rng.permutation(len(hits))]
+    stacked = np.concatenate(clips)
+    starts = np.cumsum([0] + lengths)[:-1]
+    first = starts[[h[0] for h in hits]]
+    n = np.array([lengths[h[0]] for h in hits])
+    r0, r1 = row_windows(first + np.array([h[1] for h in hits]), first + np.array([h[2] for h in hits]), first,
+                         first + n - 1, 0.5)
+    origin = stacked.mean(axis=0)
+    centred = stacked - origin
+    table = stepped_rows(centred, np.einsum("ij,ij->i", centred, centred), step)
+    got = packed_window_scores(packed_windows(first, r0, r1, step), table, stepped_query(query, step, origin))
+    expected = rank_scores(query.astype(np.float64).tolist(), [c.astype(np.float64).tolist() for c in clips], hits,
+                           0.5, step)
+    np.testing.assert_allclose(got, expected, rtol=2e-5, atol=2e-6)
+    assert packed_window_scores(np.zeros((5, 0), np.int64), table, stepped_query(query, step, origin)).size == 0

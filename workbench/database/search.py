@@ -49,11 +49,12 @@ from ..retrieval.rank import (
     SteppedRows,
     body_trajectory,
     check_rank,
+    packed_window_scores,
+    packed_windows,
     row_windows,
     stacked_body_trajectories,
     stepped_query,
     stepped_rows,
-    window_scores,
 )
 from ..retrieval.tables import ClipFeatures, clips_with_body, compute_clip_features, index_for_set, segments_for_set
 
@@ -253,7 +254,7 @@ def _dtw_scores_of_rows(db: MotionDatabase, query: RetrievalQuery, fs: FeatureSe
     if at is None:
         raise QueryError("rank: this database's tables lack analysis frames (analysis_start, analysis_frames)")
     seg_first, seg_last, clip_first, clip_last = at
-    traj, origin, norms = rank_trajectories(db, fs.joints)
+    _, origin, _ = rank_trajectories(db, fs.joints)
     step = _step(step)
     # the query's stepped, centred frames as the local costs want them, cached on the query
     # (like its trajectory) under the database's origin
@@ -262,25 +263,26 @@ def _dtw_scores_of_rows(db: MotionDatabase, query: RetrievalQuery, fs: FeatureSe
     if augmented is None:
         augmented = query.trajectories[key] = stepped_query(q, step, origin)
     # the hits' windows as rows of the stacked trajectories (as dtw_scores cuts them from
-    # the hits' analysis frames; positions from the index need no checks); for hits of one
-    # length, laid out once per first position
+    # the hits' analysis frames; positions from the index need no checks), packed as the
+    # scoring reads them; for hits of one length, laid out once per first position
     if length is None:
         lo = clip_first.take(rows.first)
         r0, r1 = row_windows(seg_first.take(rows.first), seg_last.take(rows.last), lo, clip_last.take(rows.first),
                              margin)
+        windows = packed_windows(lo, r0, r1, step)
     else:
-        windows = mapper.derived.get(("rank_windows", length, margin))
-        if windows is None:
+        windows_key = ("rank_windows", length, margin, step)
+        by_position = mapper.derived.get(windows_key)
+        if by_position is None:
             first = np.arange(seg_first.size, dtype=np.int64)
             last = np.minimum(first + (length - 1), max(seg_first.size - 1, 0))
             w0, w1 = row_windows(seg_first, seg_last.take(last), clip_first, clip_last, margin)
-            windows = np.stack([clip_first, w0, w1])
+            by_position = packed_windows(clip_first, w0, w1, step)
             if len(mapper.derived) >= 64:                    # queries of many lengths: start over
                 mapper.derived.clear()
-            mapper.derived[("rank_windows", length, margin)] = windows
-        lo, r0, r1 = windows.take(rows.first, axis=1)
-    return window_scores(q, traj, lo, r0, r1, step=step, origin=origin, squared_norms=norms,
-                         table=rank_table(db, fs.joints, step), augmented=augmented)
+            mapper.derived[windows_key] = by_position
+        windows = by_position.take(rows.first, axis=1)
+    return packed_window_scores(windows, rank_table(db, fs.joints, step), augmented)
 
 
 def rank_table(db: MotionDatabase, joints: Sequence[str], step: int) -> SteppedRows:
@@ -410,8 +412,10 @@ def search_database(
         score = _dtw_scores_of_rows(db, query, fs, mapper, rows, rank_margin, rank_step,
                                     len(query) if last is None else None)
         # order_by_score's order: the hits come in table order and window_scores gives no
-        # NaN (inf instead), so a stable sort by score alone is it
-        order = score.argsort(kind="stable")
+        # NaN (inf instead), so a stable sort by score alone is it; the scores are >= 0
+        # (+0.0, never -0.0) or +inf, whose float64 bit patterns as int64 sort in the same
+        # order -- and the int64 sort is the one the scoring has just run (warm code)
+        order = score.view(np.int64).argsort(kind="stable")
         rows, score = rows.take(order), score.take(order)
     if one_per_clip:
         keep = first_per_clip(rows.clip)

@@ -210,7 +210,11 @@ class HitRows:
 
     def take(self, sel: np.ndarray | slice) -> HitRows:
         """The hits ``sel`` (an index array or a slice), in that order."""
-        return HitRows(self.first[sel], self.last[sel], self.clip[sel], self.ints[:, sel], self.duration[sel])
+        if isinstance(sel, slice):
+            return HitRows(self.first[sel], self.last[sel], self.clip[sel], self.ints[:, sel], self.duration[sel])
+        # take(): one gather routine for all five (a 2-D fancy index is a slower one)
+        return HitRows(self.first.take(sel), self.last.take(sel), self.clip.take(sel), self.ints.take(sel, axis=1),
+                       self.duration.take(sel))
 
     @property
     def start_frame(self) -> np.ndarray:
@@ -233,13 +237,13 @@ def hit_rows(a: HitMapper, positions: np.ndarray, length: int, drop: Iterable[st
     drop = set(drop)
     pos = np.asarray(positions, dtype=np.int64)
     last = pos + (length - 1) if last_positions is None else np.asarray(last_positions, dtype=np.int64)
-    clip = a.seg_clip[pos]
+    clip = a.seg_clip.take(pos)
     if drop:                              # the dropped clips first: the rest is gathered for the kept hits only
         dropped = [k for c in drop for k in a.clip_numbers.get(c, ())]
         if dropped:
             keep = clip != dropped[0] if len(dropped) == 1 else ~np.isin(clip, dropped)
             kept = keep.nonzero()[0]
-            pos, last, clip = pos[kept], last[kept], clip[kept]
+            pos, last, clip = pos.take(kept), last.take(kept), clip.take(kept)
     # rows: start_segment, start_frame, end_segment, end_frame (see _int_places)
     if last_positions is None and length >= 1 and a.seg_clip.size:
         by_position, durations = a.fixed_length_rows(length)     # the same values, laid out once

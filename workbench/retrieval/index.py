@@ -38,6 +38,7 @@ done by :func:`search_reference`.
 """
 from __future__ import annotations
 
+import bisect
 import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -54,6 +55,7 @@ from .segments import SEGMENT_COLUMNS, decode_codes, encode_vectors, radix_weigh
 __all__ = [
     "HITS_COLUMNS",
     "Hits",
+    "GramLists",
     "InvertedIndex",
     "Query",
     "clip_labels",
@@ -76,7 +78,7 @@ HITS_COLUMNS: tuple[str, ...] = (
 # index
 # --------------------------------------------------------------------------------------
 
-# code spaces up to this size get a dense code -> rank table (int32, 1 MiB at most)
+# code spaces up to this size get a dense code -> rank table (int64, 2 MiB at most)
 _DENSE_CODES = 1 << 18
 
 
@@ -138,6 +140,7 @@ class InvertedIndex:
         self.list_offset_list: list[int] = self.list_offsets.tolist()
         self._code_rank: np.ndarray | None = None             # made by ranks_of on first use
         self.card_list = self.cardinalities.tolist()           # for a cheap per-query check
+        self._grams: dict[int, GramLists | None] = {}          # made by gram_lists on first use
 
     def _validate(self, source: str) -> None:
         n_seg = self.seg_code.size
@@ -399,15 +402,30 @@ class InvertedIndex:
         # a dense code -> rank table when the code space is small (one gather per query),
         # else binary search over list_codes
         if self._code_rank is None and int(np.prod(self.cardinalities)) <= _DENSE_CODES:
-            table = np.full(int(np.prod(self.cardinalities)), -1, dtype=np.int32)
-            table[self.list_codes] = np.arange(self.list_codes.size, dtype=np.int32)
+            table = np.full(int(np.prod(self.cardinalities)), -1, dtype=np.int64)
+            table[self.list_codes] = np.arange(self.list_codes.size, dtype=np.int64)
             self._code_rank = table
         if self._code_rank is not None:
-            return self._code_rank[codes].astype(np.int64)
+            return self._code_rank.take(codes)           # a fresh int64 array
         if self.list_codes.size == 0:
             return np.full(codes.shape, -1, dtype=np.int64)
         r = np.minimum(np.searchsorted(self.list_codes, codes), self.list_codes.size - 1)
         return np.where(self.list_codes[r] == codes, r, -1)
+
+    def gram_lists(self, length: int) -> GramLists | None:
+        """The :class:`GramLists` of runs of ``length`` >= 2 positions (cached per length), or
+        None when their codes would not fit an int64 (``U ** length`` >= 2**62) or the
+        index is too large for a table per length (:data:`_MAX_GRAM_POSITIONS`)."""
+        if length in self._grams:
+            return self._grams[length]
+        u = self.list_codes.size
+        grams = None
+        if length >= 2 and u ** length < 2**62 and self.n_segments * length <= _MAX_GRAM_POSITIONS:
+            grams = GramLists.build(self.seg_rank, self.seg_left, u, length)
+        if len(self._grams) >= 16:                              # queries of many lengths: start over
+            self._grams.clear()
+        self._grams[length] = grams
+        return grams
 
     def postings(self, vector: Sequence[int] | int) -> np.ndarray:
         """Inverted list ``L(v)``: (K,) int64 ascending global positions (0-based).
@@ -435,6 +453,74 @@ class InvertedIndex:
         if not 0 <= seg_no < n:
             raise OutOfRangeError(f"clip {clip_id!r} has segments 0..{n - 1}, not {seg_no}")
         return int(self.clip_offsets[c] + seg_no)
+
+
+#: :meth:`InvertedIndex.gram_lists` makes tables of at most this many positions x length
+#: (each a few int64 arrays of the index's size; 4M: ~100 MB for a very large index).
+_MAX_GRAM_POSITIONS = 1 << 22
+
+#: :class:`GramLists` with at most this many codes keep them as python lists too.
+_GRAM_LIST_CODES = 1 << 16
+
+
+@dataclass(frozen=True, eq=False)
+class GramLists:
+    """Inverted lists of runs of ``length`` consecutive positions of one clip, by their codes.
+
+    The run starting at position ``k`` (all of ``k .. k + length - 1`` in one clip) has the
+    code ``sum_l seg_rank[k + l] * U ** (length - 1 - l)`` (``U`` the index's distinct codes):
+    one number per sequence of ``length`` segment vectors. A query of ``length`` sets of one
+    vector each then has one code, and its hits are that code's list (:func:`search_positions`),
+    one slice instead of a pass over candidates per set.
+
+    length : L >= 2; n_codes : U; codes : (G,) int64 sorted distinct run codes present;
+    offsets : (G + 1,) int64, the runs of ``codes[g]`` start at ``positions[offsets[g]:offsets[g + 1]]``;
+    positions : (R,) int64 first positions, ascending within a code.
+    """
+
+    length: int
+    n_codes: int
+    codes: np.ndarray
+    offsets: np.ndarray
+    positions: np.ndarray
+    #: ``codes`` and ``offsets`` as python lists when there are few codes (a look-up then
+    #: runs no array code but the final slice), else None
+    code_list: list[int] | None = None
+    offset_list: list[int] | None = None
+
+    @classmethod
+    def build(cls, seg_rank: np.ndarray, seg_left: np.ndarray, n_codes: int, length: int) -> GramLists:
+        """From an index's ``seg_rank`` and ``seg_left`` (S,) (:class:`InvertedIndex`)."""
+        start = (seg_left >= length - 1).nonzero()[0].astype(np.int64)      # runs inside one clip
+        code = seg_rank[start].astype(np.int64)
+        for l in range(1, length):                                           # loop over run offsets: a few
+            code *= n_codes
+            code += seg_rank[start + l]
+        order = code.argsort(kind="stable")                                  # ascending positions within a code
+        code = code[order]
+        first = np.ones(code.size, dtype=bool)
+        first[1:] = code[1:] != code[:-1]
+        opens = first.nonzero()[0]
+        codes, offsets = code[opens], np.append(opens, code.size).astype(np.int64)
+        small = codes.size <= _GRAM_LIST_CODES
+        return cls(length, n_codes, codes, offsets, start[order], codes.tolist() if small else None,
+                   offsets.tolist() if small else None)
+
+    def lookup(self, ranks: Sequence[int]) -> np.ndarray:
+        """Ascending first positions (H,) int64 (a fresh array) of the runs whose segments have
+        the code ranks ``ranks`` (``length`` ints, each in ``0 .. U - 1``)."""
+        code = 0
+        for r in ranks:                                                      # loop over the sets: a few
+            code = code * self.n_codes + r
+        if self.code_list is not None and self.offset_list is not None:
+            g = bisect.bisect_left(self.code_list, code)
+            if g == len(self.code_list) or self.code_list[g] != code:
+                return np.zeros(0, np.int64)
+            return self.positions[self.offset_list[g]:self.offset_list[g + 1]].copy()
+        g = int(self.codes.searchsorted(code))
+        if g == self.codes.size or int(self.codes[g]) != code:
+            return np.zeros(0, np.int64)
+        return self.positions[int(self.offsets[g]):int(self.offsets[g + 1])].copy()
 
 
 # --------------------------------------------------------------------------------------
@@ -766,7 +852,9 @@ def search_positions(index: InvertedIndex, query: Query) -> np.ndarray:
     holds several vectors). (A single (K, L) window gather was
     measured slower: numpy's 2-D gathers and row reductions cost more than the shrinking
     candidate arrays save.) Cost ~ |L(V_d)| · L gathers and ~3 numpy calls per set,
-    independent of the database size otherwise.
+    independent of the database size otherwise. A query of one vector per set (L >= 2) is
+    instead one look-up in the index's lists of runs of L segments
+    (:meth:`InvertedIndex.gram_lists`, made on first use per L): the same positions.
     """
     if query.cardinalities.tolist() != index.card_list or (
             query.feature_set and index.feature_set and query.feature_set != index.feature_set):
@@ -791,6 +879,10 @@ def search_positions(index: InvertedIndex, query: Query) -> np.ndarray:
     d = min(range(L), key=sizes.__getitem__)                 # the first of the shortest lists
     if sizes[d] == 0:
         return np.zeros(0, np.int64)
+    if len(rank_list) == L and L > 1:                        # one code per set: the run's code list
+        grams = index.gram_lists(L)
+        if grams is not None:
+            return grams.lookup(rank_list)
     offsets = index.list_offset_list
     if len(rank_list) == L:                                  # one code per set: rank d is set d's
         u = rank_list[d]

@@ -44,10 +44,15 @@ consecutive rows ``[x, |x|^2, 1]`` (:func:`stepped_rows`); the query, stepped an
 becomes rows ``[-2 q, 1, |q|^2]`` (:func:`stepped_query`, cached on the query), so every
 local cost's sum ``|q|^2 + |x|^2 - 2 q.x`` comes out of one matrix product
 (:func:`.dtw.augmented_costs`), and the windows are cut from per-position rows laid out once
-(:func:`window_scores`, :func:`row_windows`). On typical queries (10-600 hits) a call is a
+(:func:`window_scores`, :func:`row_windows`), packed five rows per hit as the scoring reads
+them (:func:`packed_windows`, :func:`packed_window_scores`: the hits scored in the order of
+their windows, so that an overlap group is a slice and its stretch's length comes off the
+running maximum that chains the groups). On typical queries (10-600 hits) a call is a
 hundred or so numpy calls on small arrays, so their per-call overhead, not arithmetic, is
-most of its time (and, right after other work has emptied the CPU caches, fetching their
-code and data).
+most of its time -- and, right after other work has emptied the CPU caches (the benchmark's
+case), fetching their code and data: each distinct kind of array operation (a reduction, a
+fancy index, a cast) costs tens of microseconds the first time, so the scoring sticks to a
+few kinds (``take``, plain ufuncs, one sort).
 """
 from __future__ import annotations
 
@@ -71,6 +76,8 @@ __all__ = [
     "check_rank",
     "dtw_scores",
     "hit_windows",
+    "packed_window_scores",
+    "packed_windows",
     "row_windows",
     "stacked_body_trajectories",
     "stepped_query",
@@ -370,6 +377,8 @@ def window_scores(query: np.ndarray, trajectories: np.ndarray, first_row: np.nda
     # query's mean frame, or the cache's origin), |x|^2 is of the order of the distances
     centre = query.mean(axis=0) if origin is None else np.asarray(origin, dtype=np.float32)
     qa = stepped_query(query, step, centre) if augmented is None else augmented
+    if table is not None:
+        return packed_window_scores(packed_windows(first_row, r0, r1, step), table, qa)
     m, d = qa.shape[0], qa.shape[1] - 2
     # the windows' overlap groups (:func:`window_groups` of the hits' clips): on the axis
     # row + first_row (= 2 first_row + frame) the clips, disjoint row ranges, lie apart by
@@ -447,3 +456,102 @@ def window_scores(query: np.ndarray, trajectories: np.ndarray, first_row: np.nda
         best[(b <= a) | (least >= _NO_FIT)] = np.inf
         scores[mine] = best
     return scores
+
+
+def packed_windows(first_row: np.ndarray | int, r0: np.ndarray, r1: np.ndarray, step: int) -> np.ndarray:
+    """Hit windows as :func:`packed_window_scores` reads them: (5, H) int64 rows
+    ``r0 + first_row - 1``, ``r1 + first_row`` (the overlap chain's axis, on which windows of
+    two clips never touch: as :func:`window_scores`), ``r0``, ``r0 + step - 1``, ``r1 + step``.
+
+    first_row : (H,) int64 (or a scalar) first row of each hit's clip; r0, r1 : (H,) int64
+    inclusive window rows of the stacked trajectories (:func:`row_windows`); step >= 1.
+    Laid out once per query length by the database (``r0 + step - 1`` and ``r1 + step`` turn
+    the ceiling and floor of a window's stepped columns into two floor divisions)."""
+    out = np.empty((5, np.shape(r0)[0]), np.int64)
+    np.add(r0, first_row, out=out[0])
+    out[0] -= 1
+    np.add(r1, first_row, out=out[1])
+    out[2] = r0
+    np.add(r0, step - 1, out=out[3])
+    np.add(r1, step, out=out[4])
+    return out
+
+
+def packed_window_scores(windows: np.ndarray, table: SteppedRows, augmented: np.ndarray) -> np.ndarray:
+    """:func:`window_scores` on the stepped table, of hits given as :func:`packed_windows`
+    (5, H) int64 for ``table.step``; ``augmented`` the :func:`stepped_query` rows (m, d + 2)
+    float32 of the query for that step and the table's origin. Returns (H,) float64, the same
+    scores bit for bit, with fewer array operations: the hits are scored in the order of their
+    windows' first rows (each overlap group's hits consecutive, so a chunk of whole groups is
+    a slice) and the scores put back in the given order at the end."""
+    step = table.step
+    h = windows.shape[1]
+    if h == 0:
+        return np.full(0, np.inf)
+    m = augmented.shape[0]
+    order = windows[0].argsort(kind="stable")
+    taken = windows.take(order, axis=1)
+    key0, key1, s0 = taken[0], taken[1], taken[2]
+    # overlap groups (:func:`_chain`): a window opens one when its first row - 1 lies past
+    # every earlier window's last row; ``edge`` flags each group's first hit and, shifted by
+    # one, each group's last (edge[h] closes the last group)
+    reach = np.maximum.accumulate(key1)
+    edge = np.empty(h + 1, dtype=bool)
+    np.greater(key0[1:], reach[:-1], out=edge[1:h])
+    edge[0] = edge[h] = True
+    opens = edge[:h].nonzero()[0]
+    closes = edge[1:].nonzero()[0]
+    g0 = s0.take(opens)                                  # each stretch's first row
+    # stepped frames of each stretch: (its last row - g0) // step + 1, the last row read off
+    # the running maximum at the group's last hit (key1 - key0 - 1 = r1 - r0 within a clip)
+    counts = reach.take(closes)
+    counts -= key0.take(opens)
+    counts += step - 1
+    counts //= step
+    sizes = closes - opens
+    sizes += 1                                           # hits per group
+    cols = counts + 2                                    # and two padding columns before each
+    ends = np.add.accumulate(cols)                       # one past each stretch's last column
+    n_groups = g0.size
+    # chunks of whole stretches of at most _MAX_CELLS cells each (one on typical queries)
+    if m * int(ends[-1]) < _MAX_CELLS:
+        bounds = [0, n_groups]
+    else:
+        chunk = ends * m // _MAX_CELLS
+        bounds = np.r_[0, (chunk[1:] != chunk[:-1]).nonzero()[0] + 1, n_groups].tolist()
+    starts = opens.tolist() + [h]                        # each group's first hit in this order
+    scores = np.empty(h)
+    for lo, hi in zip(bounds[:-1], bounds[1:]):          # loop over chunks: few
+        t0, t1 = starts[lo], starts[hi]
+        if hi - lo == n_groups:
+            col0 = ends - counts                         # first real column of each stretch
+            chunk_cols, first, chunk_sizes = cols, g0, sizes
+        else:
+            col0 = ends[lo:hi] - counts[lo:hi]
+            if lo:
+                col0 -= ends[lo - 1]
+            chunk_cols, first, chunk_sizes = cols[lo:hi], g0[lo:hi], sizes[lo:hi]
+        width = int(col0[-1] + counts[hi - 1])
+        # column c of stretch k reads table row row_of[g0_k] + c - col0_k (its stepped
+        # frames are consecutive rows); its two padding columns read the padding row 0
+        rows = (table.row_of.take(first) - col0).repeat(chunk_cols)
+        rows += np.arange(width, dtype=np.int64)
+        rows[(col0[:, None] - _PAD_BEFORE).reshape(-1)] = 0
+        frames = table.rows.take(rows, axis=0)           # take: faster than rows[...]
+        acc = accumulated_costs(augmented_costs(augmented, frames), tail=1)
+        # each hit's end columns, its window's stepped frames: columns a .. b - 1 with
+        # a = ceil((r0 - shift) / step), b = floor((r1 - shift) / step) + 1, column c of
+        # its stretch reading row shift + step * c (shift = g0 - step * col0)
+        shift = np.multiply(col0, -step)
+        shift += first
+        ranges = np.empty((t1 - t0, 2), np.int64)       # min over acc[a:b]: the even entries
+        np.subtract(taken[3:, t0:t1].T, shift.repeat(chunk_sizes)[:, None], out=ranges)
+        ranges //= step                                  # (r0 + step - 1, r1 + step) - shift
+        least = np.minimum.reduceat(acc, ranges.reshape(-1))[0::2]
+        best = np.divide(least, m, dtype=np.float64)
+        # no stepped frame in the window (b <= a), or only alignments through padding: inf
+        best[((ranges[:, 1] <= ranges[:, 0]) | (least >= _NO_FIT)).nonzero()[0]] = np.inf
+        scores[t0:t1] = best
+    out = np.empty(h)
+    out[order] = scores
+    return out
