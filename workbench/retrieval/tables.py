@@ -1,7 +1,10 @@
 """Build-time retrieval tables: per-frame features, segments and inverted lists per feature set.
 
-:func:`build_retrieval_tables` is the hook :func:`workbench.database.build_database` calls
-for every new generation. For every registered feature set it writes::
+:func:`retrieval_tables` computes them for some clips in memory (:class:`RetrievalTables`);
+:func:`build_retrieval_tables` computes them for every clip and writes them into a generation.
+A database build (:func:`workbench.database.build_database`) calls the first once per
+partition and merges the partitions' tables (:class:`RetrievalMerger`) into the same files
+the second writes. For every registered feature set these are::
 
     segments/<set>.parquet   the set's segments table (workbench.segments.SEGMENT_COLUMNS
                              plus one int8 column per feature), clips in clips-table order
