@@ -88,10 +88,13 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import pandas as pd
-
+# OpenBLAS reads these once, when numpy first loads it: so before pandas (which imports numpy)
+# is imported here, or every product of the DTW baseline runs on two threads while the module
+# that splits products (workbench.retrieval.dtw) believes it runs on one.
 for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_threads, "1")         # one core per method; before numpy is imported
+    os.environ.setdefault(_threads, "1")         # one core per method
+
+import pandas as pd  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _common as common  # noqa: E402
