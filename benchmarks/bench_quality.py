@@ -26,14 +26,23 @@ The query's own clip is excluded everywhere. Measures per query and method:
 * ``recall``: relevant clips retrieved (DTW: within its first R) / R;
 * ``ms``: wall time of one query, the median of ``--runs`` runs (the database's indexes and
   trajectories are built before timing, as a session that has searched once has them), the
-  methods' runs interleaved; ``cpu_ms`` the process CPU time of the same runs, which a
-  machine shared with other work disturbs less. BLAS is pinned to one thread (unless the
-  ``OPENBLAS_NUM_THREADS`` / ``OMP_NUM_THREADS`` / ``MKL_NUM_THREADS`` variables say
-  otherwise), so every method runs on one core.
+  methods' runs interleaved, each run one call right after a full garbage collection (so
+  it starts on cold caches: the latency of a query in a fresh cell); ``cpu_ms`` the
+  process CPU time of the same runs, which a machine shared with other work disturbs less.
+  BLAS is pinned to one thread (unless the ``OPENBLAS_NUM_THREADS`` / ``OMP_NUM_THREADS`` /
+  ``MKL_NUM_THREADS`` variables say otherwise), so every method runs on one core.
+* ``steady_ms``: wall time per query when the method runs back to back, as
+  :mod:`timeit` measures a call: each run times ``loops`` calls in a row (enough for
+  ~25 ms; one for DTW), the collector paused, and divides; the median of ``--runs`` runs,
+  interleaved as above. For a call of a fraction of a millisecond the two differ by the
+  cache refill after a collection (measured on the ``jump`` query, no hits: 0.04 ms back
+  to back, 0.23 ms right after ``gc.collect()``, 0.32 ms after the core slept 20 ms);
+  for DTW's tens of milliseconds they agree.
 
 The summary gives, per method, the mean of ``p@10`` and ``clip_prec`` over the queries and
-the median of ``ms``; ``speedup_ranked_vs_dtw`` is DTW's median wall time over ranked's
-(``speedup_ranked_vs_dtw_cpu`` the same in CPU time).
+the median of ``ms`` and ``steady_ms``; ``speedup_ranked_vs_dtw`` is DTW's median ``ms``
+over ranked's, the figure the target is checked on (``speedup_ranked_vs_dtw_cpu`` the
+same in CPU time, ``speedup_ranked_vs_dtw_steady`` of ``steady_ms``).
 
 The queries and why their relevant classes are what they are (a clip is relevant when its
 ``action_class`` is in the set; side, style and source do not matter):
@@ -119,20 +128,46 @@ def wall_and_cpu(call: Callable[[], object]) -> dict[str, float]:
         gc.enable()
 
 
+#: A ``steady_ms`` run lasts about this long (seconds): ``loops`` calls, at most STEADY_LOOPS.
+STEADY_SECONDS, STEADY_LOOPS = 0.025, 500
+
+
+def repeated_wall(call: Callable[[], object], loops: int) -> dict[str, float]:
+    """``{"steady": s}``: wall seconds per call of ``loops`` calls in a row, after one
+    (untimed) collection, the collector paused (as :func:`timeit.Timer.timeit`)."""
+    gc.collect()
+    gc.disable()
+    try:
+        wall = time.perf_counter()
+        for _ in range(loops):                          # loop over repeats of one call
+            call()
+        return {"steady": (time.perf_counter() - wall) / loops}
+    finally:
+        gc.enable()
+
+
 def evaluate(db: wb.MotionDatabase, queries: tuple[ExampleQuery, ...], runs: int) -> pd.DataFrame:
-    """One row per (query, method): the measures of :func:`workbench.eval.quality.list_scores`
-    and the median wall (``ms``) and CPU (``cpu_ms``) time of the method's call."""
+    """One row per (query, method): the measures of :func:`workbench.eval.quality.list_scores`,
+    the median wall (``ms``) and CPU (``cpu_ms``) time of one call after a collection, and
+    the median wall time per call back to back (``steady_ms``)."""
     rows = []
     for q in queries:                                   # loop over queries: a handful
         calls = method_calls(db, q)
-        results = {name: call() for name, call in calls.items()}      # warm-up: indexes, trajectories
+        results, loops = {}, {}
+        for name, call in calls.items():                # warm-up: indexes, trajectories
+            results[name] = call()
+            once = wall_and_cpu(call)["wall"]
+            loops[name] = int(min(max(math.ceil(STEADY_SECONDS / max(once, 1e-6)), 1), STEADY_LOOPS))
         times = common.interleaved({name: functools.partial(wall_and_cpu, call) for name, call in calls.items()},
                                    max(runs, 1))
+        steady = common.interleaved({name: functools.partial(repeated_wall, call, loops[name])
+                                     for name, call in calls.items()}, max(runs, 1))
         scored = quality_table(db, [q], {q.name: results})
         for row in scored.to_dict("records"):
             name = row["method"]
             rows.append({**row, "ms": 1e3 * common.median(times[name]["wall"]),
-                         "cpu_ms": 1e3 * common.median(times[name]["cpu"])})
+                         "cpu_ms": 1e3 * common.median(times[name]["cpu"]),
+                         "steady_ms": 1e3 * common.median(steady[name]["steady"])})
         print(f"  {q.name}: done", file=sys.stderr, flush=True)
     return pd.DataFrame(rows)
 
@@ -145,7 +180,8 @@ def summary(table: pd.DataFrame) -> dict[str, dict[str, float]]:
         out[name] = {"precision_at_5": float(part["p@5"].mean()), "precision_at_10": float(part["p@10"].mean()),
                      "precision_at_20": float(part["p@20"].mean()), "clip_precision": float(part["clip_prec"].mean()),
                      "recall": float(part["recall"].mean()), "query_ms": float(part["ms"].median()),
-                     "query_cpu_ms": float(part["cpu_ms"].median())}
+                     "query_cpu_ms": float(part["cpu_ms"].median()),
+                     "query_steady_ms": float(part["steady_ms"].median())}
     return out
 
 
@@ -167,27 +203,30 @@ def main(argv: list[str] | None = None) -> dict:
     walk = table[(table["query"] == "walk") & (table["method"] == "relational_extended")]
     figures: dict = {name: {k: per_method[name][k]
                             for k in ("precision_at_10", "clip_precision", "query_ms", "precision_at_5",
-                                      "precision_at_20", "recall", "query_cpu_ms")}
+                                      "precision_at_20", "recall", "query_cpu_ms", "query_steady_ms")}
                      for name in METHODS}
     figures.update({
         "speedup_ranked_vs_dtw": common.ratio(per_method["dtw"]["query_ms"], per_method["ranked"]["query_ms"]),
         "speedup_ranked_vs_dtw_cpu": common.ratio(per_method["dtw"]["query_cpu_ms"],
                                                   per_method["ranked"]["query_cpu_ms"]),
+        "speedup_ranked_vs_dtw_steady": common.ratio(per_method["dtw"]["query_steady_ms"],
+                                                     per_method["ranked"]["query_steady_ms"]),
         "walk_clip_precision_extended": float(walk["clip_prec"].iloc[0]) if len(walk) else math.nan,
         "queries": [q.name for q in queries],
         "precision_at_10_by_query": {m: table.loc[table["method"] == m, "p@10"].round(3).tolist() for m in METHODS},
     })
 
     common.print_table(
-        ["query", "method", "p@5", "p@10", "p@20", "clip_prec", "recall", "hits", "clips", "ms", "cpu_ms"],
+        ["query", "method", "p@5", "p@10", "p@20", "clip_prec", "recall", "hits", "clips", "ms", "cpu_ms",
+         "steady_ms"],
         [[r["query"], r["method"], r["p@5"], r["p@10"], r["p@20"], r["clip_prec"], r["recall"], int(r["hits"]),
-          int(r["clips"]), r["ms"], r["cpu_ms"]] for r in table.to_dict("records")],
+          int(r["clips"]), r["ms"], r["cpu_ms"], r["steady_ms"]] for r in table.to_dict("records")],
         title=f"retrieval quality by class, {len(queries)} example queries (own clip excluded; DTW clips: first R)")
     print()
     common.print_table(
-        ["method", "p@5", "p@10", "p@20", "clip_prec", "recall", "median ms", "median cpu_ms"],
+        ["method", "p@5", "p@10", "p@20", "clip_prec", "recall", "median ms", "median cpu_ms", "median steady_ms"],
         [[m, s["precision_at_5"], s["precision_at_10"], s["precision_at_20"], s["clip_precision"], s["recall"],
-          s["query_ms"], s["query_cpu_ms"]] for m, s in per_method.items()],
+          s["query_ms"], s["query_cpu_ms"], s["query_steady_ms"]] for m, s in per_method.items()],
         title="means over the queries (time: median)")
     print()
     ranked_p10, dtw_p10 = per_method["ranked"]["precision_at_10"], per_method["dtw"]["precision_at_10"]
@@ -201,6 +240,7 @@ def main(argv: list[str] | None = None) -> dict:
         ["ranked speed-up vs DTW >= 100x (wall)", figures["speedup_ranked_vs_dtw"],
          met(figures["speedup_ranked_vs_dtw"] >= TARGETS["speedup_ranked_vs_dtw"], figures["speedup_ranked_vs_dtw"])],
         ["  the same in CPU time", figures["speedup_ranked_vs_dtw_cpu"], "-"],
+        ["  the same back to back (steady_ms)", figures["speedup_ranked_vs_dtw_steady"], "-"],
         ["walk clip precision, legs_extended >= 0.8", figures["walk_clip_precision_extended"],
          met(figures["walk_clip_precision_extended"] >= TARGETS["walk_clip_precision_extended"],
              figures["walk_clip_precision_extended"])],
