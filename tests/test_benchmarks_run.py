@@ -37,8 +37,10 @@ def test_bench_rank_runs(corpus_build) -> None:
 
 def test_bench_quality_runs(corpus_build) -> None:
     figures = run_benchmark("bench_quality.py", "--db", str(corpus_build[0]), "--runs", "1", "--only", "walk")
-    assert set(figures) >= {"relational_thesis", "relational_extended", "dtw", "ranked", "speedup_ranked_vs_dtw"}
-    assert {"precision_at_10", "clip_precision", "query_ms"} <= set(figures["ranked"])
+    assert set(figures) >= {"relational_thesis", "relational_extended", "dtw", "ranked", "speedup_ranked_vs_dtw",
+                            "speedup_ranked_vs_dtw_steady"}
+    assert {"precision_at_10", "clip_precision", "query_ms", "query_steady_ms"} <= set(figures["ranked"])
+    assert 0 < figures["ranked"]["query_steady_ms"] < figures["dtw"]["query_steady_ms"]
 
 
 def test_bench_assembly_runs(corpus_build) -> None:
