@@ -78,10 +78,12 @@ def test_bvh_file_query_and_bvh_excerpts(db_dir, mocap_dir, capsys, tmp_path) ->
     assert main(["search", "--db", db_dir, str(path), "--frames", "3:51", "--rank", "--top", "3",
                  "--bvh", str(tmp_path / "out")]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0].startswith(f"3 hits (first 3) in 1 clips: {path} (195 frames), set 'legs'")
+    assert lines[0].startswith(f"3 hits (first 3) in 1 clips: {path} frames 3..51 (of 195), set 'legs'")
     assert all(line.split()[0] == WALK for line in lines[2:5])      # a file is no clip: its own clip is found
     assert lines[-1] == f"bvh: 3 excerpts in {tmp_path / 'out'}"
     assert len(list((tmp_path / "out").glob("*.bvh"))) == 3
+    assert main(["search", "--db", db_dir, str(path), "--top", "1"]) == 0
+    assert capsys.readouterr().out.startswith(f"1 hits (first 1) in 1 clips: {path} (195 frames), set 'legs'")
 
 
 @pytest.mark.parametrize("args, message", [
@@ -89,9 +91,12 @@ def test_bvh_file_query_and_bvh_excerpts(db_dir, mocap_dir, capsys, tmp_path) ->
      "no clip 'bandai_ds1/dataset-1_walk_normal_01' in .*did you mean bandai_ds1/dataset-1_walk_normal_001"),
     ([WALK, "--frames", "3:5100"], f"clip '{WALK}': frames 3..5100 outside its native frames 0..194"),
     (["nowhere/missing.bvh"], "query file nowhere/missing.bvh does not exist"),
+    ([f"MOCAP/{WALK}.bvh", "--frames", "100:999"],
+     f"query file .*{WALK}.bvh: frames 100..999 outside its native frames 0..194"),
     ([WALK, "--features", "leggs"], "unknown feature set 'leggs'"),
 ])
-def test_bad_input_is_one_line_naming_it(db_dir, capsys, args, message) -> None:
+def test_bad_input_is_one_line_naming_it(db_dir, mocap_dir, capsys, args, message) -> None:
+    args = [a.replace("MOCAP", str(mocap_dir)) for a in args]
     assert main(["search", "--db", db_dir, *args]) == 1
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith("workbench: error: ")

@@ -128,6 +128,7 @@ _SHOWN_COLUMNS = ["clip_id", "action_class", "style", "start_frame", "end_frame"
 
 def _search_query(args: argparse.Namespace, db):
     """The query of ``workbench search``: an excerpt of a database clip, or of a motion file."""
+    from .core.geometry import excerpt_bounds
     from .errors import MissingPathError
     from .retrieval.query import query_from_motion
 
@@ -140,8 +141,12 @@ def _search_query(args: argparse.Namespace, db):
         if not path.is_file():
             raise MissingPathError(f"query file {source} does not exist")
         motion = load_motion(path)
-        return query_from_motion(motion, args.features, start_frame=start, end_frame=end,
-                                 analysis_fps=db.analysis_fps), f"{source} ({motion.n_frames} frames)"
+        first, last = excerpt_bounds(start, end, motion.n_frames, what=f"query file {source}")
+        query = query_from_motion(motion, args.features, start_frame=first, end_frame=last,
+                                  analysis_fps=db.analysis_fps)
+        if start is None and end is None:
+            return query, f"{source} ({motion.n_frames} frames)"
+        return query, f"{source} frames {first}..{last} (of {motion.n_frames})"
     q = db.query_from_clip(source, args.features, start, end)
     return q, q.description
 
