@@ -18,13 +18,15 @@ def test_classes_are_drawn_most_hits_on_top():
     assert top_to_bottom == ["walk", "dance", "kick"]      # 4, 2, 2 hits: ties by name, not a-z overall
     widths = sorted((bar.get_y(), bar.get_width()) for bar in ax.patches)
     assert [w for _, w in widths][::-1] == [4, 2, 2]
-    assert any("4 hits, 2 clips" in t.get_text() for t in ax.texts)
+    texts = [t.get_text().strip() for t in ax.texts]
+    assert texts.count("4 hits, 2 clips") == 1 and texts.count("2 hits, 1 clip") == 1   # kick: 2 hits in clip a
 
 
 def test_precision_recall_lines_are_the_curves():
     curve = pd.DataFrame({"recall": [0.25, 0.25, 0.5], "precision": [1.0, 0.5, 2 / 3]})
-    fig = plot_precision_recall({"walk": curve, "empty": curve.iloc[:0]})
-    (line,) = fig.axes[0].get_lines()
+    fig = plot_precision_recall({"walk": curve, "empty": curve.iloc[:0], "one": curve.iloc[:1]})
+    line, one = fig.axes[0].get_lines()
+    assert one.get_label() == "one (1 clip)"
     np.testing.assert_allclose(line.get_xdata(), curve["recall"])
     np.testing.assert_allclose(line.get_ydata(), curve["precision"])
     assert line.get_label() == "walk (3 clips)"

@@ -399,6 +399,11 @@ def plot_query_vs_hit(db: Any, hit: Any, query: Any, *, query_frames: tuple[int,
                              labels=[q_label, f"hit {clip_id.split('/')[-1]} {s}..{e}"])
 
 
+def _count(n: int, noun: str) -> str:
+    """``"1 hit"``, ``"4 hits"``: a count with its noun for a plot's labels."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 def plot_counts_by_class(hits: pd.DataFrame, *, ax: Axes | None = None, title: str | None = None) -> Figure:
     """Hits per action class as horizontal bars, the class with most hits on top (the
     order of :func:`workbench.retrieval.index.counts_by_class`, not the alphabet); each bar
@@ -411,7 +416,7 @@ def plot_counts_by_class(hits: pd.DataFrame, *, ax: Axes | None = None, title: s
     y = np.arange(len(counts))[::-1]                        # most hits at the top
     ax.barh(y, counts["hits"].to_numpy(), color="tab:blue")
     for yy, n_hits, n_clips in zip(y, counts["hits"], counts["clips"]):
-        ax.text(n_hits, yy, f" {n_hits} hits, {n_clips} clips", va="center", fontsize=8)
+        ax.text(n_hits, yy, f" {_count(n_hits, 'hit')}, {_count(n_clips, 'clip')}", va="center", fontsize=8)
     ax.set_yticks(y, counts["action_class"].astype(str).tolist())
     ax.set_xlabel("hits")
     ax.set_xlim(0, 1.35 * max(int(counts["hits"].max()) if len(counts) else 1, 1))
@@ -430,7 +435,7 @@ def plot_precision_recall(curves: dict[str, pd.DataFrame], *, ax: Axes | None = 
     for name, curve in curves.items():
         if len(curve):
             ax.plot(curve["recall"].to_numpy(), curve["precision"].to_numpy(), marker=".", markersize=3,
-                    label=f"{name} ({len(curve)} clips)")
+                    label=f"{name} ({_count(len(curve), 'clip')})")
     ax.set_xlim(0, 1.02)
     ax.set_ylim(0, 1.05)
     ax.set_xlabel("recall (relevant clips found)")
