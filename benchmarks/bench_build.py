@@ -12,9 +12,16 @@ Three figures, each measured in this process with :func:`workbench.build_databas
 
 The database folders live in a temporary directory that is deleted afterwards.
 
+A second table splits the cold and the incremental build by stage (the builds' own
+:attr:`workbench.BuildReport.stage_seconds`, medians over the runs): ``read`` is the
+parsing and canonical positions the small-files reader speeds up, the other stages what a
+build does besides (hashing and cache entries, features and indexes, the merge), so a
+change to the reader shows in the build as much as its share allows.
+
 Usage: ``python benchmarks/bench_build.py [--runs 3] [--cold-runs 1] [--load-runs 5] [--json]``.
 With ``--json`` the output ends with one line: ``cold_build_s``, ``incremental_build_s``,
-``load_s``, ``clips``, ``analysis_frames`` (and ``files_read_cold``, ``files_read_incremental``).
+``load_s``, ``clips``, ``analysis_frames`` (and ``files_read_cold``, ``files_read_incremental``,
+and ``cold_stage_s`` / ``incremental_stage_s``: seconds by stage, median over the runs).
 """
 from __future__ import annotations
 
@@ -27,6 +34,12 @@ import _common as common  # noqa: E402
 
 common.ensure_repo_on_path()
 import workbench as wb  # noqa: E402
+from workbench.database.build import BUILD_STAGES, BuildReport  # noqa: E402
+
+
+def stage_medians(reports: list[BuildReport]) -> dict[str, float]:
+    """Median seconds of each build stage over ``reports``."""
+    return {name: round(common.median([r.stage_seconds[name] for r in reports]), 3) for name in BUILD_STAGES}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -65,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
         "analysis_frames": cold_report.analysis_frames,
         "files_read_cold": len(cold_report.built),
         "files_read_incremental": max(len(r.built) for r in inc_reports),
+        "cold_stage_s": stage_medians(reports),
+        "incremental_stage_s": stage_medians(inc_reports),
     }
     skipped = len(cold_report.skipped)
     rows = [
@@ -96,6 +111,14 @@ def main(argv: list[str] | None = None) -> int:
     common.print_table(["step", "runs", "median s", "min s", "files parsed", "clips/s"], rows,
                        title=f"database build on {args.data}: {cold_report.clips} clips, "
                              f"{cold_report.analysis_frames:,} analysis frames, {skipped} skipped")
+    stage_rows = []
+    for label, key, build_s in (("cold build", "cold_stage_s", figures["cold_build_s"]),
+                                ("incremental build", "incremental_stage_s", figures["incremental_build_s"])):
+        stages = figures[key]
+        stage_rows.append([label, *(stages[name] for name in BUILD_STAGES), round(sum(stages.values()), 3),
+                           build_s, f"{100 * stages['read'] / max(build_s, 1e-9):.0f} %"])
+    common.print_table(["build", *(f"{name} s" for name in BUILD_STAGES), "sum s", "build s", "read share"],
+                       stage_rows, title="where a build's time goes (median seconds by stage)")
     if args.json:
         common.emit_json(figures)
     return 0

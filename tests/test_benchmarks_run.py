@@ -22,6 +22,15 @@ def run_benchmark(name: str, *args: str) -> dict:
     return json.loads(lines[-1])
 
 
+def test_bench_build_runs() -> None:
+    figures = run_benchmark("bench_build.py", "--runs", "1", "--cold-runs", "1", "--load-runs", "1")
+    assert {"cold_build_s", "incremental_build_s", "load_s", "files_read_cold",
+            "files_read_incremental"} <= set(figures)
+    stages = ["plan", "read", "cache", "tables", "merge"]
+    assert list(figures["cold_stage_s"]) == list(figures["incremental_stage_s"]) == stages
+    assert figures["cold_stage_s"]["read"] > 0 and figures["incremental_stage_s"]["read"] == 0
+
+
 def test_bench_retrieval_runs(corpus_build) -> None:
     figures = run_benchmark("bench_retrieval.py", "--db", str(corpus_build[0]), "--frames", "30000",
                             "--queries", "5", "--dtw-queries", "2", "--dtw-synthetic-queries", "1",

@@ -139,6 +139,9 @@ def test_build_prints_and_writes_its_report(workspace):
         "built 5 clips (5 read, 0 unchanged), 1 skipped, 604 listed files not in the data folder"
     )
     assert lines[1].startswith("  skipped cmu_bfa_m21/broken_empty.bvh: ") and lines[1].endswith("empty file")
+    assert list(report["stage_seconds"]) == ["plan", "read", "cache", "tables", "merge"]
+    stages = ", ".join(f"{name} {seconds:.2f} s" for name, seconds in report["stage_seconds"].items())
+    assert lines[-2] == f"  time by stage: {stages}"
     assert lines[-1] == f"report: {report_path}"
 
 

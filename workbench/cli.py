@@ -29,6 +29,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
     if report.missing:
         shown = ", ".join(report.missing[:3]) + (" ..." if len(report.missing) > 3 else "")
         print(f"  {len(report.missing)} files of the manifest are not in {args.data} (partial fetch?): {shown}")
+    print(f"  time by stage: {report.stages()}")
     if args.report:
         from .durable import atomic_write_text
 

@@ -14,7 +14,7 @@ import pytest
 from _mocap import MOCAP, REPO, motion_paths
 
 from workbench.database import open_database
-from workbench.database.build import build_database
+from workbench.database.build import BUILD_STAGES, build_database
 from workbench.errors import TableError
 from workbench.features.registry import DEFAULT_REGISTRY
 from workbench.retrieval.index import InvertedIndex
@@ -123,6 +123,9 @@ def test_local_cluster_build_equals_in_process_build(corpus_db, corpus_build, tm
     report = build_database(MOCAP, db_dir, progress=False, scheduler="local:2")
     assert report.scheduler == "local:2" and report.partitions == corpus_build[1].partitions >= 4
     assert report.skipped == corpus_build[1].skipped and report.clips == corpus_build[1].clips == 609
+    # the tasks' stage times come back from the workers (summed there, so not bounded by seconds)
+    assert list(report.stage_seconds) == list(BUILD_STAGES) and min(report.stage_seconds.values()) >= 0
+    assert report.stage_seconds["read"] > 0 and report.stage_seconds["tables"] > 0
     dask_db = open_database(db_dir)
     _assert_same_database(corpus_db, dask_db)
     walk = corpus_db.query_from_clip("bandai_ds1/dataset-1_walk_normal_001", "legs", 3, 51)

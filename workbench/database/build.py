@@ -35,10 +35,15 @@ from .files import CASE_FOLDED_LABELS, MOTION_SUFFIXES, clip_id_for, clip_labels
 from .partition import PARTITION_BYTES, PartitionContext, PartitionMerger, PartitionResult, plan_partitions
 from .store import DB_FORMAT, ENTRY_SUFFIX, LEGACY_SUFFIX, current_generation
 
-__all__ = ["CASE_FOLDED_LABELS", "LOCK_FILE", "MOTION_SUFFIXES", "BuildReport", "build_database",
+__all__ = ["BUILD_STAGES", "CASE_FOLDED_LABELS", "LOCK_FILE", "MOTION_SUFFIXES", "BuildReport", "build_database",
            "clip_id_for", "clip_labels"]
 
 LOCK_FILE = ".build.lock"
+
+#: The stages of :attr:`BuildReport.stage_seconds`, in the order a build runs them.
+BUILD_STAGES = ("plan", "read", "cache", "tables", "merge")
+#: The stages the partition tasks time (:attr:`.partition.PartitionResult.seconds`).
+_TASK_STAGES = ("read", "cache", "tables")
 
 
 # ----------------------------------------------------------------------------------------
@@ -55,6 +60,22 @@ class BuildReport:
     ``scheduler``: where the tasks ran (``in-process``, ``local:N`` or the scheduler's
     address); ``partitions``: how many tasks; ``feature_caches``: the ``cache/features/``
     folders the generation's partitions used (kept while the generation is).
+
+    ``stage_seconds``: where the time went, wall seconds by stage (:data:`BUILD_STAGES`):
+
+    * ``plan``: reading the manifest, scanning the data folder, taking the lock, cutting
+      the partitions;
+    * ``read``: parsing the files read now and computing their canonical positions (0 for
+      files taken from the cache);
+    * ``cache``: every other step per file: its sha256, the manifest checks, the cache
+      look-up, reading or writing its cache entry;
+    * ``tables``: each partition's clips rows, canonical positions, features, segments and
+      inverted lists;
+    * ``merge``: the partitions' pieces merged into the generation.
+
+    In a build in this process the stages add up to ``seconds`` but for the lock and the
+    bookkeeping around them. On a cluster the tasks run side by side: there ``read``,
+    ``cache`` and ``tables`` are the tasks' seconds summed, which may exceed ``seconds``.
     """
 
     built: list[str] = field(default_factory=list)
@@ -68,6 +89,7 @@ class BuildReport:
     scheduler: str = "in-process"
     partitions: int = 0
     feature_caches: list[str] = field(default_factory=list)
+    stage_seconds: dict[str, float] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -77,6 +99,11 @@ class BuildReport:
         return (f"{self.clips} clips ({len(self.built)} read, {len(self.reused)} unchanged), "
                 f"{len(self.skipped)} skipped{missing}, {self.analysis_frames} analysis frames, "
                 f"{self.seconds:.1f} s")
+
+    def stages(self) -> str:
+        """``stage_seconds`` in a line: ``plan 0.1 s, read 0.9 s, ...``."""
+        return ", ".join(f"{name} {self.stage_seconds[name]:.2f} s" for name in BUILD_STAGES
+                         if name in self.stage_seconds)
 
 
 def _find_manifest(data_dir: Path, manifest: Manifest | str | PathLike[str] | None) -> Manifest:
@@ -201,10 +228,18 @@ def build_database(
                 parts_dir=str((tmp / "parts").resolve()), manifest=man, analysis_fps=float(analysis_fps),
                 registry=None if registry is DEFAULT_REGISTRY else registry, in_memory=in_process,
                 reuse_tables=frozenset(before))
+            t_plan = time.perf_counter()
+            merge_seconds = 0.0
             with PartitionMerger(tmp, context, live if before else None) as merger:
+                def merge(r: PartitionResult) -> None:
+                    nonlocal merge_seconds
+                    t = time.perf_counter()
+                    merger.add(r)
+                    merge_seconds += time.perf_counter() - t
+
                 # in this process the tasks finish in clips-table order: merge each at once
                 results = _run(specs, context, scheduler, progress, len(present),
-                               on_result=merger.add if in_process else None)
+                               on_result=merge if in_process else None)
                 for r in results:
                     report.built += r.built
                     report.reused += r.reused
@@ -217,9 +252,14 @@ def build_database(
                                      f"(first: {first['reason']})", report)
                 if not in_process:
                     for r in results:
-                        merger.add(r)
+                        merge(r)
+                t_finish = time.perf_counter()
                 clips, report.analysis_frames = merger.finish()
+                merge_seconds += time.perf_counter() - t_finish
             report.clips = len(clips)
+            stages = {"plan": t_plan - t0, "merge": merge_seconds,
+                      **{name: sum(r.seconds.get(name, 0.0) for r in results) for name in _TASK_STAGES}}
+            report.stage_seconds = {name: round(stages[name], 3) for name in BUILD_STAGES}
             _commit_generation(db_dir, tmp, report, analysis_fps, man, data_dir, t0)
         finally:
             if tmp.exists():

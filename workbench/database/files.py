@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -110,10 +111,14 @@ def _recipe(data_dir: Path, rel: str, entry: FileEntry | None, man: Manifest,
     return recipe, asf
 
 
-def read_clip_file(data_dir: Path, rel: str, man: Manifest, cache_dir: Path,
-               analysis_fps: float) -> tuple[dict[str, Any], np.ndarray | None, bool]:
+def read_clip_file(data_dir: Path, rel: str, man: Manifest, cache_dir: Path, analysis_fps: float,
+                   seconds: dict[str, float] | None = None) -> tuple[dict[str, Any], np.ndarray | None, bool]:
     """One clips-table row for ``rel``, its canonical positions (None without a body map)
-    and whether it came from the cache."""
+    and whether it came from the cache.
+
+    ``seconds``: if given, the wall time spent reading the file now -- parsing it and
+    computing its canonical positions, when it is not taken from the cache -- is added to
+    its ``"read"`` entry (a build's stage times, :class:`~workbench.database.build.BuildReport`)."""
     path = data_dir / rel
     sha = sha256_file(path)
     try:
@@ -132,7 +137,7 @@ def read_clip_file(data_dir: Path, rel: str, man: Manifest, cache_dir: Path,
     cached = read_cache_entry(found) if found is not None else None     # None: torn, corrupt or stale
     was_cached = cached is not None
     meta, canonical = cached if cached is not None else _read_and_cache(
-        path, rel, recipe, asf, spec, sha, cache_entry_path(cache_dir, cache_key))
+        path, rel, recipe, asf, spec, sha, cache_entry_path(cache_dir, cache_key), seconds=seconds)
     labels = clip_labels(entry.labels) if entry is not None else {}
     row = {
         "clip_id": clip_id_for(rel),
@@ -158,17 +163,23 @@ def read_clip_file(data_dir: Path, rel: str, man: Manifest, cache_dir: Path,
 
 
 def _read_and_cache(path: Path, rel: str, recipe: dict[str, Any], asf: Path | None,
-                    spec: SourceSpec | None, sha: str, cache_path: Path) -> tuple[dict, np.ndarray | None]:
+                    spec: SourceSpec | None, sha: str, cache_path: Path,
+                    seconds: dict[str, float] | None = None) -> tuple[dict, np.ndarray | None]:
     """Parse the file, compute its canonical positions, write the cache entry (not yet
-    fsynced); (meta, canonical)."""
-    motion = load_motion(path, fps=recipe["fps"], asf=asf)
-    canonical = None
-    if spec is not None:
-        body = recipe["body"]
-        canonical = canonical_positions(motion, body_map_for(spec, body["unit"]), fps=recipe["analysis_fps"])
-        problem = body_problem(canonical)
-        if problem is not None:
-            raise MotionFileError(rel, None, f"cannot compute features: {problem}")
+    fsynced); (meta, canonical). ``seconds`` as :func:`read_clip_file`'s."""
+    t0 = time.perf_counter()
+    try:
+        motion = load_motion(path, fps=recipe["fps"], asf=asf)
+        canonical = None
+        if spec is not None:
+            body = recipe["body"]
+            canonical = canonical_positions(motion, body_map_for(spec, body["unit"]), fps=recipe["analysis_fps"])
+            problem = body_problem(canonical)
+            if problem is not None:
+                raise MotionFileError(rel, None, f"cannot compute features: {problem}")
+    finally:
+        if seconds is not None:
+            seconds["read"] = seconds.get("read", 0.0) + (time.perf_counter() - t0)
     meta = {"cache_format": CACHE_FORMAT, "path": rel, "sha256": sha, "fps": motion.fps,
             "frames": motion.n_frames, "joints": motion.n_joints, "analysis_fps": recipe["analysis_fps"],
             "analysis_frames": 0 if canonical is None else int(canonical.shape[0])}

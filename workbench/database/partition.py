@@ -34,6 +34,7 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -129,7 +130,9 @@ class PartitionResult:
     pieces (None when none of its files could be read) and the feature-cache folder it used;
     ``tables``: its retrieval tables, when they stay in memory (``PartitionContext.in_memory``);
     ``tables_key``: what they depend on (:func:`~workbench.retrieval.tables.tables_key`);
-    ``tables_skipped``: not computed, as the live generation recorded the same key."""
+    ``tables_skipped``: not computed, as the live generation recorded the same key;
+    ``seconds``: the task's wall time by stage, ``"read"``, ``"cache"`` and ``"tables"`` (as
+    :attr:`~workbench.database.build.BuildReport.stage_seconds` defines them)."""
 
     spec: PartitionSpec
     clips: pd.DataFrame
@@ -141,6 +144,7 @@ class PartitionResult:
     tables: RetrievalTables | None = None
     tables_key: str | None = None
     tables_skipped: bool = False
+    seconds: dict[str, float] = field(default_factory=dict)
 
 
 def plan_partitions(data_dir: Path, files: list[str], partition_bytes: int = PARTITION_BYTES) -> list[PartitionSpec]:
@@ -198,9 +202,13 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
     rows: list[dict[str, Any]] = []
     canonicals: list[np.ndarray] = []
     result = PartitionResult(spec, clips_frame([]))
+    seconds = result.seconds
+    seconds["read"] = 0.0
+    t_files = time.perf_counter()
     for rel in spec.files:
         try:
-            row, canon, was_cached = read_clip_file(data_dir, rel, context.manifest, cache_dir, context.analysis_fps)
+            row, canon, was_cached = read_clip_file(data_dir, rel, context.manifest, cache_dir, context.analysis_fps,
+                                                    seconds=seconds)
         except Exception as exc:  # one bad file never aborts a build
             result.skipped.append({"file": rel, "reason": skip_reason(exc)})
             continue
@@ -208,8 +216,19 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
         rows.append(row)
         if canon is not None:
             canonicals.append(canon)
+    t_tables = time.perf_counter()
+    seconds["cache"] = max(t_tables - t_files - seconds["read"], 0.0)   # everything per file but the parse
+    _partition_pieces(spec, context, result, rows, canonicals)
+    seconds["tables"] = time.perf_counter() - t_tables
+    return result
+
+
+def _partition_pieces(spec: PartitionSpec, context: PartitionContext, result: PartitionResult,
+                      rows: list[dict[str, Any]], canonicals: list[np.ndarray]) -> None:
+    """The second half of :func:`build_partition`: the partition's clips table, canonical
+    positions and retrieval tables, into ``result`` and the partition's folder."""
     if not rows:
-        return result
+        return
     clips = clips_frame(rows)
     canonical = (np.concatenate(canonicals, axis=0, dtype=np.float32) if canonicals
                  else np.empty((0, len(ROLES), 3), dtype=np.float32))
@@ -226,13 +245,12 @@ def build_partition(spec: PartitionSpec, context: PartitionContext) -> Partition
                                    context.registry or DEFAULT_REGISTRY, known=known)
     if result.tables_key is not None and (spec.name, result.tables_key) in context.reuse_tables:
         result.tables_skipped = True    # the previous generation holds them; the merge decides
-        return result
+        return
     tables = partition_tables(clips, canonical, context, digest, known=known)
     if context.in_memory:
         result.tables = tables
     else:
         tables.write(part_dir)
-    return result
 
 
 def partition_tables(clips: pd.DataFrame, canonical: np.ndarray, context: PartitionContext,
