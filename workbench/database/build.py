@@ -73,8 +73,8 @@ class BuildReport:
       inverted lists;
     * ``merge``: the partitions' pieces merged into the generation.
 
-    In a build in this process the stages add up to ``seconds`` but for the lock and the
-    bookkeeping around them. On a cluster the tasks run side by side: there ``read``,
+    In a build in this process the stages add up to ``seconds`` but for the bookkeeping
+    between them (a few milliseconds). On a cluster the tasks run side by side: there ``read``,
     ``cache`` and ``tables`` are the tasks' seconds summed, which may exceed ``seconds``.
     """
 
