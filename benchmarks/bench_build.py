@@ -13,7 +13,7 @@ Three figures, each measured in this process with :func:`workbench.build_databas
 The database folders live in a temporary directory that is deleted afterwards.
 
 A second table splits the cold and the incremental build by stage (the builds' own
-:attr:`workbench.BuildReport.stage_seconds`, medians over the runs): ``read`` is the
+:attr:`workbench.database.build.BuildReport.stage_seconds`, medians over the runs): ``read`` is the
 parsing and canonical positions the small-files reader speeds up, the other stages what a
 build does besides (hashing and cache entries, features and indexes, the merge), so a
 change to the reader shows in the build as much as its share allows.

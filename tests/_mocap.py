@@ -30,6 +30,15 @@ def manifest():
     return load_manifest(MANIFEST)
 
 
+def linked_subset(folder: Path, paths: list[str]) -> Path:
+    """``folder`` made a data folder of symlinks to some of the shared corpus's files, at the
+    same relative paths (so the project's manifest, and its sha256 checks, apply); ``folder``."""
+    for rel in paths:
+        (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+        os.symlink(MOCAP / rel, folder / rel)
+    return folder
+
+
 def motion_paths(source: str | None = None, fmt: str | None = None) -> list[str]:
     """Data-relative paths of the manifest's motion files (optionally one source / format), sorted."""
     return sorted(f.path for f in manifest().motion_files(source) if fmt in (None, f.format))

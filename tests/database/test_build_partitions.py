@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from _mocap import MOCAP, REPO, motion_paths
+from _mocap import MOCAP, REPO, linked_subset, motion_paths
 
 from workbench.database import open_database
 from workbench.database.build import BUILD_STAGES, build_database
@@ -45,13 +45,8 @@ def _assert_same_database(a, b) -> None:
 
 
 def _subset(tmp_path: Path, paths: list[str]) -> Path:
-    """A data folder of symlinks to some of the shared corpus's files (same relative paths,
-    so the project's manifest, and its sha256 checks, apply)."""
-    data = tmp_path / "data"
-    for rel in paths:
-        (data / rel).parent.mkdir(parents=True, exist_ok=True)
-        os.symlink(MOCAP / rel, data / rel)
-    return data
+    """``tmp_path/data``: symlinks to ``paths`` of the shared corpus (:func:`_mocap.linked_subset`)."""
+    return linked_subset(tmp_path / "data", paths)
 
 
 # ------------------------------------------------------------------------------ index pieces

@@ -4,39 +4,29 @@ The oracle is a known delay: each case slows one step of the build by a sleep pe
 checks that the sleep shows in that step's stage, and in no other stage."""
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
 import pytest
-from _mocap import MOCAP, motion_paths
+from _mocap import linked_subset, manifest, motion_paths
 
 import workbench.database.build as build_module
 import workbench.database.files as files_module
 import workbench.database.partition as partition_module
 from workbench.database.build import BUILD_STAGES, build_database
-from workbench.io.manifest import default_manifest_path, load_manifest
 
 pytestmark = pytest.mark.realdata
 
 N_FILES = 4
 
 
-@pytest.fixture(scope="module")
-def manifest():
-    """The project's manifest, read once: reading it (~0.2 s) would otherwise dominate the
-    ``plan`` stage of these four-file builds."""
-    return load_manifest(default_manifest_path())
-
-
 def _data(tmp_path: Path) -> Path:
-    """A data folder of symlinks to a few BVH files of the shared corpus (the project's
-    manifest, and its sha256 checks, apply to them)."""
-    data = tmp_path / "data"
-    for rel in motion_paths("bandai_ds1")[:2] + motion_paths("hachaj_karate")[:2]:
-        (data / rel).parent.mkdir(parents=True, exist_ok=True)
-        os.symlink(MOCAP / rel, data / rel)
-    return data
+    """A data folder of symlinks to four BVH files of the shared corpus."""
+    return linked_subset(tmp_path / "data", motion_paths("bandai_ds1")[:2] + motion_paths("hachaj_karate")[:2])
+
+
+# The builds get the manifest already read (_mocap.manifest): reading it (~0.2 s) would
+# otherwise dominate the plan stage of these four-file builds.
 
 
 def _slowed(fn, seconds: float):
@@ -65,11 +55,11 @@ SLOWED_STEPS = {
 
 
 @pytest.mark.parametrize("stage", list(SLOWED_STEPS))
-def test_a_slow_step_shows_in_its_stage_only(stage, manifest, tmp_path, monkeypatch) -> None:
+def test_a_slow_step_shows_in_its_stage_only(stage, tmp_path, monkeypatch) -> None:
     owner, name, calls = SLOWED_STEPS[stage]
     per_call = 0.3 / calls                       # 0.3 s in all, far above a stage of these 4 files
     monkeypatch.setattr(owner, name, _slowed(getattr(owner, name), per_call))
-    report = build_database(_data(tmp_path), tmp_path / "db", manifest, progress=False)
+    report = build_database(_data(tmp_path), tmp_path / "db", manifest(), progress=False)
     assert len(report.built) == N_FILES and report.partitions == 1 and not report.skipped
     _check_shape(report)
     stages = report.stage_seconds
@@ -78,12 +68,12 @@ def test_a_slow_step_shows_in_its_stage_only(stage, manifest, tmp_path, monkeypa
     assert max(others.values()) < 0.25, f"the delay of {name} landed outside {stage!r}: {stages}"
 
 
-def test_an_unchanged_rebuild_reads_nothing(manifest, tmp_path) -> None:
+def test_an_unchanged_rebuild_reads_nothing(tmp_path) -> None:
     data = _data(tmp_path)
-    cold = build_database(data, tmp_path / "db", manifest, progress=False)
+    cold = build_database(data, tmp_path / "db", manifest(), progress=False)
     _check_shape(cold)
     assert cold.stage_seconds["read"] > 0.0 and cold.stage_seconds["tables"] > 0.0
-    again = build_database(data, tmp_path / "db", manifest, progress=False)
+    again = build_database(data, tmp_path / "db", manifest(), progress=False)
     _check_shape(again)
     assert again.built == [] and len(again.reused) == N_FILES
     assert again.stage_seconds["read"] == 0.0          # every file came from the cache
